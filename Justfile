@@ -1,0 +1,51 @@
+# Tasks of the robot firmware + HIL rig. `just` lists them. Every task assumes
+# `scripts/setup` has run (the README's quick start does it).
+set shell := ["bash", "-euo", "pipefail", "-c"]
+
+# Where the real-chip images go, apart from the QEMU ones the rig boots.
+lpc_target := justfile_directory() / "firmware/target/lpc"
+
+default:
+    @just --list
+
+# Install what is missing (QEMU, lld, the cross toolchain, just, nextest).
+setup:
+    scripts/setup
+
+# Build the three board images for QEMU (lm3s6965evb).
+firmware:
+    scripts/fw-cargo build --release
+
+# Build the real-chip images: IA and MF for the LPC1769, power for the LPC1347.
+firmware-lpc:
+    CARGO_TARGET_DIR={{lpc_target}} scripts/fw-cargo build --release -p ia -p mf --no-default-features --features ia/lpc1769,mf/lpc1769
+    CARGO_TARGET_DIR={{lpc_target}} scripts/fw-cargo build --release -p power --no-default-features --features power/lpc1347
+
+# Boot the IA, an MF and the power board side by side in QEMU and show their logs.
+demo seconds="5": firmware
+    cargo run --quiet -p rig -- demo --seconds {{seconds}}
+
+# Boot one board in QEMU: `just qemu mf --address 3`.
+qemu board *args: firmware
+    cargo run --quiet -p rig -- qemu firmware/target/thumbv7m-none-eabi/release/{{board}} {{args}}
+
+# The whole test suite: host tests of every crate, firmware builds for every chip, QEMU boots.
+test: firmware firmware-lpc
+    cargo nextest run --workspace --no-fail-fast
+    cargo test --workspace --doc --quiet
+
+# Flash and RAM of each board image, against the budgets.
+sizes: firmware firmware-lpc
+    cargo run --quiet -p rig -- size firmware/target/thumbv7m-none-eabi/release/{ia,mf,power}
+    cargo run --quiet -p rig -- size {{lpc_target}}/thumbv7m-none-eabi/release/{ia,mf,power}
+
+# Regenerate golden files (insta snapshots, generated specs), then review with `git diff`.
+bless:
+    INSTA_UPDATE=always UPDATE_SPECS=1 cargo nextest run --workspace --no-fail-fast
+
+# Format and lint both workspaces.
+lint:
+    cargo fmt --all --check
+    cargo clippy --workspace --all-targets -- -D warnings
+    cd firmware && cargo fmt --all --check
+    scripts/fw-cargo clippy --release -- -D warnings

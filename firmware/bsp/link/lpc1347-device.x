@@ -1,0 +1,27 @@
+/* lpc1347: every interrupt handler defaults to DefaultHandler unless the app defines it. */
+PROVIDE(PIN_INT0 = DefaultHandler);
+PROVIDE(PIN_INT1 = DefaultHandler);
+PROVIDE(PIN_INT2 = DefaultHandler);
+PROVIDE(PIN_INT3 = DefaultHandler);
+PROVIDE(PIN_INT4 = DefaultHandler);
+PROVIDE(PIN_INT5 = DefaultHandler);
+PROVIDE(PIN_INT6 = DefaultHandler);
+PROVIDE(PIN_INT7 = DefaultHandler);
+PROVIDE(GINT0 = DefaultHandler);
+PROVIDE(GINT1 = DefaultHandler);
+PROVIDE(RIT = DefaultHandler);
+PROVIDE(SSP1 = DefaultHandler);
+PROVIDE(I2C = DefaultHandler);
+PROVIDE(CT16B0 = DefaultHandler);
+PROVIDE(CT16B1 = DefaultHandler);
+PROVIDE(CT32B0 = DefaultHandler);
+PROVIDE(CT32B1 = DefaultHandler);
+PROVIDE(SSP0 = DefaultHandler);
+PROVIDE(USART = DefaultHandler);
+PROVIDE(USB_IRQ = DefaultHandler);
+PROVIDE(USB_FIQ = DefaultHandler);
+PROVIDE(ADC = DefaultHandler);
+PROVIDE(WWDT = DefaultHandler);
+PROVIDE(BOD = DefaultHandler);
+PROVIDE(FLASH = DefaultHandler);
+PROVIDE(USB_WAKEUP = DefaultHandler);

@@ -1,0 +1,6 @@
+/* LPC1347: 64 KB flash, 8 KB main SRAM (the 2 KB SRAM1 and 2 KB USB SRAM are not used). */
+MEMORY
+{
+  FLASH : ORIGIN = 0x00000000, LENGTH = 64K
+  RAM   : ORIGIN = 0x10000000, LENGTH = 8K
+}

@@ -1,0 +1,65 @@
+//! Board-support layer: everything that touches registers, one chip per cargo feature
+//! (as embassy does). The board binaries see the same API whichever chip is selected:
+//!
+//! - [`pac`]: the device crate for RTIC's `#[app(device = bsp::pac)]`;
+//! - [`init`]: clocks, the time base and the UARTs, returning a [`Board`];
+//! - [`Board::read_straps`]: the board's address switches and jumpers;
+//! - [`time::now_us`]: microseconds since reset (defmt timestamps, latency events);
+//! - [`exit`]: end the run (semihosting under QEMU, a breakpoint on real boards).
+//!
+//! | feature   | chip                    | runs here | logs over        |
+//! |-----------|-------------------------|-----------|------------------|
+//! | `qemu`    | lm3s6965 (lm3s6965evb)  | yes       | semihosting      |
+//! | `lpc1769` | LPC1769 (IA, MF boards) | no        | RTT (debug probe)|
+//! | `lpc1347` | LPC1347 (power board)   | no        | RTT (debug probe)|
+#![no_std]
+
+#[cfg(any(feature = "lpc1769", feature = "lpc1347"))]
+#[macro_use]
+mod device_table;
+pub mod time;
+
+#[cfg(any(feature = "lpc1769", feature = "lpc1347"))]
+mod probe;
+#[cfg(any(feature = "lpc1769", feature = "lpc1347"))]
+mod uart16550;
+
+#[cfg(feature = "qemu")]
+mod qemu;
+#[cfg(feature = "qemu")]
+pub use qemu::*;
+
+#[cfg(feature = "lpc1769")]
+mod lpc1769;
+#[cfg(feature = "lpc1769")]
+pub use lpc1769::*;
+
+#[cfg(feature = "lpc1347")]
+mod lpc1347;
+#[cfg(feature = "lpc1347")]
+pub use lpc1347::*;
+
+pub use io_link::{BoardKind, Straps};
+
+defmt::timestamp!("{=u64:us}", time::now_us());
+
+/// The firmware version, from the board crate's Cargo manifest.
+#[macro_export]
+macro_rules! firmware_version {
+    () => {
+        env!("CARGO_PKG_VERSION")
+    };
+}
+
+/// Sleeps between interrupts, logging `alive` once a second so a run shows the board is up.
+pub fn idle_with_heartbeat() -> ! {
+    let mut last = time::now_ms();
+    loop {
+        let now = time::now_ms();
+        if now.wrapping_sub(last) >= 1000 {
+            last = now;
+            defmt::info!("alive uptime_ms={=u32}", now);
+        }
+        cortex_m::asm::wfi();
+    }
+}

@@ -1,0 +1,104 @@
+//! QEMU `lm3s6965evb` (Cortex-M3): the board-support layer that boots here.
+//!
+//! UART use (QEMU maps its `-serial` options to UART0, UART1, UART2 in order):
+//! - UART0: the RS485 bus;
+//! - UART1: the auxiliary port (MF: the AX-12 half-duplex bus; IA: the XBee);
+//! - UART2: the I/O link to the rig (straps at boot; see `specs/io-link.md`).
+//!
+//! Logs go through defmt over semihosting to QEMU's stdout, as defmt's `qemu-run` does; the rig
+//! decodes them with the ELF's table. Exit goes through semihosting too, so QEMU's exit code is
+//! the firmware's.
+mod pl011;
+
+use defmt_semihosting as _;
+use io_link::{BoardKind, FromBoard, Straps, ToBoard};
+
+pub use lm3s6965 as pac;
+pub use pl011::Pl011 as Uart;
+
+/// The chip this layer drives, as logged at boot.
+pub const CHIP: &str = "lm3s6965 (QEMU)";
+
+/// Core clock at reset: the 12 MHz crystal path is not modelled; QEMU's RCC gives
+/// 200 MHz / (SYSDIV + 1) = 12.5 MHz with the reset value of SYSDIV.
+pub const CORE_CLOCK_HZ: u32 = 12_500_000;
+
+/// How long the board waits for its straps from the rig before taking the defaults.
+pub const STRAPS_TIMEOUT_US: u64 = 2_000_000;
+
+/// The peripherals a board binary works with.
+pub struct Board {
+    /// The RS485 bus (UART0).
+    pub bus: Uart,
+    /// The auxiliary serial port (UART1): AX-12 bus on MF, XBee on IA.
+    pub aux: Uart,
+    /// The I/O link (UART2).
+    link: Uart,
+}
+
+/// Brings up the clock, the time base and the UARTs.
+pub fn init(syst: cortex_m::peripheral::SYST, bus_baud: u32, aux_baud: u32) -> Board {
+    // QEMU derives the SysTick clock from RCC only when RCC is written: write back its reset
+    // value so the core clock (and SysTick) runs at 12.5 MHz.
+    const SYSCTL_RCC: *mut u32 = 0x400F_E060 as *mut u32;
+    // SAFETY: RCC is the lm3s6965 run-mode clock configuration register.
+    unsafe { core::ptr::write_volatile(SYSCTL_RCC, core::ptr::read_volatile(SYSCTL_RCC)) };
+    crate::time::start(syst, CORE_CLOCK_HZ);
+    // SAFETY: `init` runs once, from RTIC's init; each UART index is taken once.
+    unsafe {
+        Board {
+            bus: Uart::new(0, CORE_CLOCK_HZ, bus_baud),
+            aux: Uart::new(1, CORE_CLOCK_HZ, aux_baud),
+            link: Uart::new(2, CORE_CLOCK_HZ, 1_000_000),
+        }
+    }
+}
+
+impl Board {
+    /// Reads the board's straps. Under QEMU they come from the rig over the I/O link: the
+    /// board says `Hello`, then waits up to [`STRAPS_TIMEOUT_US`] for a `Straps` message; without
+    /// one (QEMU started by hand, no rig) it logs a warning and returns all-zero straps.
+    pub fn read_straps(&mut self, kind: BoardKind) -> Straps {
+        let mut buf = [0u8; io_link::MAX_FRAME];
+        if let Ok(frame) = io_link::encode(&FromBoard::Hello { kind }, &mut buf) {
+            for &b in frame {
+                self.link.write_byte(b);
+            }
+        }
+        let mut decoder = io_link::Decoder::<ToBoard>::new();
+        let start = crate::time::now_us();
+        while crate::time::now_us().wrapping_sub(start) < STRAPS_TIMEOUT_US {
+            while let Some(byte) = self.link.read() {
+                match decoder.push(byte) {
+                    Some(Ok(ToBoard::Straps(straps))) => return straps,
+                    Some(Err(e)) => defmt::warn!("I/O link: {}", e),
+                    None => {}
+                }
+            }
+            // Sleep until the next SysTick (1 ms): QEMU then lets guest time pass at host
+            // speed instead of spinning through instructions. RTIC's init runs with
+            // interrupts masked, so the tick is taken by hand.
+            cortex_m::asm::wfi();
+            crate::time::tick_while_masked();
+        }
+        defmt::warn!("no straps from the rig within 2 s: using defaults (all switches off)");
+        Straps::default()
+    }
+}
+
+/// Ends the run: QEMU exits with status 0 on `success`, 1 otherwise.
+pub fn exit(success: bool) -> ! {
+    semihosting::process::exit(if success { 0 } else { 1 })
+}
+
+#[panic_handler]
+fn panic(info: &core::panic::PanicInfo) -> ! {
+    defmt::error!("panic: {}", defmt::Display2Format(info));
+    semihosting::process::exit(101)
+}
+
+#[cortex_m_rt::exception]
+unsafe fn HardFault(frame: &cortex_m_rt::ExceptionFrame) -> ! {
+    defmt::error!("hard fault at pc={=u32:#010x}", frame.pc());
+    semihosting::process::exit(102)
+}

@@ -1,0 +1,228 @@
+//! The I/O link: how a QEMU-emulated board reaches the pins QEMU does not model.
+//!
+//! # The concept
+//!
+//! A real LPC1769 board reads its 4 address switches on GPIO pins, drives hobby servos with PWM,
+//! counts encoder edges with timers and samples analog inputs. QEMU's `lm3s6965evb` models none
+//! of what those pins are wired to. So under QEMU the board-support layer carries that traffic
+//! over one dedicated UART (UART2, "the I/O link") to the rig, which plays the board's pins:
+//! it answers with the straps (address switches, jumpers) at boot and, in later capabilities,
+//! receives PWM outputs and feeds encoder counts, ADC and GPIO levels.
+//!
+//! The board logic never sees this link: it talks to small traits (servo outputs, straps, ...)
+//! which the `qemu` board-support layer implements with this crate and the `lpc1769` layer with
+//! real peripherals. See `specs/io-link.md` for the wire-level specification.
+//!
+//! # Framing
+//!
+//! Each message is a [`postcard`] encoding of [`ToBoard`] or [`FromBoard`], COBS-framed and
+//! terminated by a `0x00` byte. COBS guarantees `0x00` never appears inside a frame, so a
+//! receiver that starts mid-stream resynchronises at the next delimiter. The link is a
+//! byte-exact virtual wire (a Unix socket), so no CRC is needed.
+#![no_std]
+#![deny(missing_docs)]
+
+use serde::{Deserialize, Serialize};
+
+/// Largest encoded frame, delimiter included. Bounds the buffers on both sides.
+pub const MAX_FRAME: usize = 64;
+
+/// Which board a firmware image is; reported in [`FromBoard::Hello`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum BoardKind {
+    /// The IA (strategy) board: bus master.
+    Ia,
+    /// A multi-function board: servos, AX-12, DC motors.
+    MultiFunction,
+    /// The power board: battery and emergency stop.
+    Power,
+}
+
+impl BoardKind {
+    /// Short name used in logs and traces.
+    pub const fn name(self) -> &'static str {
+        match self {
+            BoardKind::Ia => "IA",
+            BoardKind::MultiFunction => "MF",
+            BoardKind::Power => "POWER",
+        }
+    }
+}
+
+/// What a board's strap pins read at reset.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Straps {
+    /// The 4 address switches of a multi-function board (bit 0 = switch 1). Only the low
+    /// nibble is meaningful; boards reject anything else.
+    pub address_switches: u8,
+    /// Jumpers and configuration inputs (IA: bit 0 = big robot, bit 1 = team colour).
+    pub jumpers: u8,
+}
+
+/// Messages from the rig to the board.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum ToBoard {
+    /// The strap pins, sent once after the board says [`FromBoard::Hello`] (or unprompted as
+    /// soon as the link connects; the board waits for it at boot).
+    Straps(Straps),
+}
+
+/// Messages from the board to the rig.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum FromBoard {
+    /// First message after reset: the board is up and waits for its straps.
+    Hello {
+        /// Which board this image is.
+        kind: BoardKind,
+    },
+}
+
+/// Why a frame could not be encoded or decoded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum LinkError {
+    /// The frame exceeded [`MAX_FRAME`] bytes before its delimiter; it was dropped.
+    Overlong,
+    /// The frame was complete but did not decode as a message of the expected type.
+    Malformed,
+    /// The output buffer is too small for the encoded frame.
+    BufferTooSmall,
+}
+
+impl core::fmt::Display for LinkError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            LinkError::Overlong => "I/O-link frame longer than MAX_FRAME bytes",
+            LinkError::Malformed => "I/O-link frame does not decode as a message",
+            LinkError::BufferTooSmall => "buffer too small for the I/O-link frame",
+        })
+    }
+}
+
+/// Encodes `msg` as one COBS frame (delimiter included) into `buf`; returns the frame.
+pub fn encode<'b, T: Serialize>(msg: &T, buf: &'b mut [u8]) -> Result<&'b [u8], LinkError> {
+    postcard::to_slice_cobs(msg, buf)
+        .map(|frame| &*frame)
+        .map_err(|_| LinkError::BufferTooSmall)
+}
+
+/// A streaming decoder: feed it one byte at a time, as an RX interrupt receives them.
+pub struct Decoder<T> {
+    acc: postcard::accumulator::CobsAccumulator<MAX_FRAME>,
+    _msg: core::marker::PhantomData<T>,
+}
+
+impl<T> Default for Decoder<T> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<T> Decoder<T> {
+    /// A decoder waiting for the start of a frame.
+    pub const fn new() -> Self {
+        Self {
+            acc: postcard::accumulator::CobsAccumulator::new(),
+            _msg: core::marker::PhantomData,
+        }
+    }
+}
+
+impl<T: for<'de> Deserialize<'de>> Decoder<T> {
+    /// Feeds one byte; returns a message or an error when a frame ends, `None` otherwise.
+    pub fn push(&mut self, byte: u8) -> Option<Result<T, LinkError>> {
+        use postcard::accumulator::FeedResult;
+        match self.acc.feed::<T>(&[byte]) {
+            FeedResult::Consumed => None,
+            FeedResult::OverFull(_) => Some(Err(LinkError::Overlong)),
+            FeedResult::DeserError(_) => Some(Err(LinkError::Malformed)),
+            FeedResult::Success { data, .. } => Some(Ok(data)),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn round_trip<T>(msg: &T) -> T
+    where
+        T: Serialize + for<'de> Deserialize<'de>,
+    {
+        let mut buf = [0u8; MAX_FRAME];
+        let frame = encode(msg, &mut buf).expect("fits");
+        assert_eq!(frame.last(), Some(&0), "frames end with the COBS delimiter");
+        assert!(!frame[..frame.len() - 1].contains(&0), "no delimiter inside");
+        let mut dec = Decoder::<T>::new();
+        let (last, body) = frame.split_last().unwrap();
+        for &b in body {
+            assert!(dec.push(b).is_none(), "no message before the delimiter");
+        }
+        dec.push(*last).expect("a message at the delimiter").expect("decodes")
+    }
+
+    proptest! {
+        #[test]
+        fn straps_round_trip(address_switches: u8, jumpers: u8) {
+            let msg = ToBoard::Straps(Straps { address_switches, jumpers });
+            prop_assert_eq!(round_trip(&msg), msg);
+        }
+
+        #[test]
+        fn garbage_never_panics_and_resyncs(garbage in proptest::collection::vec(any::<u8>(), 0..200)) {
+            let mut dec = Decoder::<ToBoard>::new();
+            for b in garbage {
+                let _ = dec.push(b);
+            }
+            // A delimiter ends whatever the garbage was; the next frame decodes.
+            let _ = dec.push(0);
+            let msg = ToBoard::Straps(Straps { address_switches: 3, jumpers: 1 });
+            let mut buf = [0u8; MAX_FRAME];
+            let mut got = None;
+            for &b in encode(&msg, &mut buf).unwrap() {
+                if let Some(r) = dec.push(b) { got = Some(r); }
+            }
+            prop_assert_eq!(got, Some(Ok(msg)));
+        }
+    }
+
+    #[test]
+    fn hello_round_trip() {
+        for kind in [BoardKind::Ia, BoardKind::MultiFunction, BoardKind::Power] {
+            let msg = FromBoard::Hello { kind };
+            assert_eq!(round_trip(&msg), msg);
+        }
+    }
+
+    #[test]
+    fn overlong_frame_is_reported() {
+        let mut dec = Decoder::<ToBoard>::new();
+        let errors: usize = (0..MAX_FRAME + 10)
+            .filter_map(|_| dec.push(0x55))
+            .filter(|r| *r == Err(LinkError::Overlong))
+            .count();
+        assert!(errors >= 1);
+    }
+
+    #[test]
+    fn malformed_frame_is_reported() {
+        let mut dec = Decoder::<ToBoard>::new();
+        // COBS of [0x07] (variant 7 does not exist) then the delimiter.
+        assert_eq!(dec.push(0x02), None);
+        assert_eq!(dec.push(0x07), None);
+        assert_eq!(dec.push(0x00), Some(Err(LinkError::Malformed)));
+    }
+
+    #[test]
+    fn small_buffer_is_an_error() {
+        let mut buf = [0u8; 2];
+        let msg = ToBoard::Straps(Straps { address_switches: 15, jumpers: 255 });
+        assert_eq!(encode(&msg, &mut buf), Err(LinkError::BufferTooSmall));
+    }
+}

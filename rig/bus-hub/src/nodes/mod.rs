@@ -1,0 +1,5 @@
+//! Node implementations.
+
+pub mod fake;
+pub mod responder;
+pub mod unix;

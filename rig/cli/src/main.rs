@@ -1,0 +1,52 @@
+//! `rig`: the hardware-in-the-loop rig's command line.
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod demo;
+mod firmware_dir;
+mod qemu_cmd;
+mod size;
+mod stop;
+
+/// The robot's hardware-in-the-loop rig.
+#[derive(Parser)]
+#[command(version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Boot one firmware ELF in QEMU and show its decoded defmt log (also the cargo runner
+    /// of the firmware workspace).
+    Qemu(qemu_cmd::QemuArgs),
+    /// Boot the IA, an MF and the power board side by side and show their logs.
+    Demo(demo::DemoArgs),
+    /// Flash and static RAM of board images against their budgets.
+    Size(size::SizeArgs),
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("RIG_LOG")
+                .unwrap_or_else(|_| "warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Qemu(args) => qemu_cmd::run(args),
+        Command::Demo(args) => demo::run(args),
+        Command::Size(args) => size::run(args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(message) => {
+            eprintln!("rig: error: {message}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,62 @@
+//! `rig size ELF...`: flash and static RAM of board images, checked against their budgets.
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use object::{Object, ObjectSection, SectionFlags};
+
+/// Arguments of `rig size`.
+#[derive(clap::Args)]
+pub struct SizeArgs {
+    /// Board images; the budget is chosen by file name (`ia`, `mf`: 128 KB flash / 32 KB RAM;
+    /// `power`: 32 KB / 8 KB).
+    #[arg(required = true)]
+    pub elves: Vec<PathBuf>,
+}
+
+/// Flash and RAM budgets of a board image, bytes.
+fn budget(name: &str) -> (u64, u64) {
+    match name {
+        "power" => (32 * 1024, 8 * 1024),
+        _ => (128 * 1024, 32 * 1024),
+    }
+}
+
+pub fn run(args: SizeArgs) -> Result<ExitCode, String> {
+    let mut ok = true;
+    println!("{:<40} {:>9} {:>9} {:>9} {:>9}", "image", "flash", "budget", "ram", "budget");
+    for path in &args.elves {
+        let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let elf = object::File::parse(&*bytes)
+            .map_err(|e| format!("{} is not an ELF: {e}", path.display()))?;
+        let (mut flash, mut ram) = (0u64, 0u64);
+        for section in elf.sections() {
+            let SectionFlags::Elf { sh_flags } = section.flags() else { continue };
+            if sh_flags & u64::from(object::elf::SHF_ALLOC) == 0 {
+                continue;
+            }
+            let in_ram = section.address() >= 0x1000_0000;
+            let has_bits = section.kind() != object::SectionKind::UninitializedData;
+            if in_ram {
+                ram += section.size();
+            }
+            // Initialised RAM sections (.data) also occupy flash: their load image.
+            if has_bits && (!in_ram || section.name() == Ok(".data")) {
+                flash += section.size();
+            }
+        }
+        let name = path.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned());
+        let (flash_max, ram_max) = budget(&name);
+        let fits = flash <= flash_max && ram <= ram_max;
+        ok &= fits;
+        println!(
+            "{:<40} {:>9} {:>9} {:>9} {:>9} {}",
+            path.display().to_string(),
+            flash,
+            flash_max,
+            ram,
+            ram_max,
+            if fits { "ok" } else { "OVER BUDGET" }
+        );
+    }
+    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}

@@ -1,0 +1,431 @@
+//! One QEMU `lm3s6965evb` instance booting one firmware.
+use std::io::{Read, Write};
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::os::unix::process::CommandExt;
+use std::path::PathBuf;
+use std::process::{Child, ChildStderr, Command, ExitStatus, Stdio};
+use std::sync::mpsc::{self, Receiver, Sender};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use io_link::{FromBoard, Straps, ToBoard};
+
+use crate::defmt_log::{self, LineSource, LogLine};
+use crate::{Firmware, RunDir};
+
+/// How guest time relates to host time. Both use `-icount shift=3` (8 ns per instruction), so
+/// a firmware's own latency measurements are instruction-based and repeat to the tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Timing {
+    /// `align=on,sleep=on`: guest time tracks host time (QEMU sleeps when the guest is ahead
+    /// and while it idles). Needed when host-side models (bus hub, plant) run in host time.
+    #[default]
+    Realtime,
+    /// `align=off,sleep=off`: guest time runs as fast as QEMU executes and jumps over idle
+    /// periods. For firmware-only runs.
+    FreeRunning,
+}
+
+impl Timing {
+    /// The `-icount` option for this mode.
+    pub fn icount(self) -> &'static str {
+        match self {
+            Timing::Realtime => "shift=3,align=on,sleep=on",
+            Timing::FreeRunning => "shift=3,align=off,sleep=off",
+        }
+    }
+}
+
+/// The three UARTs of the board, in QEMU's `-serial` order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Uart {
+    /// UART0: the RS485 bus.
+    Bus = 0,
+    /// UART1: the AX-12 bus (MF) or the XBee (IA).
+    Aux = 1,
+    /// UART2: the I/O link (straps, and later PWM, encoders, ADC, GPIO).
+    Link = 2,
+}
+
+/// How to start one board.
+#[derive(Debug, Clone)]
+pub struct BoardConfig {
+    /// A short name for logs and the run directory (`mf1`, `ia`, ...).
+    pub name: String,
+    /// What the board's strap pins read (MF address switches, IA jumpers).
+    pub straps: Straps,
+    /// Guest/host time relation.
+    pub timing: Timing,
+    /// The QEMU binary; `None` looks up `qemu-system-arm` on `PATH`.
+    pub qemu: Option<PathBuf>,
+}
+
+impl BoardConfig {
+    /// A board called `name` with all straps off, real-time timing.
+    pub fn new(name: impl Into<String>) -> Self {
+        BoardConfig {
+            name: name.into(),
+            straps: Straps::default(),
+            timing: Timing::default(),
+            qemu: None,
+        }
+    }
+}
+
+/// Why a board could not be started.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum QemuError {
+    /// No QEMU binary.
+    #[error("qemu-system-arm not found on PATH (install it: `apt-get install qemu-system-arm`, or run `scripts/setup`)")]
+    QemuMissing,
+    /// An I/O step failed.
+    #[error("{what}: {source}")]
+    Io {
+        /// What the rig was doing.
+        what: String,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// QEMU stopped before connecting its UARTs.
+    #[error("QEMU exited during start-up ({status}): {stderr}")]
+    ExitedEarly {
+        /// Its exit status.
+        status: ExitStatus,
+        /// What it printed on stderr.
+        stderr: String,
+    },
+    /// QEMU did not connect its UART sockets in time.
+    #[error("QEMU did not connect UART{uart} within {secs} s")]
+    ConnectTimeout {
+        /// Which UART.
+        uart: usize,
+        /// The time allowed.
+        secs: u64,
+    },
+}
+
+fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> QemuError {
+    let what = what.into();
+    move |source| QemuError::Io { what, source }
+}
+
+/// How a board's run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Exit {
+    /// The firmware exited through semihosting (or QEMU stopped by itself) with this code.
+    Code(i32),
+    /// The rig stopped QEMU.
+    Stopped,
+}
+
+/// A running QEMU instance. Dropping it stops QEMU and removes its run directory.
+pub struct QemuBoard {
+    name: String,
+    child: Child,
+    uarts: [Option<UnixStream>; 3],
+    logs: Receiver<LogLine>,
+    link_events: Receiver<FromBoard>,
+    started: Instant,
+    exit: Option<Exit>,
+    // Declared last: removed after QEMU is gone.
+    rundir: RunDir,
+}
+
+/// Start-up stderr lines of QEMU that mean nothing for a run.
+const QEMU_NOISE: &[&str] = &["Timer with period zero, disabling"];
+
+/// How long QEMU may take to connect its UART sockets.
+const CONNECT_TIMEOUT: Duration = Duration::from_secs(10);
+
+impl QemuBoard {
+    /// Boots `firmware` in a new QEMU instance.
+    pub fn spawn(firmware: Arc<Firmware>, config: &BoardConfig) -> Result<Self, QemuError> {
+        let qemu = match &config.qemu {
+            Some(path) => path.clone(),
+            None => which::which("qemu-system-arm").map_err(|_| QemuError::QemuMissing)?,
+        };
+        if !qemu.exists() {
+            return Err(QemuError::QemuMissing);
+        }
+        let rundir = RunDir::new(&config.name).map_err(io("creating the run directory"))?;
+        let mut listeners = Vec::new();
+        let mut args: Vec<String> = [
+            "-cpu", "cortex-m3", "-machine", "lm3s6965evb", "-display", "none", "-monitor",
+            "none", "-nodefaults", "-net", "none", "-semihosting-config", "enable=on,target=native", "-icount",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        args.push(config.timing.icount().to_string());
+        for uart in 0..3 {
+            let path = rundir.join(&format!("uart{uart}.sock"));
+            let listener = UnixListener::bind(&path).map_err(io(format!("binding {path:?}")))?;
+            listener
+                .set_nonblocking(true)
+                .map_err(io("configuring a UART socket"))?;
+            listeners.push(listener);
+            args.push("-chardev".into());
+            args.push(format!("socket,id=uart{uart},path={}", path.display()));
+            args.push("-serial".into());
+            args.push(format!("chardev:uart{uart}"));
+        }
+        args.push("-kernel".into());
+        args.push(firmware.path().display().to_string());
+
+        let mut command = Command::new(&qemu);
+        command
+            .args(&args)
+            .current_dir(rundir.path())
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        // SAFETY: prctl is async-signal-safe; QEMU then dies with the rig, even on SIGKILL.
+        unsafe {
+            command.pre_exec(|| {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+        let started = Instant::now();
+        let mut child = command
+            .spawn()
+            .map_err(io(format!("starting {}", qemu.display())))?;
+        tracing::debug!(board = %config.name, pid = child.id(), "QEMU started");
+
+        let mut uarts: [Option<UnixStream>; 3] = [None, None, None];
+        for (uart, listener) in listeners.iter().enumerate() {
+            match accept(listener, &mut child, uart) {
+                Ok(stream) => uarts[uart] = Some(stream),
+                Err(e) => {
+                    let _ = child.kill();
+                    let _ = child.wait();
+                    return Err(e);
+                }
+            }
+        }
+        let mut board = QemuBoard {
+            name: config.name.clone(),
+            child,
+            uarts,
+            logs: mpsc::channel().1,
+            link_events: mpsc::channel().1,
+            started,
+            exit: None,
+            rundir,
+        };
+        let link = board.uarts[Uart::Link as usize]
+            .take()
+            .expect("the link is connected");
+        let (link_tx, link_rx) = mpsc::channel();
+        board.link_events = link_rx;
+        let straps = config.straps;
+        link.set_nonblocking(false)
+            .map_err(io("configuring the I/O link socket"))?;
+        std::thread::Builder::new()
+            .name(format!("{}-link", config.name))
+            .spawn(move || serve_link(link, straps, link_tx))
+            .map_err(io("starting the I/O link thread"))?;
+
+        let (tx, rx) = mpsc::channel();
+        board.logs = rx;
+        let stdout = board.child.stdout.take().expect("stdout is piped");
+        let stderr = board.child.stderr.take().expect("stderr is piped");
+        let etx = tx.clone();
+        std::thread::Builder::new()
+            .name(format!("{}-defmt", config.name))
+            .spawn(move || defmt_log::pump(firmware, stdout, started, tx))
+            .map_err(io("starting the log thread"))?;
+        std::thread::Builder::new()
+            .name(format!("{}-stderr", config.name))
+            .spawn(move || pump_stderr(stderr, started, etx))
+            .map_err(io("starting the stderr thread"))?;
+        Ok(board)
+    }
+
+    /// Messages the board sent over the I/O link (its `Hello` first), as they arrive.
+    pub fn link_events(&self) -> &Receiver<FromBoard> {
+        &self.link_events
+    }
+
+    /// QEMU's process id.
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// The board's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The run directory holding the UART sockets.
+    pub fn run_dir(&self) -> &std::path::Path {
+        self.rundir.path()
+    }
+
+    /// When QEMU was started (log lines' `host_us` count from here).
+    pub fn started(&self) -> Instant {
+        self.started
+    }
+
+    /// Decoded log lines, as they arrive.
+    pub fn logs(&self) -> &Receiver<LogLine> {
+        &self.logs
+    }
+
+    /// Takes a UART's socket (blocking mode) for the caller to drive; `None` if already taken.
+    pub fn take_uart(&mut self, uart: Uart) -> Option<UnixStream> {
+        let stream = self.uarts[uart as usize].take()?;
+        stream.set_nonblocking(false).ok()?;
+        Some(stream)
+    }
+
+    /// Reads and discards what the board sends on each UART nobody took, so QEMU never
+    /// blocks on a full socket.
+    pub fn drain_untaken_uarts(&mut self) {
+        for (uart, slot) in self.uarts.iter_mut().enumerate() {
+            if let Some(mut stream) = slot.take() {
+                let _ = stream.set_nonblocking(false);
+                let name = format!("{}-uart{uart}", self.name);
+                let _ = std::thread::Builder::new().name(name).spawn(move || {
+                    let mut buf = [0u8; 256];
+                    while matches!(stream.read(&mut buf), Ok(n) if n > 0) {}
+                });
+            }
+        }
+    }
+
+    /// The exit, if QEMU has stopped.
+    pub fn try_exit(&mut self) -> Option<Exit> {
+        if self.exit.is_none() {
+            if let Ok(Some(status)) = self.child.try_wait() {
+                self.exit = Some(exit_of(status));
+            }
+        }
+        self.exit
+    }
+
+    /// Stops QEMU (SIGTERM, then SIGKILL after a second) unless it already stopped.
+    pub fn stop(&mut self) -> Exit {
+        if let Some(exit) = self.try_exit() {
+            return exit;
+        }
+        // SAFETY: plain kill(2) on our own child's pid.
+        unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM) };
+        let deadline = Instant::now() + Duration::from_secs(1);
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                self.exit = Some(Exit::Stopped);
+                return Exit::Stopped;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        self.exit = Some(Exit::Stopped);
+        Exit::Stopped
+    }
+}
+
+impl Drop for QemuBoard {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+fn exit_of(status: ExitStatus) -> Exit {
+    match status.code() {
+        Some(code) => Exit::Code(code),
+        None => Exit::Stopped,
+    }
+}
+
+/// Accepts QEMU's connection on one UART socket, watching for QEMU dying meanwhile.
+fn accept(listener: &UnixListener, child: &mut Child, uart: usize) -> Result<UnixStream, QemuError> {
+    let deadline = Instant::now() + CONNECT_TIMEOUT;
+    loop {
+        match listener.accept() {
+            Ok((stream, _)) => return Ok(stream),
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {}
+            Err(e) => return Err(io(format!("accepting UART{uart}"))(e)),
+        }
+        if let Ok(Some(status)) = child.try_wait() {
+            let mut stderr = String::new();
+            if let Some(mut err) = child.stderr.take() {
+                let _ = err.read_to_string(&mut stderr);
+            }
+            let stderr = stderr
+                .lines()
+                .filter(|l| !QEMU_NOISE.contains(&l.trim()))
+                .collect::<Vec<_>>()
+                .join("; ");
+            return Err(QemuError::ExitedEarly { status, stderr });
+        }
+        if Instant::now() > deadline {
+            return Err(QemuError::ConnectTimeout {
+                uart,
+                secs: CONNECT_TIMEOUT.as_secs(),
+            });
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// Plays the board's pins on the I/O link: answers each `Hello` (the board has just reset and
+/// configured its UART) with the straps, and forwards every message. Sending the straps only
+/// when asked matters: QEMU's PL011 drops its FIFO when the firmware configures the UART, so
+/// bytes sent before that would be lost.
+fn serve_link(mut link: UnixStream, straps: Straps, events: Sender<FromBoard>) {
+    let mut decoder = io_link::Decoder::<FromBoard>::new();
+    let mut buf = [0u8; 256];
+    loop {
+        let n = match link.read(&mut buf) {
+            Ok(0) | Err(_) => return,
+            Ok(n) => n,
+        };
+        for &byte in &buf[..n] {
+            match decoder.push(byte) {
+                Some(Ok(msg)) => {
+                    #[allow(irrefutable_let_patterns)] // more messages come with PWM
+                    if let FromBoard::Hello { kind } = &msg {
+                        tracing::debug!(?kind, ?straps, "board said hello: sending straps");
+                        let mut out = [0u8; io_link::MAX_FRAME];
+                        let frame = io_link::encode(&ToBoard::Straps(straps), &mut out)
+                            .expect("a Straps message fits MAX_FRAME");
+                        if link.write_all(frame).is_err() {
+                            return;
+                        }
+                    }
+                    let _ = events.send(msg);
+                }
+                Some(Err(e)) => tracing::warn!("I/O link: {e}"),
+                None => {}
+            }
+        }
+    }
+}
+
+/// Forwards QEMU's stderr lines (minus known noise) as `Qemu` log lines.
+pub(crate) fn pump_stderr(stderr: ChildStderr, started: Instant, out: Sender<LogLine>) {
+    use std::io::BufRead;
+    for line in std::io::BufReader::new(stderr).lines() {
+        let Ok(line) = line else { break };
+        let line = line.trim();
+        if line.is_empty() || QEMU_NOISE.contains(&line) {
+            continue;
+        }
+        let sent = out.send(LogLine {
+            host_us: started.elapsed().as_micros() as u64,
+            guest_us: None,
+            level: None,
+            message: line.to_string(),
+            module: None,
+            source: LineSource::Qemu,
+        });
+        if sent.is_err() {
+            break;
+        }
+    }
+}
