@@ -31,8 +31,8 @@ qemu board *args: firmware
 
 # The whole test suite: host tests of every crate, firmware builds for every chip, QEMU boots.
 test: firmware firmware-lpc
-    cargo nextest run --workspace --no-fail-fast
     cargo test --workspace --doc --quiet
+    cargo nextest run --workspace --no-fail-fast
 
 # Flash and RAM of each board image, against the budgets.
 sizes: firmware firmware-lpc

@@ -24,7 +24,10 @@ fn boot_line(elf: &str, straps: Straps) -> String {
     let alive = unsafe { libc_kill(pid as i32, 0) } == 0;
     assert!(!alive, "QEMU pid {pid} still running");
     let line = line.unwrap_or_else(|| panic!("no boot line from {elf}; saw {seen:#?}"));
-    assert!(line.guest_us.is_some(), "boot line has a timestamp: {line:?}");
+    assert!(
+        line.guest_us.is_some(),
+        "boot line has a timestamp: {line:?}"
+    );
     line.message
 }
 

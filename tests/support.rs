@@ -14,7 +14,9 @@ pub fn repo_root() -> PathBuf {
 /// The QEMU image of board `name` (`ia`, `mf`, `power`), loaded and checked. Panics with
 /// the fix when it has not been built.
 pub fn firmware(name: &str) -> Arc<Firmware> {
-    let path = repo_root().join("firmware/target/thumbv7m-none-eabi/release").join(name);
+    let path = repo_root()
+        .join("firmware/target/thumbv7m-none-eabi/release")
+        .join(name);
     match Firmware::load(&path) {
         Ok(fw) => Arc::new(fw),
         Err(e) => panic!("{e}\n(the suites need the QEMU images: run `just firmware` first)"),

@@ -62,6 +62,9 @@ macro_rules! device_table {
         #[repr(u16)]
         pub enum Interrupt { $($done)* }
 
+        /// RTIC looks interrupts up under this name (as in svd2rust PACs).
+        pub use self::Interrupt as interrupt;
+
         unsafe impl cortex_m::interrupt::InterruptNumber for Interrupt {
             #[inline(always)]
             fn number(self) -> u16 {

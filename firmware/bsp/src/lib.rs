@@ -39,7 +39,7 @@ mod lpc1347;
 #[cfg(feature = "lpc1347")]
 pub use lpc1347::*;
 
-pub use io_link::{BoardKind, Straps};
+pub use io_link::{BoardKind, FromBoard, Straps, PWM_CHANNELS};
 
 defmt::timestamp!("{=u64:us}", time::now_us());
 

@@ -17,7 +17,10 @@ static US_PER_CYCLE_Q32: AtomicU32 = AtomicU32::new(0);
 /// Starts the time base from the core clock frequency. Called once by the chip's `init`.
 pub(crate) fn start(mut syst: SYST, core_clock_hz: u32) {
     let reload = core_clock_hz / 1000 - 1;
-    US_PER_CYCLE_Q32.store(((1000u64 << 32) / u64::from(reload + 1)) as u32, Ordering::Relaxed);
+    US_PER_CYCLE_Q32.store(
+        ((1000u64 << 32) / u64::from(reload + 1)) as u32,
+        Ordering::Relaxed,
+    );
     RELOAD.store(reload, Ordering::Relaxed);
     syst.set_clock_source(SystClkSource::Core);
     syst.set_reload(reload);

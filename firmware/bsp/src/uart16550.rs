@@ -33,7 +33,11 @@ pub(crate) struct Divisor {
 impl Divisor {
     /// Searches the fractional divider table for the closest setting.
     pub(crate) fn for_baud(pclk_hz: u32, baud: u32) -> Self {
-        let mut best = Divisor { divisor: 1, divaddval: 0, mulval: 1 };
+        let mut best = Divisor {
+            divisor: 1,
+            divaddval: 0,
+            mulval: 1,
+        };
         let mut best_err = u64::MAX;
         for mulval in 1u8..=15 {
             for divaddval in 0u8..mulval {
@@ -45,7 +49,11 @@ impl Divisor {
                 let err = actual.abs_diff(u64::from(baud));
                 if err < best_err {
                     best_err = err;
-                    best = Divisor { divisor: divisor as u16, divaddval, mulval };
+                    best = Divisor {
+                        divisor: divisor as u16,
+                        divaddval,
+                        mulval,
+                    };
                 }
             }
         }

@@ -6,8 +6,10 @@ use clap::{Parser, Subcommand};
 mod demo;
 mod firmware_dir;
 mod qemu_cmd;
+mod run_cmd;
 mod size;
 mod stop;
+mod tap;
 
 /// The robot's hardware-in-the-loop rig.
 #[derive(Parser)]
@@ -24,6 +26,10 @@ enum Command {
     Qemu(qemu_cmd::QemuArgs),
     /// Boot the IA, an MF and the power board side by side and show their logs.
     Demo(demo::DemoArgs),
+    /// Run a scenario spec (QEMU boards, emulated boards, plant) and check its expectations.
+    Run(run_cmd::RunArgs),
+    /// Print the live decoded bus of a running scenario (from another terminal).
+    Tap(tap::TapArgs),
     /// Flash and static RAM of board images against their budgets.
     Size(size::SizeArgs),
 }
@@ -41,6 +47,8 @@ fn main() -> ExitCode {
         Command::Qemu(args) => qemu_cmd::run(args),
         Command::Demo(args) => demo::run(args),
         Command::Size(args) => size::run(args),
+        Command::Run(args) => run_cmd::run(args),
+        Command::Tap(args) => tap::run(args),
     };
     match result {
         Ok(code) => code,

@@ -4,7 +4,9 @@ use std::process::ExitCode;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use rig_qemu::{BoardConfig, Drift, Exit, Firmware, LineSource, LogLine, QemuBoard, Straps, Timing};
+use rig_qemu::{
+    BoardConfig, Drift, Exit, Firmware, LineSource, LogLine, QemuBoard, Straps, Timing,
+};
 
 use crate::stop::StopFlag;
 
@@ -54,7 +56,9 @@ pub fn run(args: QemuArgs) -> Result<ExitCode, String> {
         args.elf.display(),
         config.timing.icount()
     );
-    let deadline = args.seconds.map(|s| Instant::now() + Duration::from_secs_f64(s));
+    let deadline = args
+        .seconds
+        .map(|s| Instant::now() + Duration::from_secs_f64(s));
     let mut first: Option<LogLine> = None;
     let mut last: Option<LogLine> = None;
     let exit = loop {
@@ -85,7 +89,11 @@ pub fn run(args: QemuArgs) -> Result<ExitCode, String> {
             first.host_us as f64 / 1e3
         );
     }
-    if let Some(drift) = first.as_ref().zip(last.as_ref()).and_then(|(f, l)| Drift::between(f, l)) {
+    if let Some(drift) = first
+        .as_ref()
+        .zip(last.as_ref())
+        .and_then(|(f, l)| Drift::between(f, l))
+    {
         eprintln!("rig: {drift}");
     }
     Ok(match exit {

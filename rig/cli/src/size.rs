@@ -23,14 +23,20 @@ fn budget(name: &str) -> (u64, u64) {
 
 pub fn run(args: SizeArgs) -> Result<ExitCode, String> {
     let mut ok = true;
-    println!("{:<40} {:>9} {:>9} {:>9} {:>9}", "image", "flash", "budget", "ram", "budget");
+    println!(
+        "{:<40} {:>9} {:>9} {:>9} {:>9}",
+        "image", "flash", "budget", "ram", "budget"
+    );
     for path in &args.elves {
-        let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let bytes =
+            std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         let elf = object::File::parse(&*bytes)
             .map_err(|e| format!("{} is not an ELF: {e}", path.display()))?;
         let (mut flash, mut ram) = (0u64, 0u64);
         for section in elf.sections() {
-            let SectionFlags::Elf { sh_flags } = section.flags() else { continue };
+            let SectionFlags::Elf { sh_flags } = section.flags() else {
+                continue;
+            };
             if sh_flags & u64::from(object::elf::SHF_ALLOC) == 0 {
                 continue;
             }
@@ -44,7 +50,9 @@ pub fn run(args: SizeArgs) -> Result<ExitCode, String> {
                 flash += section.size();
             }
         }
-        let name = path.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned());
+        let name = path
+            .file_name()
+            .map_or(String::new(), |n| n.to_string_lossy().into_owned());
         let (flash_max, ram_max) = budget(&name);
         let fits = flash <= flash_max && ram <= ram_max;
         ok &= fits;
@@ -58,5 +66,9 @@ pub fn run(args: SizeArgs) -> Result<ExitCode, String> {
             if fits { "ok" } else { "OVER BUDGET" }
         );
     }
-    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+    Ok(if ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }

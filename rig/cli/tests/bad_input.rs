@@ -22,14 +22,22 @@ fn assert_one_clear_line(code: i32, stderr: &str, cause: &str, fix: &str) {
     assert_ne!(code, 0, "must fail: {stderr}");
     assert_eq!(stderr.lines().count(), 1, "one line, got: {stderr}");
     assert!(stderr.starts_with("rig: error: "), "{stderr}");
-    assert!(stderr.contains(cause), "names the cause {cause:?}: {stderr}");
+    assert!(
+        stderr.contains(cause),
+        "names the cause {cause:?}: {stderr}"
+    );
     assert!(stderr.contains(fix), "names the fix {fix:?}: {stderr}");
 }
 
 #[test]
 fn missing_file() {
     let (code, err) = qemu(Path::new("/nonexistent/mf"));
-    assert_one_clear_line(code, &err, "cannot read firmware /nonexistent/mf", "just firmware");
+    assert_one_clear_line(
+        code,
+        &err,
+        "cannot read firmware /nonexistent/mf",
+        "just firmware",
+    );
 }
 
 #[test]
@@ -71,11 +79,19 @@ fn elf_without_defmt_section() {
 fn qemu_missing() {
     let elf = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../firmware/target/thumbv7m-none-eabi/release/mf");
-    assert!(elf.exists(), "needs the QEMU images: run `just firmware` first");
+    assert!(
+        elf.exists(),
+        "needs the QEMU images: run `just firmware` first"
+    );
     let empty = tempfile::tempdir().unwrap();
     let (code, err) = rig(
         &["qemu".as_ref(), elf.as_os_str()],
         Some(empty.path().to_str().unwrap()),
     );
-    assert_one_clear_line(code, &err, "qemu-system-arm not found", "apt-get install qemu-system-arm");
+    assert_one_clear_line(
+        code,
+        &err,
+        "qemu-system-arm not found",
+        "apt-get install qemu-system-arm",
+    );
 }

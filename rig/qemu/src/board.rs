@@ -151,8 +151,20 @@ impl QemuBoard {
         let rundir = RunDir::new(&config.name).map_err(io("creating the run directory"))?;
         let mut listeners = Vec::new();
         let mut args: Vec<String> = [
-            "-cpu", "cortex-m3", "-machine", "lm3s6965evb", "-display", "none", "-monitor",
-            "none", "-nodefaults", "-net", "none", "-semihosting-config", "enable=on,target=native", "-icount",
+            "-cpu",
+            "cortex-m3",
+            "-machine",
+            "lm3s6965evb",
+            "-display",
+            "none",
+            "-monitor",
+            "none",
+            "-nodefaults",
+            "-net",
+            "none",
+            "-semihosting-config",
+            "enable=on,target=native",
+            "-icount",
         ]
         .iter()
         .map(|s| s.to_string())
@@ -343,7 +355,11 @@ fn exit_of(status: ExitStatus) -> Exit {
 }
 
 /// Accepts QEMU's connection on one UART socket, watching for QEMU dying meanwhile.
-fn accept(listener: &UnixListener, child: &mut Child, uart: usize) -> Result<UnixStream, QemuError> {
+fn accept(
+    listener: &UnixListener,
+    child: &mut Child,
+    uart: usize,
+) -> Result<UnixStream, QemuError> {
     let deadline = Instant::now() + CONNECT_TIMEOUT;
     loop {
         match listener.accept() {
@@ -388,7 +404,6 @@ fn serve_link(mut link: UnixStream, straps: Straps, events: Sender<FromBoard>) {
         for &byte in &buf[..n] {
             match decoder.push(byte) {
                 Some(Ok(msg)) => {
-                    #[allow(irrefutable_let_patterns)] // more messages come with PWM
                     if let FromBoard::Hello { kind } = &msg {
                         tracing::debug!(?kind, ?straps, "board said hello: sending straps");
                         let mut out = [0u8; io_link::MAX_FRAME];

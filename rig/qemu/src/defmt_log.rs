@@ -287,7 +287,10 @@ fn other(host_us: u64, source: LineSource, message: &str) -> LogLine {
 /// Printable text, one line per `\n`, or `None` if `bytes` is not text.
 fn text_lines(bytes: &[u8], host_us: u64) -> Option<Vec<LogLine>> {
     let text = std::str::from_utf8(bytes).ok()?;
-    if text.chars().any(|c| c.is_control() && c != '\n' && c != '\r' && c != '\t') {
+    if text
+        .chars()
+        .any(|c| c.is_control() && c != '\n' && c != '\r' && c != '\t')
+    {
         return None;
     }
     Some(

@@ -9,7 +9,9 @@ use object::Object;
 #[non_exhaustive]
 pub enum FirmwareError {
     /// The file does not exist or cannot be read.
-    #[error("cannot read firmware {path}: {source} (build it with `just firmware`, or check the path)")]
+    #[error(
+        "cannot read firmware {path}: {source} (build it with `just firmware`, or check the path)"
+    )]
     Unreadable {
         /// The path given.
         path: PathBuf,
@@ -55,7 +57,9 @@ pub struct Firmware {
 
 impl std::fmt::Debug for Firmware {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Firmware").field("path", &self.path).finish_non_exhaustive()
+        f.debug_struct("Firmware")
+            .field("path", &self.path)
+            .finish_non_exhaustive()
     }
 }
 
@@ -70,9 +74,8 @@ impl Firmware {
         if !bytes.starts_with(b"\x7fELF") {
             return Err(FirmwareError::NotElf { path });
         }
-        let elf = object::File::parse(&*bytes).map_err(|_| FirmwareError::NotElf {
-            path: path.clone(),
-        })?;
+        let elf = object::File::parse(&*bytes)
+            .map_err(|_| FirmwareError::NotElf { path: path.clone() })?;
         if elf.architecture() != object::Architecture::Arm {
             return Err(FirmwareError::WrongArch {
                 path,
@@ -89,7 +92,9 @@ impl Firmware {
         let table = Table::parse(&bytes)
             .map_err(|e| bad(e.to_string()))?
             .ok_or_else(|| FirmwareError::NoDefmt { path: path.clone() })?;
-        let locations = table.get_locations(&bytes).map_err(|e| bad(e.to_string()))?;
+        let locations = table
+            .get_locations(&bytes)
+            .map_err(|e| bad(e.to_string()))?;
         // QEMU runs in the run directory: give it an absolute path.
         let path = std::fs::canonicalize(&path).unwrap_or(path);
         Ok(Firmware {

@@ -13,5 +13,5 @@ mod rundir;
 pub use board::{BoardConfig, Exit, QemuBoard, QemuError, Timing, Uart};
 pub use defmt_log::{Drift, LineSource, LogLevel, LogLine};
 pub use firmware::{Firmware, FirmwareError};
-pub use io_link::{BoardKind, Straps};
+pub use io_link::{BoardKind, FromBoard, Straps};
 pub use rundir::RunDir;

@@ -5,7 +5,8 @@
 //! - UART1 (P0.15 TXD1, P0.16 RXD1): the RS485 bus, with the transceiver's DE on RTS1
 //!   (P0.22) driven by the UART's hardware RS485 direction control;
 //! - UART3 (P0.0 TXD3, P0.1 RXD3): the auxiliary port (AX-12 bus on MF, XBee on IA);
-//! - P2.0..P2.3: the four address switches, closed = low, internal pull-ups on.
+//! - P0.4..P0.7: the four address switches, closed = low, internal pull-ups on;
+//! - P2.0..P2.5: PWM1.1..PWM1.6, the six hobby-servo outputs (20 ms period).
 //!
 //! Logs go over RTT (defmt-rtt) to the debug probe.
 use crate::uart16550::{Divisor, Uart16550};
@@ -43,8 +44,10 @@ const SCS: usize = SC + 0x1A0;
 const PCONP: usize = SC + 0x0C4;
 const PINSEL0: usize = 0x4002_C000;
 const PINSEL1: usize = 0x4002_C004;
-const FIO2DIR: usize = 0x2009_C040;
-const FIO2PIN: usize = 0x2009_C054;
+const FIO0DIR: usize = 0x2009_C000;
+const FIO0PIN: usize = 0x2009_C014;
+const PINSEL4: usize = 0x4002_C010;
+const PWM1: usize = 0x4001_8000;
 const UART1_BASE: usize = 0x4001_0000;
 const UART3_BASE: usize = 0x4009_C000;
 const U1RS485CTRL: usize = UART1_BASE + 0x4C;
@@ -100,12 +103,16 @@ pub fn init(syst: cortex_m::peripheral::SYST, bus_baud: u32, aux_baud: u32) -> B
     clock_init();
     crate::time::start(syst, CORE_CLOCK_HZ);
     modify(PCONP, |v| v | (1 << 4) | (1 << 25)); // power UART1 and UART3
-    // P0.0 TXD3, P0.1 RXD3 (function 2); P0.15 TXD1 (function 1).
-    modify(PINSEL0, |v| (v & !(0b1111 | (0b11 << 30))) | 0b1010 | (0b01 << 30));
+                                                 // P0.0 TXD3, P0.1 RXD3 (function 2); P0.15 TXD1 (function 1).
+    modify(PINSEL0, |v| {
+        (v & !(0b1111 | (0b11 << 30))) | 0b1010 | (0b01 << 30)
+    });
     // P0.16 RXD1 (function 1); P0.22 RTS1 (function 1) for the transceiver's DE.
-    modify(PINSEL1, |v| (v & !(0b11 | (0b11 << 12))) | 0b01 | (0b01 << 12));
-    modify(FIO2DIR, |v| v & !0xF); // address switches are inputs
-    // SAFETY: clocks and pins of UART1 and UART3 are enabled above; each is taken once.
+    modify(PINSEL1, |v| {
+        (v & !(0b11 | (0b11 << 12))) | 0b01 | (0b01 << 12)
+    });
+    modify(FIO0DIR, |v| v & !0xF0); // address switches are inputs
+                                    // SAFETY: clocks and pins of UART1 and UART3 are enabled above; each is taken once.
     let board = unsafe {
         Board {
             bus: Uart16550::new(UART1_BASE, Divisor::for_baud(PCLK_HZ, bus_baud)),
@@ -118,12 +125,48 @@ pub fn init(syst: cortex_m::peripheral::SYST, bus_baud: u32, aux_baud: u32) -> B
 }
 
 impl Board {
-    /// Reads the four address switches (closed = low) on P2.0..P2.3.
+    /// Reads the four address switches (closed = low) on P0.4..P0.7.
     pub fn read_straps(&mut self, _kind: BoardKind) -> Straps {
         Straps {
-            address_switches: (!read(FIO2PIN) & 0xF) as u8,
+            address_switches: ((!read(FIO0PIN) >> 4) & 0xF) as u8,
             jumpers: 0,
         }
+    }
+}
+
+impl Board {
+    /// Splits the board into bus UART, aux UART and the PWM outputs.
+    pub fn into_parts(self) -> (Uart, Uart, Pwm) {
+        (self.bus, self.aux, Pwm::new())
+    }
+}
+
+/// PWM1: six single-edge outputs sharing one 20 ms period, counting in 0.1 µs.
+pub struct Pwm {
+    _private: (),
+}
+
+impl Pwm {
+    fn new() -> Self {
+        modify(PCONP, |v| v | (1 << 6)); // power PWM1
+        modify(PINSEL4, |v| (v & !0xFFF) | 0x555); // P2.0..P2.5: PWM1.1..PWM1.6
+        write(PWM1 + 0x0C, (PCLK_HZ / 10_000_000) - 1); // PR: 10 MHz timer clock
+        write(PWM1 + 0x18, 200_000); // MR0: 20 ms period
+        write(PWM1 + 0x14, 1 << 1); // MCR: reset on MR0
+        write(PWM1 + 0x4C, 0x3F << 9); // PCR: enable PWM1.1..6 outputs, single edge
+        write(PWM1 + 0x50, 1); // LER: latch MR0
+        write(PWM1 + 0x04, (1 << 0) | (1 << 3)); // TCR: counter and PWM enable
+        Pwm { _private: () }
+    }
+
+    /// Sets all six pulse widths (0.1 µs units = timer ticks, 0 = off); they take effect at
+    /// the next period.
+    pub fn set_all(&mut self, pulses: &[u16; io_link::PWM_CHANNELS]) {
+        const MR: [usize; 6] = [0x1C, 0x20, 0x24, 0x40, 0x44, 0x48];
+        for (offset, &pulse) in MR.iter().zip(pulses) {
+            write(PWM1 + offset, u32::from(pulse));
+        }
+        write(PWM1 + 0x50, 0x7E); // LER: latch MR1..MR6
     }
 }
 

@@ -86,6 +86,31 @@ impl Board {
     }
 }
 
+/// The six hobby-servo PWM outputs. QEMU models none, so they travel to the rig over the
+/// I/O link as `FromBoard::Pwm`.
+pub struct Pwm {
+    link: Uart,
+}
+
+impl Pwm {
+    /// Sets all six pulse widths (0.1 µs units, 0 = off).
+    pub fn set_all(&mut self, pulses: &[u16; io_link::PWM_CHANNELS]) {
+        let mut buf = [0u8; io_link::MAX_FRAME];
+        if let Ok(frame) = io_link::encode(&FromBoard::Pwm { pulses: *pulses }, &mut buf) {
+            for &b in frame {
+                self.link.write_byte(b);
+            }
+        }
+    }
+}
+
+impl Board {
+    /// Splits the board (after `read_straps`) into bus UART, aux UART and PWM outputs.
+    pub fn into_parts(self) -> (Uart, Uart, Pwm) {
+        (self.bus, self.aux, Pwm { link: self.link })
+    }
+}
+
 /// Ends the run: QEMU exits with status 0 on `success`, 1 otherwise.
 pub fn exit(success: bool) -> ! {
     semihosting::process::exit(if success { 0 } else { 1 })

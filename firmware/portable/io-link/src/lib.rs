@@ -79,7 +79,16 @@ pub enum FromBoard {
         /// Which board this image is.
         kind: BoardKind,
     },
+    /// The six hobby-servo PWM outputs changed (MF boards). Pulse widths in units of 0.1 µs,
+    /// 0 = output off; sent whenever one changes, at most once per board tick (1 ms).
+    Pwm {
+        /// Pulse width of channels 0..=5.
+        pulses: [u16; PWM_CHANNELS],
+    },
 }
+
+/// Number of hobby-servo PWM outputs of an MF board (the LPC1769's PWM1 has six).
+pub const PWM_CHANNELS: usize = 6;
 
 /// Why a frame could not be encoded or decoded.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -158,13 +167,18 @@ mod tests {
         let mut buf = [0u8; MAX_FRAME];
         let frame = encode(msg, &mut buf).expect("fits");
         assert_eq!(frame.last(), Some(&0), "frames end with the COBS delimiter");
-        assert!(!frame[..frame.len() - 1].contains(&0), "no delimiter inside");
+        assert!(
+            !frame[..frame.len() - 1].contains(&0),
+            "no delimiter inside"
+        );
         let mut dec = Decoder::<T>::new();
         let (last, body) = frame.split_last().unwrap();
         for &b in body {
             assert!(dec.push(b).is_none(), "no message before the delimiter");
         }
-        dec.push(*last).expect("a message at the delimiter").expect("decodes")
+        dec.push(*last)
+            .expect("a message at the delimiter")
+            .expect("decodes")
     }
 
     proptest! {
@@ -189,6 +203,14 @@ mod tests {
                 if let Some(r) = dec.push(b) { got = Some(r); }
             }
             prop_assert_eq!(got, Some(Ok(msg)));
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn pwm_round_trip(pulses: [u16; PWM_CHANNELS]) {
+            let msg = FromBoard::Pwm { pulses };
+            prop_assert_eq!(round_trip(&msg), msg);
         }
     }
 
@@ -222,7 +244,10 @@ mod tests {
     #[test]
     fn small_buffer_is_an_error() {
         let mut buf = [0u8; 2];
-        let msg = ToBoard::Straps(Straps { address_switches: 15, jumpers: 255 });
+        let msg = ToBoard::Straps(Straps {
+            address_switches: 15,
+            jumpers: 255,
+        });
         assert_eq!(encode(&msg, &mut buf), Err(LinkError::BufferTooSmall));
     }
 }

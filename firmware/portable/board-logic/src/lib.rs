@@ -1,0 +1,100 @@
+//! # Board behaviour as portable state machines
+//!
+//! The behaviour of the robot's boards, written once behind small traits so that the **same
+//! code** runs in the RTIC firmware (QEMU and LPC1769) and natively in the hardware-in-the-loop
+//! rig. `no_std`, allocation-free (`heapless`), panic-free on any input.
+//!
+//! ## Multi-function board ([`mf`])
+//!
+//! [`mf::MfBoard`] is driven by three entry points:
+//!
+//! - [`on_bus_byte`](mf::MfBoard::on_bus_byte) from the RS485 RX interrupt, one byte at a time,
+//!   and [`on_bus_idle`](mf::MfBoard::on_bus_idle) when the line has been silent for the idle
+//!   timeout. They return a [`BusOutput`](mf::BusOutput): the bytes to send **now** (if the
+//!   byte completed a question to this board) and `question_end` (a valid frame addressed to
+//!   this board itself just ended: log `rx_end` now and `tx_start` when the answer starts). This
+//!   path only decodes, filters, updates targets and encodes the answer: no AX-12 or PWM I/O.
+//! - [`poll`](mf::MfBoard::poll) every ~1 ms from a timer task: PWM ramps (through
+//!   [`ServoPwm`](mf::ServoPwm)) and the AX-12 sequencer (through [`Ax12Port`](mf::Ax12Port)).
+//!
+//! ### Product rules (decisions)
+//!
+//! **Bus slave.**
+//! - Frames whose destination is neither this board nor broadcast are ignored; so are valid
+//!   frames not sent by the IA (only the IA gives orders). Broken frames (CRC, truncation,
+//!   address, unknown instruction, malformed payload) are discarded silently and counted per
+//!   kind in [`MfStats`](mf::MfStats); they are never answered.
+//! - Broadcast orders are never answered.
+//! - `Poll` addressed to this board: answered at once with up to `budget` queued reports, oldest
+//!   first, each a frame to the IA, back to back in one buffer, followed by `NothingToSend` if
+//!   the queue emptied before the budget was used (an empty queue answers `NothingToSend`
+//!   alone). A budget of 0 counts as 1, above `MAX_POLL_BUDGET` as `MAX_POLL_BUDGET`. Reports
+//!   are removed when sent (there is no acknowledgement: a corrupted answer loses them). The
+//!   whole answer is at most `MAX_FRAME` (128) bytes: reports that do not fit stay queued for
+//!   the next poll (8 `ServoStatus` + `NothingToSend` = 112 bytes always fit).
+//! - The report queue holds 16 reports; when full, new reports are dropped and counted
+//!   (`reports_dropped`).
+//! - `MoveServos` addressed to this board is answered at once with `Ack`, or `Nack` (see below);
+//!   any other IA→MF order addressed to this board is answered `Nack NotSupported` (this crate
+//!   implements the servo part of the MF board only).
+//!
+//! **MoveServos** (the seed's `Deplacement_Servo`).
+//! - Only entries with `id / 10 ==` this board's address are used; all servos of one message
+//!   arrive together `time_ms` after the end of the frame.
+//! - An entry for a servo the [`MfConfig`](mf::MfConfig) says is not fitted, or with a value out
+//!   of range (PWM destination outside `pwm_min..=pwm_max`, default 5000..=25000; AX-12
+//!   destination or torque above 1023), is **not executed**; the other entries are. The refusal
+//!   is reported as `Nack { instruction: MoveServos, error }` (`InvalidServo` takes precedence
+//!   over `OutOfRange`): answered at once for a unicast order, queued for the next `Poll` for a
+//!   broadcast one. (The protocol has no per-servo "not fitted" fault; see the report.)
+//! - **A new move of a servo replaces the previous one**: a PWM ramp restarts from the pulse
+//!   interpolated at the new frame's arrival, toward the new destination, over the new time;
+//!   an AX-12 re-reads its present position and gets a new WRITE (an in-flight transaction of
+//!   the old move completes first). Servos not named in the new message keep their move.
+//!
+//! **PWM servos** (local 0-5 = output channel).
+//! - Destination = pulse width in 0.1 µs (the seed's 12546 = 1254.6 µs). Torque is ignored.
+//! - Linear ramp from the current pulse to the destination between the frame's arrival `t0` and
+//!   `t0 + time_ms`, evaluated at every `poll`; `set_pulse` is called only when the value
+//!   changes. An output stays off until its first move; the first ramp starts from
+//!   `pwm_start_pulse` (default 15000 = 1.5 ms, centre), as the servo's position is unknown.
+//!   `time_ms = 0` jumps at the next poll.
+//!
+//! **AX-12** (local 6-9 = Dynamixel ID), sequenced from `poll` by a non-blocking state machine
+//! (one transaction in flight on the half-duplex bus, never a busy wait):
+//! 1. READ Present Position (address 36, 2 bytes) of every AX-12 of the message, one after the
+//!    other;
+//! 2. then, back to back, one WRITE at Goal Position (address 30) per servo: `[goal u16, moving
+//!    speed u16, torque limit u16]` (6 bytes, little-endian); **torque 0 means "leave the torque
+//!    limit as it is"**: WRITE 4 bytes `[goal, speed]`. The moving speed is
+//!    [`dynamixel::moving_speed_for`] (the seed's `AX12_Calculate_speed`, rounded up, never
+//!    0 = "no speed control") of the distance from the position read to the goal and the time
+//!    **remaining** until the message's deadline at the moment the WRITE is built (so the
+//!    time spent sequencing is not added to the move).
+//! 3. Every status packet is checked: ID, checksum, length, error bits. A timeout
+//!    (`ax12_status_timeout_us`, default 3 ms, measured from the send, detected at the next
+//!    `poll`), a bad checksum, a malformed packet, a wrong ID or the servo's own CHECKSUM error
+//!    bit cause a retry of the same packet (`ax12_retries`, default 2, i.e. 3 attempts); after
+//!    the last one a `ServoStatus { servo: global id, fault, device_error, position: last known
+//!    }` is queued for the IA (`NoResponse`, `BadChecksum` or `BadPacket`). Other error bits
+//!    (voltage, angle, overheating, range, overload, instruction) are not retried: a
+//!    `DeviceError` report with the bits is queued at once and the move of that servo is
+//!    abandoned. After a failure the next success queues `ServoStatus { fault: Ok }`
+//!    (recovery).
+//! 4. Status return level 2 (the AX-12 default: every instruction is answered) is assumed.
+//!    Bytes received while no answer is expected are discarded and counted. The port must not
+//!    return the board's own echo.
+//!
+//! Each `poll` runs the sequencer until it has to wait for the servo, so a transaction costs
+//! one servo answer plus at most one poll period: with a 1 ms poll four AX-12s are written
+//! within about 4 ms of each other (the budget is 20 ms).
+#![no_std]
+#![warn(missing_docs)]
+
+#[cfg(test)]
+extern crate std;
+
+pub mod mf;
+
+#[cfg(test)]
+mod tests;

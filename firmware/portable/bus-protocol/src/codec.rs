@@ -1,0 +1,246 @@
+//! The typed layer: [`Frame`] (addresses + [`Message`]) and the streaming [`Decoder`].
+
+use core::fmt;
+
+use crate::address::Address;
+use crate::frame::{
+    seal, DecodeError, FrameDecoder, RawFrame, Span, Stats, HEADER_LEN, MAX_FRAME, SYNC0,
+};
+use crate::instructions::{Instruction, Message};
+use crate::wire::EncodeError;
+
+/// A decoded (or to-be-encoded) frame.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Frame {
+    /// Destination (a board or [`Address::BROADCAST`]).
+    pub dst: Address,
+    /// Source (never broadcast).
+    pub src: Address,
+    /// The message.
+    pub message: Message,
+}
+
+impl Frame {
+    /// A frame from `src` to `dst`.
+    pub fn new(src: Address, dst: Address, message: impl Into<Message>) -> Frame {
+        Frame {
+            dst,
+            src,
+            message: message.into(),
+        }
+    }
+
+    /// Encodes the frame into `out` (at most [`MAX_FRAME`] bytes are needed) and returns its
+    /// length.
+    pub fn encode(&self, out: &mut [u8]) -> Result<usize, EncodeError> {
+        encode(self.src, self.dst, &self.message, out)
+    }
+
+    /// Encodes into a fresh buffer.
+    pub fn to_bytes(&self) -> Result<heapless::Vec<u8, MAX_FRAME>, EncodeError> {
+        let mut buf = [0u8; MAX_FRAME];
+        let n = self.encode(&mut buf)?;
+        Ok(heapless::Vec::from_slice(buf.get(..n).unwrap_or(&[])).unwrap_or_default())
+    }
+
+    /// Types a raw frame: validates addresses, instruction and payload.
+    pub fn from_raw(raw: &RawFrame) -> Result<Frame, DecodeError> {
+        let dst = Address::new(raw.header.dst).map_err(|_| DecodeError::InvalidAddress {
+            field: "destination",
+            value: raw.header.dst,
+        })?;
+        let src = match Address::new(raw.header.src) {
+            Ok(a) if !a.is_broadcast() => a,
+            _ => {
+                return Err(DecodeError::InvalidAddress {
+                    field: "source",
+                    value: raw.header.src,
+                })
+            }
+        };
+        let instruction = Instruction::from_code(raw.header.instruction).ok_or(
+            DecodeError::UnknownInstruction {
+                code: raw.header.instruction,
+            },
+        )?;
+        let message = Message::decode_payload(instruction, &raw.payload)
+            .map_err(|error| DecodeError::Malformed { instruction, error })?;
+        Ok(Frame { dst, src, message })
+    }
+
+    /// Decodes exactly one complete frame from `bytes` (no trailing bytes allowed).
+    pub fn decode(bytes: &[u8]) -> Result<Frame, DecodeError> {
+        let mut dec = Decoder::new();
+        let mut result = None;
+        for &b in bytes {
+            if let Some(r) = dec.push(b) {
+                result = Some(r);
+                break;
+            }
+        }
+        match result {
+            Some(r) => {
+                let f = r?;
+                if dec.raw().last_span().len != bytes.len() {
+                    return Err(DecodeError::Truncated {
+                        expected: Some(dec.raw().last_span().len),
+                        got: bytes.len(),
+                    });
+                }
+                Ok(f)
+            }
+            None => Err(dec
+                .idle()
+                .and_then(Result::err)
+                .unwrap_or(DecodeError::Truncated {
+                    expected: None,
+                    got: bytes.len(),
+                })),
+        }
+    }
+}
+
+impl fmt::Display for Frame {
+    /// `IA→ALL MoveServos 1000ms [12→12546 τ0, ...]`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}→{} {}", self.src, self.dst, self.message)
+    }
+}
+
+#[cfg(feature = "defmt")]
+impl defmt::Format for Frame {
+    fn format(&self, f: defmt::Formatter) {
+        defmt::write!(f, "{}", defmt::Display2Format(self))
+    }
+}
+
+/// Encodes `message` from `src` to `dst` into `out`; returns the frame length.
+pub fn encode(
+    src: Address,
+    dst: Address,
+    message: &Message,
+    out: &mut [u8],
+) -> Result<usize, EncodeError> {
+    let available = out.len();
+    let too_small = EncodeError::BufferTooSmall {
+        needed: crate::frame::OVERHEAD,
+        available,
+    };
+    let (head, body) = if out.len() >= HEADER_LEN {
+        out.split_at_mut(HEADER_LEN)
+    } else {
+        return Err(too_small);
+    };
+    head.copy_from_slice(&[
+        SYNC0,
+        crate::frame::sync1(crate::frame::VERSION),
+        dst.raw(),
+        src.raw(),
+        message.instruction().code(),
+        0,
+    ]);
+    let len = match message.encode_payload(body) {
+        Ok(len) => len,
+        Err(EncodeError::BufferTooSmall { .. }) => {
+            // Report the full frame size the caller needs.
+            let mut scratch = [0u8; crate::MAX_PAYLOAD];
+            let len = message.encode_payload(&mut scratch)?;
+            return Err(EncodeError::BufferTooSmall {
+                needed: len + crate::frame::OVERHEAD,
+                available,
+            });
+        }
+        Err(e) => return Err(e),
+    };
+    seal(out, len)
+}
+
+/// Streaming typed decoder: a [`FrameDecoder`] followed by [`Frame::from_raw`].
+///
+/// ```
+/// use bus_protocol::{Address, Decoder, Frame, Message, Stop};
+/// let mut buf = [0u8; bus_protocol::MAX_FRAME];
+/// let n = Frame::new(Address::IA, Address::BROADCAST, Stop {}).encode(&mut buf).unwrap();
+/// let mut dec = Decoder::new();
+/// let mut got = None;
+/// for &b in &buf[..n] {
+///     if let Some(r) = dec.push(b) {
+///         got = Some(r.unwrap());
+///     }
+/// }
+/// assert_eq!(got.unwrap().message, Message::Stop(Stop {}));
+/// ```
+#[derive(Debug, Clone, Default)]
+pub struct Decoder {
+    raw: FrameDecoder,
+}
+
+impl Decoder {
+    /// A decoder at stream offset 0.
+    pub const fn new() -> Self {
+        Decoder {
+            raw: FrameDecoder::new(),
+        }
+    }
+
+    /// The underlying raw decoder (spans, statistics, buffered bytes).
+    pub fn raw(&self) -> &FrameDecoder {
+        &self.raw
+    }
+
+    /// Forgets any partial frame.
+    pub fn reset(&mut self) {
+        self.raw.reset()
+    }
+
+    /// Span of the last reported frame or error.
+    pub fn last_span(&self) -> Span {
+        self.raw.last_span()
+    }
+
+    /// Counters of the raw layer.
+    pub fn stats(&self) -> Stats {
+        self.raw.stats()
+    }
+
+    fn map(r: Option<Result<RawFrame, DecodeError>>) -> Option<Result<Frame, DecodeError>> {
+        r.map(|r| r.and_then(|raw| Frame::from_raw(&raw)))
+    }
+
+    /// Feeds one byte; see [`FrameDecoder::push`].
+    #[inline]
+    pub fn push(&mut self, byte: u8) -> Option<Result<Frame, DecodeError>> {
+        Self::map(self.raw.push(byte))
+    }
+
+    /// The line went idle; see [`FrameDecoder::idle`].
+    pub fn idle(&mut self) -> Option<Result<Frame, DecodeError>> {
+        Self::map(self.raw.idle())
+    }
+
+    /// Further pending events; see [`FrameDecoder::poll`].
+    pub fn poll(&mut self) -> Option<Result<Frame, DecodeError>> {
+        Self::map(self.raw.poll())
+    }
+
+    /// Feeds a slice and iterates over every event.
+    pub fn events<'a>(&'a mut self, bytes: &'a [u8]) -> Events<'a> {
+        Events {
+            inner: self.raw.events(bytes),
+        }
+    }
+}
+
+/// Iterator returned by [`Decoder::events`].
+pub struct Events<'a> {
+    inner: crate::frame::RawEvents<'a>,
+}
+
+impl Iterator for Events<'_> {
+    type Item = Result<Frame, DecodeError>;
+    fn next(&mut self) -> Option<Self::Item> {
+        self.inner
+            .next()
+            .map(|r| r.and_then(|raw| Frame::from_raw(&raw)))
+    }
+}

@@ -1,0 +1,1038 @@
+//! Packets, their encoders and the streaming decoders.
+
+use core::fmt;
+
+use heapless::Vec;
+
+/// Packet header bytes.
+pub const HEADER: [u8; 2] = [0xFF, 0xFF];
+/// Broadcast ID: every servo executes, none answers.
+pub const BROADCAST_ID: u8 = 0xFE;
+/// Highest unicast ID.
+pub const MAX_ID: u8 = 0xFD;
+/// Maximum number of parameter bytes this implementation handles (the AX-12's control table
+/// is 50 bytes; a SYNC_WRITE to 4 servos of goal position + speed needs 22).
+pub const MAX_PARAMS: usize = 128;
+/// Maximum packet size: header (2) + ID + LEN + instruction/error + params + checksum.
+pub const MAX_PACKET: usize = 6 + MAX_PARAMS;
+/// Maximum data bytes of a WRITE / REG_WRITE (the first parameter is the address).
+pub const MAX_WRITE_DATA: usize = MAX_PARAMS - 1;
+/// Maximum data bytes of a SYNC_WRITE (the first two parameters are address and length).
+pub const MAX_SYNC_DATA: usize = MAX_PARAMS - 2;
+
+/// The protocol 1.0 checksum: `!(id + len + code + Σ params) & 0xFF`.
+pub fn checksum(id: u8, len: u8, code: u8, params: &[u8]) -> u8 {
+    let mut sum = id.wrapping_add(len).wrapping_add(code);
+    for &p in params {
+        sum = sum.wrapping_add(p);
+    }
+    !sum
+}
+
+/// Instruction codes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[repr(u8)]
+#[non_exhaustive]
+pub enum InstructionCode {
+    /// Does nothing but answer a status packet.
+    Ping = 0x01,
+    /// Reads `length` bytes from `address`.
+    Read = 0x02,
+    /// Writes bytes from `address`.
+    Write = 0x03,
+    /// Writes bytes on hold, executed by ACTION.
+    RegWrite = 0x04,
+    /// Executes the registered REG_WRITE.
+    Action = 0x05,
+    /// Restores the factory control table.
+    Reset = 0x06,
+    /// Writes to several servos at once (broadcast).
+    SyncWrite = 0x83,
+}
+
+impl InstructionCode {
+    /// Every instruction.
+    pub const ALL: &'static [InstructionCode] = &[
+        InstructionCode::Ping,
+        InstructionCode::Read,
+        InstructionCode::Write,
+        InstructionCode::RegWrite,
+        InstructionCode::Action,
+        InstructionCode::Reset,
+        InstructionCode::SyncWrite,
+    ];
+
+    /// Decodes a code.
+    pub const fn from_code(c: u8) -> Option<InstructionCode> {
+        Some(match c {
+            0x01 => InstructionCode::Ping,
+            0x02 => InstructionCode::Read,
+            0x03 => InstructionCode::Write,
+            0x04 => InstructionCode::RegWrite,
+            0x05 => InstructionCode::Action,
+            0x06 => InstructionCode::Reset,
+            0x83 => InstructionCode::SyncWrite,
+            _ => return None,
+        })
+    }
+
+    /// Name as in the Dynamixel manual.
+    pub const fn name(self) -> &'static str {
+        match self {
+            InstructionCode::Ping => "PING",
+            InstructionCode::Read => "READ",
+            InstructionCode::Write => "WRITE",
+            InstructionCode::RegWrite => "REG_WRITE",
+            InstructionCode::Action => "ACTION",
+            InstructionCode::Reset => "RESET",
+            InstructionCode::SyncWrite => "SYNC_WRITE",
+        }
+    }
+}
+
+impl fmt::Display for InstructionCode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// An instruction with its parameters.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum Command {
+    /// PING.
+    Ping,
+    /// READ `length` bytes from `address`.
+    Read {
+        /// Start address in the control table.
+        address: u8,
+        /// Number of bytes.
+        length: u8,
+    },
+    /// WRITE `data` from `address`.
+    Write {
+        /// Start address.
+        address: u8,
+        /// Bytes (at least one).
+        data: Vec<u8, MAX_WRITE_DATA>,
+    },
+    /// REG_WRITE: like WRITE, executed at the next ACTION.
+    RegWrite {
+        /// Start address.
+        address: u8,
+        /// Bytes (at least one).
+        data: Vec<u8, MAX_WRITE_DATA>,
+    },
+    /// ACTION.
+    Action,
+    /// RESET.
+    Reset,
+    /// SYNC_WRITE: `data` is N blocks of `[id, d1..dL]` with L = `length`.
+    SyncWrite {
+        /// Start address.
+        address: u8,
+        /// Bytes per servo (L ≥ 1).
+        length: u8,
+        /// N × (1 + L) bytes.
+        data: Vec<u8, MAX_SYNC_DATA>,
+    },
+}
+
+impl Command {
+    /// Its instruction code.
+    pub fn code(&self) -> InstructionCode {
+        match self {
+            Command::Ping => InstructionCode::Ping,
+            Command::Read { .. } => InstructionCode::Read,
+            Command::Write { .. } => InstructionCode::Write,
+            Command::RegWrite { .. } => InstructionCode::RegWrite,
+            Command::Action => InstructionCode::Action,
+            Command::Reset => InstructionCode::Reset,
+            Command::SyncWrite { .. } => InstructionCode::SyncWrite,
+        }
+    }
+
+    /// For SYNC_WRITE, iterates over `(id, data)` blocks; empty for other commands.
+    pub fn sync_entries(&self) -> impl Iterator<Item = (u8, &[u8])> + '_ {
+        let (len, data): (usize, &[u8]) = match self {
+            Command::SyncWrite { length, data, .. } => (*length as usize, data),
+            _ => (0, &[]),
+        };
+        data.chunks_exact(len + 1)
+            .filter_map(|c| c.split_first().map(|(id, d)| (*id, d)))
+    }
+}
+
+/// An instruction packet (master → servo).
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct InstructionPacket {
+    /// Target ID (`0..=0xFD`) or [`BROADCAST_ID`].
+    pub id: u8,
+    /// The instruction.
+    pub command: Command,
+}
+
+/// Why a packet could not be encoded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum EncodeError {
+    /// The output buffer is too small.
+    BufferTooSmall {
+        /// Bytes needed.
+        needed: usize,
+        /// Bytes available.
+        available: usize,
+    },
+    /// More than [`MAX_PARAMS`] parameters.
+    TooManyParams {
+        /// Parameter count.
+        len: usize,
+    },
+    /// ID 0xFF is not an ID (it is the header byte).
+    InvalidId,
+    /// A SYNC_WRITE whose data is not a whole number of `1 + length` blocks, a WRITE without
+    /// data, or a SYNC_WRITE with `length` 0.
+    InvalidParams,
+}
+
+impl fmt::Display for EncodeError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            EncodeError::BufferTooSmall { needed, available } => write!(
+                f,
+                "output buffer too small: packet needs {needed} bytes, {available} available"
+            ),
+            EncodeError::TooManyParams { len } => {
+                write!(f, "{len} parameters exceed the maximum of {MAX_PARAMS}")
+            }
+            EncodeError::InvalidId => f.write_str("ID 0xFF is not a valid Dynamixel ID"),
+            EncodeError::InvalidParams => f.write_str("invalid parameters for the instruction"),
+        }
+    }
+}
+
+#[cfg(feature = "std")]
+impl std::error::Error for EncodeError {}
+
+/// Why bytes could not be decoded into a packet.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum DecodeError {
+    /// The checksum does not match.
+    BadChecksum {
+        /// Checksum computed over the received bytes.
+        computed: u8,
+        /// Checksum received.
+        received: u8,
+    },
+    /// The packet ended early: idle line, or a new header inside a packet whose checksum then
+    /// failed.
+    Truncated {
+        /// Packet length announced by the header, if known.
+        expected: Option<usize>,
+        /// Bytes received.
+        got: usize,
+    },
+    /// LEN is below 2 or above `MAX_PARAMS + 2`.
+    LengthInvalid {
+        /// The LEN byte.
+        len: u8,
+    },
+    /// Unknown instruction code (instruction decoder only).
+    UnknownInstruction {
+        /// The code.
+        code: u8,
+    },
+    /// The parameters do not fit the instruction (wrong count, SYNC_WRITE not broadcast or not
+    /// made of whole blocks).
+    InvalidParams {
+        /// The instruction.
+        instruction: InstructionCode,
+        /// Number of parameter bytes received.
+        len: usize,
+    },
+    /// A status packet from the broadcast ID.
+    InvalidId {
+        /// The ID.
+        id: u8,
+    },
+}
+
+impl fmt::Display for DecodeError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            DecodeError::BadChecksum { computed, received } => write!(
+                f,
+                "bad checksum: received 0x{received:02X}, computed 0x{computed:02X}"
+            ),
+            DecodeError::Truncated {
+                expected: Some(e),
+                got,
+            } => write!(f, "truncated packet: {got} of {e} bytes received"),
+            DecodeError::Truncated {
+                expected: None,
+                got,
+            } => write!(f, "truncated packet: only {got} header bytes received"),
+            DecodeError::LengthInvalid { len } => write!(
+                f,
+                "invalid length byte {len} (must be 2..={})",
+                MAX_PARAMS + 2
+            ),
+            DecodeError::UnknownInstruction { code } => {
+                write!(f, "unknown instruction 0x{code:02X}")
+            }
+            DecodeError::InvalidParams { instruction, len } => {
+                write!(f, "invalid parameters for {instruction}: {len} byte(s)")
+            }
+            DecodeError::InvalidId { id } => write!(f, "invalid ID 0x{id:02X} in a status packet"),
+        }
+    }
+}
+
+#[cfg(feature = "std")]
+impl std::error::Error for DecodeError {}
+
+#[cfg(feature = "defmt")]
+impl defmt::Format for DecodeError {
+    fn format(&self, f: defmt::Formatter) {
+        defmt::write!(f, "{}", defmt::Display2Format(self))
+    }
+}
+
+#[cfg(feature = "defmt")]
+impl defmt::Format for EncodeError {
+    fn format(&self, f: defmt::Formatter) {
+        defmt::write!(f, "{}", defmt::Display2Format(self))
+    }
+}
+
+/// Writes `FF FF id len code params chk` into `out`.
+pub fn encode_raw(id: u8, code: u8, params: &[u8], out: &mut [u8]) -> Result<usize, EncodeError> {
+    encode_parts(id, code, &[params], out)
+}
+
+fn encode_parts(id: u8, code: u8, parts: &[&[u8]], out: &mut [u8]) -> Result<usize, EncodeError> {
+    if id == 0xFF {
+        return Err(EncodeError::InvalidId);
+    }
+    let nparams: usize = parts.iter().map(|p| p.len()).sum();
+    if nparams > MAX_PARAMS {
+        return Err(EncodeError::TooManyParams { len: nparams });
+    }
+    let total = 6 + nparams;
+    let available = out.len();
+    let pkt = out.get_mut(..total).ok_or(EncodeError::BufferTooSmall {
+        needed: total,
+        available,
+    })?;
+    let len = (nparams + 2) as u8;
+    let (head, rest) = pkt.split_at_mut(5);
+    head.copy_from_slice(&[0xFF, 0xFF, id, len, code]);
+    let mut sum = id.wrapping_add(len).wrapping_add(code);
+    let mut pos = 0;
+    for part in parts {
+        if let Some(dst) = rest.get_mut(pos..pos + part.len()) {
+            dst.copy_from_slice(part);
+        }
+        for &b in *part {
+            sum = sum.wrapping_add(b);
+        }
+        pos += part.len();
+    }
+    if let Some(c) = rest.get_mut(pos) {
+        *c = !sum;
+    }
+    Ok(total)
+}
+
+impl InstructionPacket {
+    /// PING `id`.
+    pub fn ping(id: u8) -> Self {
+        InstructionPacket {
+            id,
+            command: Command::Ping,
+        }
+    }
+
+    /// READ `length` bytes at `address` of servo `id`.
+    pub fn read(id: u8, address: u8, length: u8) -> Self {
+        InstructionPacket {
+            id,
+            command: Command::Read { address, length },
+        }
+    }
+
+    /// WRITE `data` at `address` of servo `id`.
+    pub fn write(id: u8, address: u8, data: &[u8]) -> Result<Self, EncodeError> {
+        let data = Vec::from_slice(data).map_err(|_| EncodeError::TooManyParams {
+            len: data.len() + 1,
+        })?;
+        Ok(InstructionPacket {
+            id,
+            command: Command::Write { address, data },
+        })
+    }
+
+    /// Broadcast SYNC_WRITE of `length` bytes at `address` to every `(id, data)` entry.
+    pub fn sync_write(
+        address: u8,
+        length: u8,
+        entries: &[(u8, &[u8])],
+    ) -> Result<Self, EncodeError> {
+        let mut data = Vec::new();
+        for (id, d) in entries {
+            if d.len() != length as usize {
+                return Err(EncodeError::InvalidParams);
+            }
+            data.push(*id)
+                .and_then(|_| data.extend_from_slice(d).map_err(|_| 0))
+                .map_err(|_| EncodeError::TooManyParams {
+                    len: 2 + entries.len() * (1 + length as usize),
+                })?;
+        }
+        Ok(InstructionPacket {
+            id: BROADCAST_ID,
+            command: Command::SyncWrite {
+                address,
+                length,
+                data,
+            },
+        })
+    }
+
+    /// Whether the servo answers this packet with a status packet, given its status return
+    /// level (control table address 16): 0 = only PING is answered, 1 = PING and READ,
+    /// 2 (default) = every instruction. A broadcast is never answered.
+    pub fn expects_status(&self, status_return_level: u8) -> bool {
+        if self.id == BROADCAST_ID {
+            return false;
+        }
+        match self.command {
+            Command::Ping => true,
+            Command::Read { .. } => status_return_level >= 1,
+            _ => status_return_level >= 2,
+        }
+    }
+
+    /// Encodes into `out`; returns the packet length.
+    pub fn encode(&self, out: &mut [u8]) -> Result<usize, EncodeError> {
+        let code = self.command.code() as u8;
+        match &self.command {
+            Command::Ping | Command::Action | Command::Reset => {
+                encode_parts(self.id, code, &[], out)
+            }
+            Command::Read { address, length } => {
+                encode_parts(self.id, code, &[&[*address, *length]], out)
+            }
+            Command::Write { address, data } | Command::RegWrite { address, data } => {
+                if data.is_empty() {
+                    return Err(EncodeError::InvalidParams);
+                }
+                encode_parts(self.id, code, &[&[*address], data], out)
+            }
+            Command::SyncWrite {
+                address,
+                length,
+                data,
+            } => {
+                if *length == 0 || data.len() % (*length as usize + 1) != 0 || data.is_empty() {
+                    return Err(EncodeError::InvalidParams);
+                }
+                encode_parts(self.id, code, &[&[*address, *length], data], out)
+            }
+        }
+    }
+
+    /// Types a raw packet.
+    pub fn from_raw(raw: &RawPacket) -> Result<Self, DecodeError> {
+        let instruction = InstructionCode::from_code(raw.code)
+            .ok_or(DecodeError::UnknownInstruction { code: raw.code })?;
+        let p = &raw.params[..];
+        let bad = DecodeError::InvalidParams {
+            instruction,
+            len: p.len(),
+        };
+        let command = match (instruction, p) {
+            (InstructionCode::Ping, []) => Command::Ping,
+            (InstructionCode::Action, []) => Command::Action,
+            (InstructionCode::Reset, []) => Command::Reset,
+            (InstructionCode::Read, [address, length]) => Command::Read {
+                address: *address,
+                length: *length,
+            },
+            (InstructionCode::Write, [address, data @ ..]) if !data.is_empty() => Command::Write {
+                address: *address,
+                data: Vec::from_slice(data).map_err(|_| bad)?,
+            },
+            (InstructionCode::RegWrite, [address, data @ ..]) if !data.is_empty() => {
+                Command::RegWrite {
+                    address: *address,
+                    data: Vec::from_slice(data).map_err(|_| bad)?,
+                }
+            }
+            (InstructionCode::SyncWrite, [address, length, data @ ..])
+                if raw.id == BROADCAST_ID
+                    && *length > 0
+                    && !data.is_empty()
+                    && data.len() % (*length as usize + 1) == 0 =>
+            {
+                Command::SyncWrite {
+                    address: *address,
+                    length: *length,
+                    data: Vec::from_slice(data).map_err(|_| bad)?,
+                }
+            }
+            _ => return Err(bad),
+        };
+        Ok(InstructionPacket {
+            id: raw.id,
+            command,
+        })
+    }
+}
+
+impl fmt::Display for InstructionPacket {
+    /// `→7 WRITE @30 [00 02]`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.id == BROADCAST_ID {
+            write!(f, "→ALL {}", self.command.code())?;
+        } else {
+            write!(f, "→{} {}", self.id, self.command.code())?;
+        }
+        match &self.command {
+            Command::Read { address, length } => write!(f, " @{address} len={length}"),
+            Command::Write { address, data } | Command::RegWrite { address, data } => {
+                write!(f, " @{address} ")?;
+                hex_list(f, data)
+            }
+            Command::SyncWrite {
+                address, length, ..
+            } => {
+                write!(f, " @{address} len={length}")?;
+                for (id, d) in self.command.sync_entries() {
+                    write!(f, " {id}:")?;
+                    hex_list(f, d)?;
+                }
+                Ok(())
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+fn hex_list(f: &mut fmt::Formatter<'_>, d: &[u8]) -> fmt::Result {
+    f.write_str("[")?;
+    for (i, b) in d.iter().enumerate() {
+        if i > 0 {
+            f.write_str(" ")?;
+        }
+        write!(f, "{b:02X}")?;
+    }
+    f.write_str("]")
+}
+
+/// Status error bits (status packet byte 4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct ErrorFlags(u8);
+
+impl ErrorFlags {
+    /// No error.
+    pub const NONE: ErrorFlags = ErrorFlags(0);
+    /// b0: input voltage out of the limits.
+    pub const INPUT_VOLTAGE: ErrorFlags = ErrorFlags(1 << 0);
+    /// b1: goal position outside the angle limits.
+    pub const ANGLE_LIMIT: ErrorFlags = ErrorFlags(1 << 1);
+    /// b2: temperature above the limit.
+    pub const OVERHEATING: ErrorFlags = ErrorFlags(1 << 2);
+    /// b3: command out of range.
+    pub const RANGE: ErrorFlags = ErrorFlags(1 << 3);
+    /// b4: checksum of the instruction packet incorrect.
+    pub const CHECKSUM: ErrorFlags = ErrorFlags(1 << 4);
+    /// b5: the load cannot be controlled with the set torque.
+    pub const OVERLOAD: ErrorFlags = ErrorFlags(1 << 5);
+    /// b6: undefined instruction, or ACTION without REG_WRITE.
+    pub const INSTRUCTION: ErrorFlags = ErrorFlags(1 << 6);
+
+    const NAMES: [(ErrorFlags, &'static str); 7] = [
+        (Self::INPUT_VOLTAGE, "input_voltage"),
+        (Self::ANGLE_LIMIT, "angle_limit"),
+        (Self::OVERHEATING, "overheating"),
+        (Self::RANGE, "range"),
+        (Self::CHECKSUM, "checksum"),
+        (Self::OVERLOAD, "overload"),
+        (Self::INSTRUCTION, "instruction"),
+    ];
+
+    /// Keeps every bit (bit 7 is reserved but preserved).
+    pub const fn from_bits_retain(bits: u8) -> Self {
+        ErrorFlags(bits)
+    }
+
+    /// The raw byte.
+    pub const fn bits(self) -> u8 {
+        self.0
+    }
+
+    /// `true` if no bit is set.
+    pub const fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+
+    /// `true` if all bits of `other` are set.
+    pub const fn contains(self, other: ErrorFlags) -> bool {
+        self.0 & other.0 == other.0
+    }
+
+    /// Sets the bits of `other`.
+    pub fn insert(&mut self, other: ErrorFlags) {
+        self.0 |= other.0;
+    }
+
+    /// Clears the bits of `other`.
+    pub fn remove(&mut self, other: ErrorFlags) {
+        self.0 &= !other.0;
+    }
+
+    /// Names of the set bits.
+    pub fn names(self) -> impl Iterator<Item = &'static str> {
+        Self::NAMES
+            .into_iter()
+            .filter(move |(f, _)| self.contains(*f))
+            .map(|(_, n)| n)
+    }
+}
+
+impl core::ops::BitOr for ErrorFlags {
+    type Output = ErrorFlags;
+    fn bitor(self, rhs: ErrorFlags) -> ErrorFlags {
+        ErrorFlags(self.0 | rhs.0)
+    }
+}
+
+impl core::ops::BitOrAssign for ErrorFlags {
+    fn bitor_assign(&mut self, rhs: ErrorFlags) {
+        self.0 |= rhs.0;
+    }
+}
+
+impl fmt::Display for ErrorFlags {
+    /// `overload|checksum`, or `ok`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.is_empty() {
+            return f.write_str("ok");
+        }
+        let mut first = true;
+        for n in self.names() {
+            if !first {
+                f.write_str("|")?;
+            }
+            f.write_str(n)?;
+            first = false;
+        }
+        if self.0 & 0x80 != 0 {
+            if !first {
+                f.write_str("|")?;
+            }
+            f.write_str("bit7")?;
+        }
+        Ok(())
+    }
+}
+
+/// A status packet (servo → master).
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct StatusPacket {
+    /// The answering servo's ID.
+    pub id: u8,
+    /// Error bits.
+    pub error: ErrorFlags,
+    /// Parameters (the data of a READ; empty otherwise).
+    pub params: Vec<u8, MAX_PARAMS>,
+}
+
+impl StatusPacket {
+    /// A status without parameters.
+    pub fn new(id: u8, error: ErrorFlags) -> Self {
+        StatusPacket {
+            id,
+            error,
+            params: Vec::new(),
+        }
+    }
+
+    /// A status carrying READ data.
+    pub fn with_params(id: u8, error: ErrorFlags, params: &[u8]) -> Result<Self, EncodeError> {
+        Ok(StatusPacket {
+            id,
+            error,
+            params: Vec::from_slice(params)
+                .map_err(|_| EncodeError::TooManyParams { len: params.len() })?,
+        })
+    }
+
+    /// Little-endian u16 at parameter offset `i` (e.g. a 2-byte register read).
+    pub fn param_u16(&self, i: usize) -> Option<u16> {
+        let lo = *self.params.get(i)?;
+        let hi = *self.params.get(i + 1)?;
+        Some(u16::from_le_bytes([lo, hi]))
+    }
+
+    /// Encodes into `out`; returns the packet length.
+    pub fn encode(&self, out: &mut [u8]) -> Result<usize, EncodeError> {
+        encode_parts(self.id, self.error.bits(), &[&self.params], out)
+    }
+
+    /// Types a raw packet.
+    pub fn from_raw(raw: &RawPacket) -> Result<Self, DecodeError> {
+        if raw.id == BROADCAST_ID {
+            return Err(DecodeError::InvalidId { id: raw.id });
+        }
+        Ok(StatusPacket {
+            id: raw.id,
+            error: ErrorFlags::from_bits_retain(raw.code),
+            params: raw.params.clone(),
+        })
+    }
+}
+
+impl fmt::Display for StatusPacket {
+    /// `←7 ok [00 02]`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "←{} {}", self.id, self.error)?;
+        if !self.params.is_empty() {
+            f.write_str(" ")?;
+            hex_list(f, &self.params)?;
+        }
+        Ok(())
+    }
+}
+
+/// Byte range in the decoder's input stream (offset 0 = first byte pushed).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Span {
+    /// Stream offset of the first byte.
+    pub start: u64,
+    /// Number of bytes.
+    pub len: usize,
+}
+
+/// A packet with a valid header, length and checksum (instruction or status, untyped).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RawPacket {
+    /// ID byte.
+    pub id: u8,
+    /// Instruction code (instruction packet) or error byte (status packet).
+    pub code: u8,
+    /// Parameters.
+    pub params: Vec<u8, MAX_PARAMS>,
+    /// Where the packet was in the input stream.
+    pub span: Span,
+}
+
+/// Streaming byte-at-a-time decoder of raw packets, shared by [`InstructionDecoder`] and
+/// [`StatusDecoder`]. Same rules as the bus decoder: resynchronises after garbage by rescanning
+/// from the byte after a failed header; after any event call [`poll`](Self::poll) until
+/// `None`; [`idle`](Self::idle) reports a partial packet as truncated.
+#[derive(Clone)]
+pub struct PacketDecoder {
+    buf: [u8; MAX_PACKET],
+    len: usize,
+    base: u64,
+    need: usize,
+    idle: bool,
+    last_span: Span,
+}
+
+impl Default for PacketDecoder {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl fmt::Debug for PacketDecoder {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("PacketDecoder")
+            .field("buffered", &self.len)
+            .field("base", &self.base)
+            .finish()
+    }
+}
+
+impl PacketDecoder {
+    /// A decoder at stream offset 0.
+    pub const fn new() -> Self {
+        PacketDecoder {
+            buf: [0; MAX_PACKET],
+            len: 0,
+            base: 0,
+            need: 1,
+            idle: false,
+            last_span: Span { start: 0, len: 0 },
+        }
+    }
+
+    /// Forgets any partial packet.
+    pub fn reset(&mut self) {
+        self.base += self.len as u64;
+        self.len = 0;
+        self.need = 1;
+        self.idle = false;
+    }
+
+    /// Span of the last event.
+    pub fn last_span(&self) -> Span {
+        self.last_span
+    }
+
+    /// Stream offset of the next byte.
+    pub fn stream_offset(&self) -> u64 {
+        self.base + self.len as u64
+    }
+
+    /// Feeds one byte.
+    #[inline]
+    pub fn push(&mut self, byte: u8) -> Option<Result<RawPacket, DecodeError>> {
+        if self.len == 0 && byte != 0xFF {
+            self.base += 1;
+            return None;
+        }
+        self.idle = false;
+        match self.buf.get_mut(self.len) {
+            Some(slot) => *slot = byte,
+            None => {
+                self.drop_front(1);
+                return self.push(byte);
+            }
+        }
+        self.len += 1;
+        if self.len < self.need {
+            return None;
+        }
+        self.scan()
+    }
+
+    /// The line went idle: a partial packet is reported as truncated.
+    pub fn idle(&mut self) -> Option<Result<RawPacket, DecodeError>> {
+        self.idle = true;
+        self.scan()
+    }
+
+    /// Further events revealed by the last input.
+    pub fn poll(&mut self) -> Option<Result<RawPacket, DecodeError>> {
+        if self.idle || self.len >= self.need {
+            self.scan()
+        } else {
+            None
+        }
+    }
+
+    fn drop_front(&mut self, n: usize) {
+        let n = n.min(self.len);
+        self.buf.copy_within(n..self.len, 0);
+        self.len -= n;
+        self.base += n as u64;
+        self.need = 0;
+    }
+
+    fn error(&mut self, e: DecodeError, span_len: usize) -> Option<Result<RawPacket, DecodeError>> {
+        self.last_span = Span {
+            start: self.base,
+            len: span_len,
+        };
+        self.drop_front(1);
+        Some(Err(e))
+    }
+
+    fn scan(&mut self) -> Option<Result<RawPacket, DecodeError>> {
+        loop {
+            let data = self.buf.get(..self.len).unwrap_or(&[]);
+            match data {
+                [] => {
+                    self.idle = false;
+                    self.need = 1;
+                    return None;
+                }
+                [0xFF] => {
+                    if self.idle {
+                        self.drop_front(1);
+                        continue;
+                    }
+                    self.need = 2;
+                    return None;
+                }
+                [0xFF, 0xFF] => {
+                    if self.idle {
+                        self.drop_front(1);
+                        continue;
+                    }
+                    self.need = 3;
+                    return None;
+                }
+                _ => {}
+            }
+            let b0 = data.first().copied().unwrap_or(0);
+            let b1 = data.get(1).copied().unwrap_or(0);
+            if b0 != 0xFF {
+                let skip = data
+                    .iter()
+                    .skip(1)
+                    .position(|&b| b == 0xFF)
+                    .map_or(data.len(), |p| p + 1);
+                self.drop_front(skip);
+                continue;
+            }
+            if b1 != 0xFF {
+                self.drop_front(1);
+                continue;
+            }
+            // FF FF then ID: an ID of 0xFF means the header starts one byte later.
+            if data.get(2) == Some(&0xFF) {
+                self.drop_front(1);
+                continue;
+            }
+            let Some(&len_byte) = data.get(3) else {
+                if self.idle {
+                    let got = data.len();
+                    return self.error(
+                        DecodeError::Truncated {
+                            expected: None,
+                            got,
+                        },
+                        got,
+                    );
+                }
+                self.need = 4;
+                return None;
+            };
+            let lenv = len_byte as usize;
+            if !(2..=MAX_PARAMS + 2).contains(&lenv) {
+                return self.error(DecodeError::LengthInvalid { len: len_byte }, 4);
+            }
+            let total = 4 + lenv;
+            let Some(pkt) = data.get(..total) else {
+                if self.idle {
+                    let got = data.len();
+                    return self.error(
+                        DecodeError::Truncated {
+                            expected: Some(total),
+                            got,
+                        },
+                        got,
+                    );
+                }
+                self.need = total;
+                return None;
+            };
+            let id = pkt.get(2).copied().unwrap_or(0);
+            let code = pkt.get(4).copied().unwrap_or(0);
+            let params = pkt.get(5..total - 1).unwrap_or(&[]);
+            let received = pkt.get(total - 1).copied().unwrap_or(0);
+            let computed = checksum(id, len_byte, code, params);
+            if computed != received {
+                let inner = pkt
+                    .windows(2)
+                    .skip(2)
+                    .position(|w| w == [0xFF, 0xFF])
+                    .map(|p| p + 2);
+                let e = match inner {
+                    Some(got) => DecodeError::Truncated {
+                        expected: Some(total),
+                        got,
+                    },
+                    None => DecodeError::BadChecksum { computed, received },
+                };
+                return self.error(e, total);
+            }
+            let params = Vec::from_slice(params).unwrap_or_default();
+            let span = Span {
+                start: self.base,
+                len: total,
+            };
+            self.last_span = span;
+            self.drop_front(total);
+            return Some(Ok(RawPacket {
+                id,
+                code,
+                params,
+                span,
+            }));
+        }
+    }
+}
+
+macro_rules! typed_decoder {
+    ($(#[$m:meta])* $name:ident => $out:ty) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Default)]
+        pub struct $name {
+            raw: PacketDecoder,
+        }
+
+        impl $name {
+            /// A decoder at stream offset 0.
+            pub const fn new() -> Self {
+                $name { raw: PacketDecoder::new() }
+            }
+
+            /// The raw layer (spans).
+            pub fn raw(&self) -> &PacketDecoder {
+                &self.raw
+            }
+
+            /// Forgets any partial packet.
+            pub fn reset(&mut self) {
+                self.raw.reset()
+            }
+
+            fn map(r: Option<Result<RawPacket, DecodeError>>) -> Option<Result<$out, DecodeError>> {
+                r.map(|r| r.and_then(|p| <$out>::from_raw(&p)))
+            }
+
+            /// Feeds one byte.
+            #[inline]
+            pub fn push(&mut self, byte: u8) -> Option<Result<$out, DecodeError>> {
+                Self::map(self.raw.push(byte))
+            }
+
+            /// The line went idle.
+            pub fn idle(&mut self) -> Option<Result<$out, DecodeError>> {
+                Self::map(self.raw.idle())
+            }
+
+            /// Further events revealed by the last input.
+            pub fn poll(&mut self) -> Option<Result<$out, DecodeError>> {
+                Self::map(self.raw.poll())
+            }
+
+            /// Feeds a slice, then signals idle, and calls `f` for every event.
+            pub fn feed_all(&mut self, bytes: &[u8], mut f: impl FnMut(Result<$out, DecodeError>)) {
+                for &b in bytes {
+                    if let Some(e) = self.push(b) {
+                        f(e);
+                        while let Some(e) = self.poll() {
+                            f(e);
+                        }
+                    }
+                }
+                while let Some(e) = self.idle() {
+                    f(e);
+                    while let Some(e) = self.poll() {
+                        f(e);
+                    }
+                }
+            }
+        }
+    };
+}
+
+typed_decoder!(
+    /// Decodes instruction packets (what an AX-12, or its emulator, receives).
+    InstructionDecoder => InstructionPacket
+);
+typed_decoder!(
+    /// Decodes status packets (what the MF board receives from its AX-12s).
+    StatusDecoder => StatusPacket
+);

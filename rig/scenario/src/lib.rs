@@ -1,0 +1,15 @@
+//! Scenarios: specification files and the runner that executes them.
+//!
+//! `spec` parses `specs/*.toml`; `run` boots the QEMU boards, wires them with emulated boards
+//! onto the bus hub, runs the plant, records the trace and checks the expectations into a
+//! `report.json`.
+pub mod ia;
+pub mod plant;
+pub mod report;
+pub mod run;
+pub mod spec;
+pub mod trace;
+
+pub use report::Report;
+pub use run::{run, RunError, RunOptions};
+pub use spec::{Scenario, SpecError};

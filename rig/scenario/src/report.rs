@@ -1,0 +1,328 @@
+//! Checking a run against its expectations, and `report.json`.
+use serde::Serialize;
+
+use crate::spec::{Expectation, Scenario};
+use crate::trace::TraceFrame;
+
+/// One sampled servo position of the plant.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ServoSample {
+    /// Run time, µs.
+    pub t_us: u64,
+    /// Global servo ID.
+    pub id: u8,
+    /// Position in the servo's destination units.
+    pub position: u16,
+}
+
+/// Answer latency of one node, from its own (guest) clock.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Latency {
+    /// Which clock the figures are in.
+    pub clock: &'static str,
+    /// Number of question/answer pairs.
+    pub count: usize,
+    /// Smallest, µs.
+    pub min_us: f64,
+    /// Median, µs.
+    pub median_us: f64,
+    /// Largest, µs.
+    pub max_us: f64,
+}
+
+impl Latency {
+    /// Statistics of `samples` (µs), `None` when empty.
+    pub fn of(mut samples: Vec<f64>) -> Option<Latency> {
+        if samples.is_empty() {
+            return None;
+        }
+        samples.sort_by(f64::total_cmp);
+        Some(Latency {
+            clock: "guest",
+            count: samples.len(),
+            min_us: samples[0],
+            median_us: samples[samples.len() / 2],
+            max_us: samples[samples.len() - 1],
+        })
+    }
+}
+
+/// One checked assertion.
+#[derive(Debug, Clone, Serialize)]
+pub struct Assertion {
+    /// What was checked.
+    pub name: String,
+    /// Whether it held.
+    pub passed: bool,
+    /// What was measured.
+    pub measured: serde_json::Value,
+    /// The limit it was held against.
+    pub limit: serde_json::Value,
+}
+
+/// Bus health figures.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct BusHealth {
+    /// Frames decoded.
+    pub frames: usize,
+    /// Decode errors (garbage, bad CRC, truncated, ...).
+    pub decode_errors: usize,
+    /// Collisions counted by the hub.
+    pub collisions: u64,
+    /// Polls without an answer in time.
+    pub timeouts: usize,
+    /// Polls sent.
+    pub polls: usize,
+}
+
+/// Arrival of one servo of a stimulus.
+#[derive(Debug, Clone, Serialize)]
+pub struct Arrival {
+    /// Global ID.
+    pub id: u8,
+    /// Destination.
+    pub destination: u16,
+    /// ms after the stimulus went on the wire, if it arrived.
+    pub after_ms: Option<f64>,
+}
+
+/// `report.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    /// Scenario name.
+    pub scenario: String,
+    /// All assertions held.
+    pub passed: bool,
+    /// Each assertion.
+    pub assertions: Vec<Assertion>,
+    /// Answer latency per QEMU node.
+    pub latency: std::collections::BTreeMap<String, Latency>,
+    /// Bus health.
+    pub bus: BusHealth,
+    /// Servo arrivals per stimulus.
+    pub arrivals: Vec<Vec<Arrival>>,
+    /// Guest-vs-host drift per QEMU node, percent.
+    pub drift_pct: std::collections::BTreeMap<String, f64>,
+}
+
+/// What the runner measured, for checking.
+pub struct Measured<'a> {
+    /// Sampled servo positions, in time order.
+    pub samples: &'a [ServoSample],
+    /// Initial position of every servo of the plant.
+    pub initial: &'a [(u8, u16)],
+    /// When each stimulus went on the wire, µs.
+    pub stimuli_sent_us: &'a [u64],
+    /// Decoded frames.
+    pub frames: &'a [TraceFrame],
+    /// Bus health.
+    pub bus: BusHealth,
+    /// Latency samples per node, µs.
+    pub latency: std::collections::BTreeMap<String, Vec<f64>>,
+    /// Drift per node, percent.
+    pub drift_pct: std::collections::BTreeMap<String, f64>,
+}
+
+/// The first time servo `id` is within `tol` of `dest` at or after `from_us`.
+fn arrival_us(samples: &[ServoSample], id: u8, dest: u16, tol: u16, from_us: u64) -> Option<u64> {
+    samples
+        .iter()
+        .filter(|s| s.id == id && s.t_us >= from_us)
+        .find(|s| s.position.abs_diff(dest) <= tol)
+        .map(|s| s.t_us)
+}
+
+/// Checks every expectation of `scenario` against `m`.
+pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
+    let mut assertions = Vec::new();
+    let mut arrivals = Vec::new();
+    let moved_ids: Vec<u8> = scenario
+        .stimuli
+        .iter()
+        .filter_map(|s| s.move_servos.as_ref())
+        .flat_map(|mv| mv.servos.iter().map(|e| e[0] as u8))
+        .collect();
+    for exp in &scenario.expectations {
+        match exp {
+            Expectation::Arrival {
+                stimulus,
+                position_tolerance,
+                tolerance_pct,
+                spread_ms,
+            } => {
+                let stim = &scenario.stimuli[*stimulus];
+                let Some(mv) = &stim.move_servos else {
+                    continue;
+                };
+                let sent = m.stimuli_sent_us.get(*stimulus).copied();
+                let mut these = Vec::new();
+                for entry in &mv.servos {
+                    let (id, dest) = (entry[0] as u8, entry[1]);
+                    let after_ms = sent.and_then(|t0| {
+                        arrival_us(m.samples, id, dest, *position_tolerance, t0)
+                            .map(|t| (t - t0) as f64 / 1e3)
+                    });
+                    let lo = f64::from(mv.time_ms) * (1.0 - tolerance_pct / 100.0);
+                    let hi = f64::from(mv.time_ms) * (1.0 + tolerance_pct / 100.0);
+                    assertions.push(Assertion {
+                        name: format!(
+                            "servo {id} reaches {dest} in {} ms ± {tolerance_pct} %",
+                            mv.time_ms
+                        ),
+                        passed: after_ms.is_some_and(|a| a >= lo && a <= hi),
+                        measured: after_ms.map_or(serde_json::Value::Null, |a| a.into()),
+                        limit: serde_json::json!([lo, hi]),
+                    });
+                    these.push(Arrival {
+                        id,
+                        destination: dest,
+                        after_ms,
+                    });
+                }
+                let times: Vec<f64> = these.iter().filter_map(|a| a.after_ms).collect();
+                let spread = (times.len() == these.len() && !times.is_empty()).then(|| {
+                    times.iter().copied().fold(f64::MIN, f64::max)
+                        - times.iter().copied().fold(f64::MAX, f64::min)
+                });
+                assertions.push(Assertion {
+                    name: format!(
+                        "stimulus {stimulus}: servos arrive within {spread_ms} ms of each other"
+                    ),
+                    passed: spread.is_some_and(|s| s <= *spread_ms),
+                    measured: spread.map_or(serde_json::Value::Null, |s| s.into()),
+                    limit: (*spread_ms).into(),
+                });
+                arrivals.push(these);
+            }
+            Expectation::OthersStill { position_tolerance } => {
+                for &(id, initial) in m.initial.iter().filter(|(id, _)| !moved_ids.contains(id)) {
+                    let worst = m
+                        .samples
+                        .iter()
+                        .filter(|s| s.id == id)
+                        .map(|s| s.position.abs_diff(initial))
+                        .max()
+                        .unwrap_or(0);
+                    assertions.push(Assertion {
+                        name: format!("servo {id} does not move"),
+                        passed: worst <= *position_tolerance,
+                        measured: worst.into(),
+                        limit: (*position_tolerance).into(),
+                    });
+                }
+            }
+            Expectation::NoBusErrors => {
+                let b = &m.bus;
+                for (what, n) in [
+                    ("decode errors", b.decode_errors as u64),
+                    ("collisions", b.collisions),
+                    ("answer timeouts", b.timeouts as u64),
+                ] {
+                    assertions.push(Assertion {
+                        name: format!("no {what} on the bus"),
+                        passed: n == 0,
+                        measured: n.into(),
+                        limit: 0.into(),
+                    });
+                }
+            }
+            Expectation::Latency { node, max_us } => {
+                let stats = m.latency.get(node).cloned().and_then(Latency::of);
+                assertions.push(Assertion {
+                    name: format!("{node}: answer latency < {max_us} µs (guest clock)"),
+                    passed: stats.as_ref().is_some_and(|s| s.max_us < *max_us),
+                    measured: stats
+                        .as_ref()
+                        .map_or(serde_json::Value::Null, |s| s.max_us.into()),
+                    limit: (*max_us).into(),
+                });
+            }
+        }
+    }
+    let latency = m
+        .latency
+        .into_iter()
+        .filter_map(|(node, samples)| Latency::of(samples).map(|l| (node, l)))
+        .collect();
+    Report {
+        scenario: scenario.name.clone(),
+        passed: assertions.iter().all(|a| a.passed),
+        assertions,
+        latency,
+        bus: m.bus,
+        arrivals,
+        drift_pct: m.drift_pct,
+    }
+}
+
+/// A short human summary of a report.
+pub fn summary(report: &Report) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "scenario {}: {}",
+        report.scenario,
+        if report.passed { "PASSED" } else { "FAILED" }
+    );
+    for (i, arrivals) in report.arrivals.iter().enumerate() {
+        for a in arrivals {
+            let when = a.after_ms.map_or("never".into(), |t| format!("{t:.1} ms"));
+            let _ = writeln!(
+                s,
+                "  stimulus {i}: servo {} -> {} arrived after {when}",
+                a.id, a.destination
+            );
+        }
+    }
+    for (node, l) in &report.latency {
+        let _ = writeln!(
+            s,
+            "  {node}: answer latency ({} clock) n={} min {:.1} / median {:.1} / max {:.1} µs",
+            l.clock, l.count, l.min_us, l.median_us, l.max_us
+        );
+    }
+    let b = &report.bus;
+    let _ = writeln!(
+        s,
+        "  bus: {} frames, {} polls, {} timeouts, {} decode errors, {} collisions",
+        b.frames, b.polls, b.timeouts, b.decode_errors, b.collisions
+    );
+    for a in report.assertions.iter().filter(|a| !a.passed) {
+        let _ = writeln!(
+            s,
+            "  FAILED: {} (measured {}, limit {})",
+            a.name, a.measured, a.limit
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn latency_statistics() {
+        let l = Latency::of(vec![30.0, 10.0, 20.0]).unwrap();
+        assert_eq!(
+            (l.count, l.min_us, l.median_us, l.max_us),
+            (3, 10.0, 20.0, 30.0)
+        );
+        assert!(Latency::of(vec![]).is_none());
+    }
+
+    #[test]
+    fn arrival_is_the_first_sample_within_tolerance() {
+        let s = |t_us, position| ServoSample {
+            t_us,
+            id: 7,
+            position,
+        };
+        let samples = [s(0, 100), s(500, 300), s(1_000, 498), s(1_500, 500)];
+        assert_eq!(arrival_us(&samples, 7, 500, 5, 0), Some(1_000));
+        assert_eq!(arrival_us(&samples, 7, 500, 0, 0), Some(1_500));
+        assert_eq!(arrival_us(&samples, 7, 900, 5, 0), None);
+        assert_eq!(arrival_us(&samples, 8, 500, 5, 0), None);
+    }
+}

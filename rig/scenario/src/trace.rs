@@ -1,0 +1,217 @@
+//! The bus trace: every wire character with its source node and wire times, and every frame
+//! decoded from them with the same protocol crate the firmware uses.
+use std::sync::{Arc, Mutex};
+
+use bus_hub::{NodeEvent, WireEvent, WireSink};
+use bus_protocol::Decoder;
+use serde::Serialize;
+
+/// Collects wire events for the run's trace (shared with the runner).
+#[derive(Clone, Default)]
+pub struct Recorder {
+    events: Arc<Mutex<Vec<WireEvent>>>,
+    node_events: Arc<Mutex<Vec<NodeEvent>>>,
+}
+
+impl Recorder {
+    /// Everything recorded so far.
+    pub fn events(&self) -> Vec<WireEvent> {
+        self.events.lock().expect("recorder lock").clone()
+    }
+
+    /// Nodes that left the bus.
+    pub fn node_events(&self) -> Vec<NodeEvent> {
+        self.node_events.lock().expect("recorder lock").clone()
+    }
+}
+
+impl WireSink for Recorder {
+    fn on_wire(&mut self, event: &WireEvent) {
+        self.events.lock().expect("recorder lock").push(*event);
+    }
+
+    fn on_node_event(&mut self, event: &NodeEvent) {
+        self.node_events
+            .lock()
+            .expect("recorder lock")
+            .push(event.clone());
+    }
+}
+
+/// One wire character in the trace file.
+#[derive(Debug, Clone, Serialize)]
+pub struct TraceByte {
+    /// Node that drove it.
+    pub node: String,
+    /// Byte driven.
+    pub byte: u8,
+    /// Byte receivers saw (differs when collided).
+    pub line: u8,
+    /// Wire start, µs of run time.
+    pub start_us: f64,
+    /// Wire end, µs of run time.
+    pub end_us: f64,
+    /// Collided with another driver.
+    pub collided: bool,
+}
+
+/// One decoded frame (or decode error) in the trace file.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct TraceFrame {
+    /// Node that drove it.
+    pub node: String,
+    /// Wire start of its first byte, µs.
+    pub start_us: f64,
+    /// Wire end of its last byte, µs.
+    pub end_us: f64,
+    /// Source address, for decoded frames.
+    pub src: Option<u8>,
+    /// Destination address.
+    pub dst: Option<u8>,
+    /// The message as the protocol crate displays it, or the decode error.
+    pub text: String,
+    /// Whether this is a decode error (garbage, bad CRC, ...).
+    pub error: bool,
+}
+
+/// Bytes and frames of a whole run.
+pub struct Trace {
+    /// Every wire character.
+    pub bytes: Vec<TraceByte>,
+    /// Every decoded frame and decode error, in wire order.
+    pub frames: Vec<TraceFrame>,
+}
+
+/// A silence this long ends a frame in progress: the decoder is told the line went idle.
+/// Deliberately longer than the protocol's 4-character idle timeout: QEMU does not pace its
+/// UARTs, and host scheduling can spread the bytes of one frame from the firmware's FIFO over
+/// tens of µs, which a real UART would send back to back. The protocol's inter-frame silence
+/// is still far above this.
+const IDLE_GAP_NS: u64 = 1_000_000;
+
+/// Decodes `events` per sending node.
+pub fn decode(events: &[WireEvent], names: &[String], char_ns: u64) -> Trace {
+    let name = |id: bus_hub::NodeId| {
+        names
+            .get(id.0 as usize)
+            .cloned()
+            .unwrap_or_else(|| format!("node{}", id.0))
+    };
+    let bytes = events
+        .iter()
+        .map(|e| TraceByte {
+            node: name(e.node),
+            byte: e.byte,
+            line: e.line,
+            start_us: e.start_ns as f64 / 1e3,
+            end_us: e.end_ns as f64 / 1e3,
+            collided: e.flags.collided(),
+        })
+        .collect();
+    // Per sending node: its decoder and every event it drove, indexed by stream offset so
+    // that a frame's span (as the decoder reports it) maps back to wire times.
+    let mut per_node: Vec<(Decoder, Vec<&WireEvent>)> = Vec::new();
+    let mut frames = Vec::new();
+    for event in events {
+        let i = event.node.0 as usize;
+        while per_node.len() <= i {
+            per_node.push((Decoder::new(), Vec::new()));
+        }
+        let node = name(event.node);
+        let (decoder, sent) = &mut per_node[i];
+        if let Some(last) = sent.last() {
+            if event.start_ns.saturating_sub(last.end_ns) > IDLE_GAP_NS.max(4 * char_ns) {
+                let mut next = decoder.idle();
+                while let Some(result) = next {
+                    frames.push(frame_of(result, decoder.last_span(), sent, &node));
+                    next = decoder.poll();
+                }
+            }
+        }
+        sent.push(event);
+        let mut next = decoder.push(event.line);
+        while let Some(result) = next {
+            frames.push(frame_of(result, decoder.last_span(), sent, &node));
+            next = decoder.poll();
+        }
+    }
+    for (i, (decoder, sent)) in per_node.iter_mut().enumerate() {
+        let node = name(bus_hub::NodeId(i as u16));
+        let mut next = decoder.idle();
+        while let Some(result) = next {
+            frames.push(frame_of(result, decoder.last_span(), sent, &node));
+            next = decoder.poll();
+        }
+    }
+    frames.sort_by(|a, b| a.start_us.total_cmp(&b.start_us));
+    Trace { bytes, frames }
+}
+
+fn frame_of(
+    result: Result<bus_protocol::Frame, bus_protocol::DecodeError>,
+    span: bus_protocol::Span,
+    sent: &[&WireEvent],
+    node: &str,
+) -> TraceFrame {
+    let at = |offset: u64| sent.get(offset as usize).or(sent.last());
+    let start_us = at(span.start).map_or(0.0, |e| e.start_ns as f64 / 1e3);
+    let end_us = at(span.end().saturating_sub(1)).map_or(0.0, |e| e.end_ns as f64 / 1e3);
+    match result {
+        Ok(frame) => TraceFrame {
+            node: node.to_string(),
+            start_us,
+            end_us,
+            src: Some(frame.src.raw()),
+            dst: Some(frame.dst.raw()),
+            text: frame.message.to_string(),
+            error: false,
+        },
+        Err(e) => TraceFrame {
+            node: node.to_string(),
+            start_us,
+            end_us,
+            src: None,
+            dst: None,
+            text: e.to_string(),
+            error: true,
+        },
+    }
+}
+
+/// The decoded frame sequence with times removed and repeated identical exchanges collapsed,
+/// so that it is stable from run to run: the golden trace.
+pub fn golden(frames: &[TraceFrame]) -> String {
+    let lines: Vec<String> = frames
+        .iter()
+        .map(|f| match (f.src, f.dst) {
+            (Some(s), Some(d)) => format!("{} {s:#04x}->{d:#04x} {}", f.node, f.text),
+            _ => format!("{} ERROR {}", f.node, f.text),
+        })
+        .collect();
+    // Collapse runs of a repeated block (e.g. the poll cycle) of up to 4 lines.
+    let mut out: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < lines.len() {
+        let mut collapsed = false;
+        for block in 1..=4 {
+            let mut reps = 1;
+            while i + (reps + 1) * block <= lines.len()
+                && lines[i..i + block] == lines[i + reps * block..i + (reps + 1) * block]
+            {
+                reps += 1;
+            }
+            if reps > 1 {
+                out.extend(lines[i..i + block].iter().cloned());
+                out.push(format!("  (the {block} line(s) above repeat)"));
+                i += reps * block;
+                collapsed = true;
+                break;
+            }
+        }
+        if !collapsed {
+            out.push(lines[i].clone());
+            i += 1;
+        }
+    }
+    out.join("\n")
+}
