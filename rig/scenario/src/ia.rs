@@ -4,7 +4,7 @@
 use std::sync::{Arc, Mutex};
 
 use bus_hub::{Responder, RxChar};
-use bus_protocol::instructions::{Message, Poll};
+use bus_protocol::instructions::Poll;
 use bus_protocol::{Address, Decoder, Frame};
 
 /// What the emulated IA saw, shared with the runner.
@@ -83,13 +83,10 @@ impl Responder for EmulatedIa {
         else {
             return;
         };
-        // Any frame (good or bad) from the polled board ends the exchange once it says it is
-        // done; a bad frame is recorded by the trace, and the IA moves on at the next slot.
+        // With a budget of 1, the polled board's first frame ends the exchange; a bad frame
+        // ends it too (the trace records it) and the IA moves on at the next slot.
         let done = match &result {
-            Ok(frame) => {
-                frame.src.raw() == address && matches!(frame.message, Message::NothingToSend(_))
-                    || frame.src.raw() == address
-            }
+            Ok(frame) => frame.src.raw() == address,
             Err(_) => true,
         };
         if done {
