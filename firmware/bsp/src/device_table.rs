@@ -3,8 +3,10 @@
 //! RTIC's `#[app(device = ...)]` needs an `Interrupt` enum implementing
 //! [`cortex_m::interrupt::InterruptNumber`], `NVIC_PRIO_BITS`, and a vector table whose entries
 //! default to `DefaultHandler` (the chip's `device.x`, selected by `build.rs`). The crates.io
-//! PACs for the LPC176x and LPC13Uxx are unmaintained or target other family members, and the
-//! board-support layer only touches a handful of registers, so we generate this part here.
+//! PACs for the LPC176x and LPC13Uxx are unmaintained or target other family members, the
+//! board-support layer only touches a handful of registers, and generating the table here lets
+//! every chip name its UART interrupts by role (`BUS_UART`, `AUX_UART`), so we generate it for
+//! every chip, QEMU's lm3s6965 included.
 
 /// Generates `Interrupt`, `NVIC_PRIO_BITS`, `Peripherals` and the interrupt vector table.
 /// Reserved vector slots are written as `_`.

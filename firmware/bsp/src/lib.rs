@@ -1,7 +1,9 @@
 //! Board-support layer: everything that touches registers, one chip per cargo feature
 //! (as embassy does). The board binaries see the same API whichever chip is selected:
 //!
-//! - [`pac`]: the device crate for RTIC's `#[app(device = bsp::pac)]`;
+//! - [`pac`]: the device crate for RTIC's `#[app(device = bsp::pac)]`. Its UART interrupts
+//!   are named by role, the same on every chip: `BUS_UART` (RS485), `AUX_UART` (AX-12 bus or
+//!   XBee) and, under QEMU, `LINK_UART` (the I/O link), so one app binds one name everywhere;
 //! - [`init`]: clocks, the time base and the UARTs, returning a [`Board`];
 //! - [`Board::read_straps`]: the board's address switches and jumpers;
 //! - [`time::now_us`]: microseconds since reset (defmt timestamps, latency events);
@@ -14,7 +16,6 @@
 //! | `lpc1347` | LPC1347 (power board)   | no        | RTT (debug probe)|
 #![no_std]
 
-#[cfg(any(feature = "lpc1769", feature = "lpc1347"))]
 #[macro_use]
 mod device_table;
 pub mod time;
@@ -40,6 +41,9 @@ mod lpc1347;
 pub use lpc1347::*;
 
 pub use io_link::{BoardKind, FromBoard, Straps, PWM_CHANNELS};
+
+mod split;
+pub use split::{split, UartRx, UartTx};
 
 defmt::timestamp!("{=u64:us}", time::now_us());
 

@@ -1,24 +1,35 @@
-//! The board's time base: SysTick as a 1 kHz tick plus its counter for sub-millisecond
+//! The board's time base: SysTick as a [`TICK_HZ`] tick plus its counter for sub-tick
 //! resolution, giving microseconds since reset for defmt timestamps and latency events.
 //!
 //! SysTick is part of every Cortex-M3, so the same code serves all chips; only the core clock
 //! differs. It is used rather than a chip timer because QEMU's lm3s6965 general-purpose timers
 //! cannot be read back (their value register is not modelled), while its SysTick can.
+//!
+//! The tick is slow on purpose. Under QEMU (`-icount`, real-time mode) every wake-up of the
+//! guest costs the host some 60-70 µs that guest time does not see, so guest time falls behind
+//! host time in proportion to the wake-up rate: measured with `rig qemu mf --seconds 6`, -7.4 %
+//! at 1 kHz and -1.3 % at 100 Hz. Boards do not need a fast tick: their periodic work also runs
+//! after every interrupt (a received byte), and the tick only bounds how late a timeout is seen.
 use core::sync::atomic::{AtomicU32, Ordering};
 use cortex_m::peripheral::{syst::SystClkSource, SCB, SYST};
 use cortex_m_rt::exception;
 
-static MILLIS: AtomicU32 = AtomicU32::new(0);
-/// SysTick reload value: core clock cycles per millisecond, minus one.
+/// SysTick interrupts per second.
+pub const TICK_HZ: u32 = 100;
+/// Microseconds per tick.
+pub const TICK_US: u32 = 1_000_000 / TICK_HZ;
+
+static TICKS: AtomicU32 = AtomicU32::new(0);
+/// SysTick reload value: core clock cycles per tick, minus one.
 static RELOAD: AtomicU32 = AtomicU32::new(0);
 /// Microseconds per SysTick cycle in 0.32 fixed point, so `now_us` needs no division.
 static US_PER_CYCLE_Q32: AtomicU32 = AtomicU32::new(0);
 
 /// Starts the time base from the core clock frequency. Called once by the chip's `init`.
 pub(crate) fn start(mut syst: SYST, core_clock_hz: u32) {
-    let reload = core_clock_hz / 1000 - 1;
+    let reload = core_clock_hz / TICK_HZ - 1;
     US_PER_CYCLE_Q32.store(
-        ((1000u64 << 32) / u64::from(reload + 1)) as u32,
+        ((u64::from(TICK_US) << 32) / u64::from(reload + 1)) as u32,
         Ordering::Relaxed,
     );
     RELOAD.store(reload, Ordering::Relaxed);
@@ -31,26 +42,26 @@ pub(crate) fn start(mut syst: SYST, core_clock_hz: u32) {
 
 #[exception]
 fn SysTick() {
-    MILLIS.fetch_add(1, Ordering::Relaxed);
+    TICKS.fetch_add(1, Ordering::Relaxed);
 }
 
-/// Microseconds since the time base started (wraps after 49 days).
+/// Microseconds since the time base started (the tick count wraps after 497 days).
 pub fn now_us() -> u64 {
     let reload = RELOAD.load(Ordering::Relaxed);
     if reload == 0 {
         return 0; // before `start`: logs from early init read 0
     }
     cortex_m::interrupt::free(|_| {
-        let mut ms = MILLIS.load(Ordering::Relaxed);
+        let mut ticks = TICKS.load(Ordering::Relaxed);
         let current = SYST::get_current();
         // The counter may have wrapped after we masked interrupts: its exception is then
         // pending and the counter restarted near `reload`.
         if SCB::is_pendst_pending() && current > reload / 2 {
-            ms = ms.wrapping_add(1);
+            ticks = ticks.wrapping_add(1);
         }
         let elapsed = u64::from(reload - current.min(reload));
         let q32 = u64::from(US_PER_CYCLE_Q32.load(Ordering::Relaxed));
-        u64::from(ms) * 1000 + ((elapsed * q32) >> 32)
+        u64::from(ticks) * u64::from(TICK_US) + ((elapsed * q32) >> 32)
     })
 }
 
@@ -60,11 +71,11 @@ pub fn now_us() -> u64 {
 pub fn tick_while_masked() {
     if SCB::is_pendst_pending() {
         SCB::clear_pendst();
-        MILLIS.fetch_add(1, Ordering::Relaxed);
+        TICKS.fetch_add(1, Ordering::Relaxed);
     }
 }
 
-/// Milliseconds since the time base started.
+/// Milliseconds since the time base started (wraps after 49 days).
 pub fn now_ms() -> u32 {
-    MILLIS.load(Ordering::Relaxed)
+    (now_us() / 1000) as u32
 }

@@ -62,6 +62,15 @@ impl Divisor {
 }
 
 impl Uart16550 {
+    /// A second handle on the same registers, for [`crate::split`].
+    ///
+    /// # Safety
+    /// The two handles must drive disjoint directions (one only transmits, the other only
+    /// receives): the TX and RX paths of the UART share no state.
+    pub(crate) unsafe fn alias(&self) -> Self {
+        Uart16550 { base: self.base }
+    }
+
     /// Configures the UART at `base` for 8N1 with `div`, FIFOs enabled.
     ///
     /// # Safety

@@ -1,31 +1,58 @@
 //! The MF board's outputs behind board-logic's traits: the AX-12 half-duplex bus on the aux
 //! UART, and the six PWM outputs (under QEMU carried to the rig over the I/O link).
 use board_logic::mf::{Ax12Port, ServoPwm};
+use heapless::spsc::{Consumer, Producer};
 
-/// The AX-12 bus on the aux UART. Under QEMU the wire is a socket: no local echo to drop.
+/// Bytes the aux RX interrupt can queue before the sequencer takes them: several status
+/// packets (an AX-12 READ answer is 8 bytes).
+pub const AX12_RX_QUEUE: usize = 64;
+
+/// The AX-12 bus on the aux UART: the sequencer transmits from the idle loop, the aux RX
+/// interrupt queues what the servos answer (and so wakes the idle loop at once). Under QEMU
+/// the wire is a socket: there is no local echo to drop.
 pub struct Ax12Uart {
-    uart: bsp::Uart,
+    tx: bsp::UartTx,
+    rx: Consumer<'static, u8, AX12_RX_QUEUE>,
 }
 
 impl Ax12Uart {
-    pub fn new(uart: bsp::Uart) -> Self {
-        Ax12Uart { uart }
+    pub fn new(tx: bsp::UartTx, rx: Consumer<'static, u8, AX12_RX_QUEUE>) -> Self {
+        Ax12Uart { tx, rx }
     }
 }
 
 impl Ax12Port for Ax12Uart {
     fn send(&mut self, bytes: &[u8]) {
         for &b in bytes {
-            self.uart.write_byte(b);
+            self.tx.write_byte(b);
         }
     }
 
     fn recv(&mut self) -> Option<u8> {
-        self.uart.read()
+        self.rx.dequeue()
     }
 }
 
-/// The six hobby-servo outputs; changes reach the hardware (under QEMU: the rig) once per tick.
+/// The aux RX interrupt's side: drains the UART into the queue. A full queue drops bytes
+/// (counted); the sequencer then sees a corrupted answer and retries.
+pub struct Ax12Rx {
+    pub uart: bsp::UartRx,
+    pub queue: Producer<'static, u8, AX12_RX_QUEUE>,
+    pub dropped: u32,
+}
+
+impl Ax12Rx {
+    pub fn drain(&mut self) {
+        while let Some(b) = self.uart.read() {
+            if self.queue.enqueue(b).is_err() {
+                self.dropped = self.dropped.wrapping_add(1);
+            }
+        }
+        self.uart.clear_rx_interrupt();
+    }
+}
+
+/// The six hobby-servo outputs; changes reach the hardware (under QEMU: the rig) at `flush`.
 pub struct PwmOutputs {
     pwm: bsp::Pwm,
     pulses: [u16; bsp::PWM_CHANNELS],

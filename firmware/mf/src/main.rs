@@ -5,8 +5,10 @@
 //! it to interrupts and peripherals:
 //! - the bus UART's RX interrupt feeds it byte by byte and sends its answer at once, logging
 //!   `latency q_end=<µs> a_start=<µs>` (guest clock) for each answered question;
-//! - the idle loop runs its 1 ms `poll` (PWM interpolation, AX-12 sequencer on the aux UART)
-//!   and forwards PWM outputs (under QEMU over the I/O link).
+//! - the aux UART's RX interrupt queues the AX-12s' answers;
+//! - the idle loop wakes after every interrupt (those two and the 100 Hz tick), runs the
+//!   periodic path (idle-line check, PWM ramps, AX-12 sequencer) and forwards PWM outputs
+//!   (under QEMU over the I/O link).
 #![no_std]
 #![no_main]
 
@@ -17,8 +19,9 @@ mod app {
     use board_logic::mf::{MfBoard, MfConfig};
     use bsp::BoardKind;
     use bus_protocol::Address;
+    use heapless::spsc::Queue;
 
-    use crate::io::{Ax12Uart, PwmOutputs};
+    use crate::io::{Ax12Rx, Ax12Uart, PwmOutputs, AX12_RX_QUEUE};
 
     #[shared]
     struct Shared {
@@ -28,11 +31,12 @@ mod app {
     #[local]
     struct Local {
         bus: bsp::Uart,
+        aux_rx: Ax12Rx,
         ax12: Ax12Uart,
         pwm: PwmOutputs,
     }
 
-    #[init]
+    #[init(local = [aux_queue: Queue<u8, AX12_RX_QUEUE> = Queue::new()])]
     fn init(cx: init::Context) -> (Shared, Local) {
         let mut board = bsp::init(cx.core.SYST, 1_000_000, 1_000_000);
         let switches = board.read_straps(BoardKind::MultiFunction).address_switches;
@@ -44,10 +48,16 @@ mod app {
             bsp::CHIP
         );
         let (mut bus, aux, pwm) = board.into_parts();
+        let (aux_tx, mut aux_rx) = bsp::split(aux);
+        let mut config = MfConfig::DEFAULT;
+        if let Some(timeout) = bsp::BUS_IDLE_TIMEOUT_US {
+            config.bus_idle_timeout_us = timeout;
+        }
         let logic = match Address::multi_function(switches) {
             Ok(address) => {
                 bus.listen_rx();
-                Some(MfBoard::new(address, MfConfig::DEFAULT))
+                aux_rx.listen_rx();
+                Some(MfBoard::new(address, config))
             }
             Err(_) => {
                 defmt::error!(
@@ -57,11 +67,17 @@ mod app {
                 None
             }
         };
+        let (producer, consumer) = cx.local.aux_queue.split();
         (
             Shared { board: logic },
             Local {
                 bus,
-                ax12: Ax12Uart::new(aux),
+                aux_rx: Ax12Rx {
+                    uart: aux_rx,
+                    queue: producer,
+                    dropped: 0,
+                },
+                ax12: Ax12Uart::new(aux_tx, consumer),
                 pwm: PwmOutputs::new(pwm),
             },
         )
@@ -69,7 +85,7 @@ mod app {
 
     /// The bus RX interrupt: the latency-critical path. Drains the FIFO (QEMU's PL011 raises
     /// the interrupt only on empty → non-empty) and answers a poll as soon as it is complete.
-    #[task(binds = UART0, shared = [board], local = [bus, q_end: u64 = 0], priority = 2)]
+    #[task(binds = BUS_UART, shared = [board], local = [bus, q_end: u64 = 0], priority = 2)]
     fn bus_rx(mut cx: bus_rx::Context) {
         let bus = cx.local.bus;
         let q_end = cx.local.q_end;
@@ -93,26 +109,29 @@ mod app {
         bus.clear_rx_interrupt();
     }
 
+    /// The AX-12 bus RX interrupt: queues the servos' answers; returning wakes the idle loop,
+    /// whose sequencer takes them at once.
+    #[task(binds = AUX_UART, local = [aux_rx], priority = 1)]
+    fn aux_rx(cx: aux_rx::Context) {
+        cx.local.aux_rx.drain();
+    }
+
     #[idle(shared = [board], local = [ax12, pwm])]
     fn idle(mut cx: idle::Context) -> ! {
-        let mut last_tick = bsp::time::now_ms();
-        let mut last_alive = last_tick;
+        let mut last_alive = bsp::time::now_ms();
         loop {
             cortex_m::asm::wfi();
-            let now_ms = bsp::time::now_ms();
-            if now_ms == last_tick {
-                continue;
-            }
-            last_tick = now_ms;
             let now = bsp::time::now_us();
             let (ax12, pwm) = (&mut *cx.local.ax12, &mut *cx.local.pwm);
             cx.shared.board.lock(|board| {
                 if let Some(board) = board.as_mut() {
-                    let _ = board.on_bus_idle(now);
+                    // A frame completed by the idle check came too late to be answered.
+                    let _ = board.check_bus_idle(now);
                     board.poll(now, pwm, ax12);
                 }
             });
             pwm.flush();
+            let now_ms = (now / 1000) as u32;
             if now_ms.wrapping_sub(last_alive) >= 1000 {
                 last_alive = now_ms;
                 defmt::info!("alive uptime_ms={=u32}", now_ms);

@@ -447,6 +447,9 @@ impl Hub {
                 start_ns: c.start_ns,
                 end_ns: c.end_ns,
                 flags,
+                // Bytes of one sender are scheduled back to back, so anything it has
+                // scheduled past this character's end continues the burst.
+                more_follows: self.slots[src].tx_free_ns > c.end_ns,
             };
             for j in 0..self.slots.len() {
                 let slot = &mut self.slots[j];

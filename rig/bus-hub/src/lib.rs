@@ -80,7 +80,7 @@ pub mod nodes;
 mod wait;
 mod wire;
 
-pub use clock::{Clock, ManualClock, MonotonicClock};
+pub use clock::{Clock, ManualClock, MonotonicClock, PacedClock};
 pub use hub::{Hub, HubConfig, HubError, HubStats, NodeStats, RunEnd, StepReport};
 pub use node::{BusNode, NodeError, NodeOptions, RxChar};
 pub use nodes::fake::{FakeNode, FakeProbe, Received};

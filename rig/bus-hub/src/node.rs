@@ -41,6 +41,11 @@ pub struct RxChar {
     /// Flags of the wire character. A real UART would at most see a framing error; emulated
     /// receivers may use [`WireFlags::COLLIDED`] to model one.
     pub flags: WireFlags,
+    /// The sender has more characters on the wire right after this one (the same burst). A
+    /// node that forwards to a process may hold characters until the burst ends and pass
+    /// them in one write: the receiver sees each character no earlier than its wire end, and
+    /// wakes once per burst rather than once per character.
+    pub more_follows: bool,
 }
 
 /// One participant of the bus. Object safe: the hub holds `Box<dyn BusNode>`.

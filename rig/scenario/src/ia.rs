@@ -1,22 +1,40 @@
-//! The emulated IA board: a scripted bus master. It polls the boards in turn at a fixed
-//! period, waits for each answer up to a timeout, and sends the scenario's orders at their
+//! The emulated IA board: a scripted bus master.
+//!
+//! It starts with **discovery**, as the real IA does at power-up: it polls every board of its
+//! list in turn, waiting up to [`DISCOVERY_ANSWER_TIMEOUT_NS`] for each answer, until each has
+//! answered once (or the discovery time is up: the silent ones are reported absent). That
+//! moment is the scenario's time zero: from then on it polls the boards in turn at a fixed
+//! period, waits for each answer up to its timeout, and sends the scenario's orders at their
 //! times, never while an exchange is open (only the IA speaks on its own initiative).
+//!
+//! Discovery also lets freshly booted QEMU boards warm up (their first answers can take a few
+//! milliseconds while QEMU translates code it has not run yet) without a late answer colliding
+//! with the next poll, so runs repeat frame for frame.
 use std::sync::{Arc, Mutex};
 
 use bus_hub::{Responder, RxChar};
 use bus_protocol::instructions::Poll;
 use bus_protocol::{Address, Decoder, Frame};
 
-/// What the emulated IA saw, shared with the runner.
+/// How long a discovery poll waits for its answer.
+pub const DISCOVERY_ANSWER_TIMEOUT_NS: u64 = 50_000_000;
+
+/// What the emulated IA saw, shared with the runner. Times are ns of run time.
 #[derive(Debug, Default, Clone)]
 pub struct IaRecord {
-    /// Polls sent, per address.
+    /// When discovery ended: the scenario's time zero.
+    pub t0_ns: Option<u64>,
+    /// Boards that never answered during discovery.
+    pub absent: Vec<u8>,
+    /// Discovery polls that got no answer: (address, poll time).
+    pub discovery_timeouts: Vec<(u8, u64)>,
+    /// Polls sent after discovery: (address, time).
     pub polls: Vec<(u8, u64)>,
-    /// Answers received: (address, poll time ns, first answer byte end ns).
+    /// Answers received: (address, poll time, first answer frame end).
     pub answers: Vec<(u8, u64, u64)>,
-    /// Polls that got no answer in time: (address, poll time ns).
+    /// Polls after discovery that got no answer in time: (address, poll time).
     pub timeouts: Vec<(u8, u64)>,
-    /// When each stimulus went on the wire, ns.
+    /// When each stimulus went on the wire.
     pub stimuli_sent_ns: Vec<u64>,
 }
 
@@ -30,6 +48,17 @@ enum State {
     },
 }
 
+enum Phase {
+    /// Boards that have not answered yet; discovery ends at `until_ns` at the latest.
+    Discovery {
+        pending: Vec<u8>,
+        next: usize,
+        until_ns: u64,
+    },
+    /// The scenario runs; times of the schedule count from `t0_ns`.
+    Scenario { t0_ns: u64 },
+}
+
 /// The scripted master; a [`Responder`] for the bus hub.
 pub struct EmulatedIa {
     poll: Vec<u8>,
@@ -37,38 +66,89 @@ pub struct EmulatedIa {
     poll_period_ns: u64,
     answer_timeout_ns: u64,
     next_poll_ns: u64,
-    /// Orders still to send: (time ns, encoded frame), in time order.
+    /// Orders still to send: (time ns after t0, bytes), in time order.
     schedule: Vec<(u64, Vec<u8>)>,
+    /// Nothing new is sent from this long after t0 on (the scenario's duration).
+    duration_ns: u64,
     decoder: Decoder,
     state: State,
+    phase: Phase,
     record: Arc<Mutex<IaRecord>>,
 }
 
 impl EmulatedIa {
-    /// An IA polling `poll` every `poll_period_ns`, sending `schedule` (time ns, frame).
+    /// An IA that discovers `poll` for up to `discovery_ns`, then for `duration_ns` polls them
+    /// every `poll_period_ns` and sends `schedule` (time ns after discovery, bytes).
     pub fn new(
         poll: Vec<u8>,
         poll_period_ns: u64,
         answer_timeout_ns: u64,
-        mut schedule: Vec<(u64, Frame)>,
+        discovery_ns: u64,
+        duration_ns: u64,
+        mut schedule: Vec<(u64, Vec<u8>)>,
         record: Arc<Mutex<IaRecord>>,
     ) -> Self {
         schedule.sort_by_key(|(t, _)| *t);
-        let schedule = schedule
-            .into_iter()
-            .map(|(t, f)| (t, f.to_bytes().expect("scenario frames fit").to_vec()))
-            .collect();
         EmulatedIa {
+            phase: Phase::Discovery {
+                pending: poll.clone(),
+                next: 0,
+                until_ns: discovery_ns,
+            },
             poll,
             next_poll: 0,
             poll_period_ns,
             answer_timeout_ns,
             next_poll_ns: 0,
             schedule,
+            duration_ns,
             decoder: Decoder::new(),
             state: State::Idle,
             record,
         }
+    }
+
+    fn record(&self) -> std::sync::MutexGuard<'_, IaRecord> {
+        self.record.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn send_poll(&mut self, address: u8, now_ns: u64, timeout_ns: u64, out: &mut Vec<u8>) {
+        let Ok(dst) = Address::new(address) else {
+            return;
+        };
+        let frame = Frame::new(Address::IA, dst, Poll { budget: 1 });
+        out.extend_from_slice(&frame.to_bytes().expect("a poll fits"));
+        self.state = State::Waiting {
+            address,
+            sent_ns: now_ns,
+            deadline_ns: now_ns + timeout_ns,
+        };
+    }
+
+    /// Discovery step; returns `true` while discovery goes on.
+    fn discover(&mut self, now_ns: u64, out: &mut Vec<u8>) -> bool {
+        let Phase::Discovery {
+            pending,
+            next,
+            until_ns,
+        } = &mut self.phase
+        else {
+            return false;
+        };
+        if pending.is_empty() || now_ns >= *until_ns {
+            let absent = std::mem::take(pending);
+            self.phase = Phase::Scenario { t0_ns: now_ns };
+            self.next_poll_ns = now_ns;
+            let mut r = self.record();
+            r.t0_ns = Some(now_ns);
+            r.absent = absent;
+            return false;
+        }
+        *next %= pending.len();
+        let address = pending[*next];
+        *next += 1;
+        self.send_poll(address, now_ns, DISCOVERY_ANSWER_TIMEOUT_NS, out);
+        true
     }
 }
 
@@ -85,17 +165,18 @@ impl Responder for EmulatedIa {
         };
         // With a budget of 1, the polled board's first frame ends the exchange; a bad frame
         // ends it too (the trace records it) and the IA moves on at the next slot.
-        let done = match &result {
-            Ok(frame) => frame.src.raw() == address,
-            Err(_) => true,
-        };
-        if done {
-            self.record
-                .lock()
-                .expect("record lock")
-                .answers
-                .push((address, sent_ns, rx.end_ns));
-            self.state = State::Idle;
+        let from_polled = matches!(&result, Ok(frame) if frame.src.raw() == address);
+        if !(from_polled || result.is_err()) {
+            return;
+        }
+        self.state = State::Idle;
+        match &mut self.phase {
+            Phase::Discovery { pending, .. } => {
+                if from_polled {
+                    pending.retain(|&a| a != address);
+                }
+            }
+            Phase::Scenario { .. } => self.record().answers.push((address, sent_ns, rx.end_ns)),
         }
     }
 
@@ -109,23 +190,29 @@ impl Responder for EmulatedIa {
             if now_ns < deadline_ns {
                 return;
             }
-            self.record
-                .lock()
-                .expect("record lock")
-                .timeouts
-                .push((address, sent_ns));
+            match self.phase {
+                Phase::Discovery { .. } => {
+                    self.record().discovery_timeouts.push((address, sent_ns))
+                }
+                Phase::Scenario { .. } => self.record().timeouts.push((address, sent_ns)),
+            }
             self.decoder.reset();
             self.state = State::Idle;
         }
+        if self.discover(now_ns, out) {
+            return;
+        }
+        let Phase::Scenario { t0_ns } = self.phase else {
+            return;
+        };
+        if now_ns >= t0_ns + self.duration_ns {
+            return; // the scenario is over: let the last exchange finish, start nothing
+        }
         if let Some((at, _)) = self.schedule.first() {
-            if *at <= now_ns {
+            if t0_ns + *at <= now_ns {
                 let (_, bytes) = self.schedule.remove(0);
                 out.extend_from_slice(&bytes);
-                self.record
-                    .lock()
-                    .expect("record lock")
-                    .stimuli_sent_ns
-                    .push(now_ns);
+                self.record().stimuli_sent_ns.push(now_ns);
                 return;
             }
         }
@@ -136,29 +223,24 @@ impl Responder for EmulatedIa {
         self.next_poll = (self.next_poll + 1) % self.poll.len();
         // Polls keep a fixed schedule (not drifting with answer times), so runs repeat.
         self.next_poll_ns += self.poll_period_ns / self.poll.len() as u64;
-        let Ok(dst) = Address::new(address) else {
-            return;
-        };
-        let frame = Frame::new(Address::IA, dst, Poll { budget: 1 });
-        out.extend_from_slice(&frame.to_bytes().expect("a poll fits"));
-        self.record
-            .lock()
-            .expect("record lock")
-            .polls
-            .push((address, now_ns));
-        self.state = State::Waiting {
-            address,
-            sent_ns: now_ns,
-            deadline_ns: now_ns + self.answer_timeout_ns,
-        };
+        self.record().polls.push((address, now_ns));
+        let timeout = self.answer_timeout_ns;
+        self.send_poll(address, now_ns, timeout, out);
     }
 
     fn next_wakeup_ns(&self) -> Option<u64> {
-        let poll = (!self.poll.is_empty()).then_some(self.next_poll_ns);
-        let order = self.schedule.first().map(|(t, _)| *t);
         let deadline = match self.state {
             State::Waiting { deadline_ns, .. } => Some(deadline_ns),
             State::Idle => None,
+        };
+        let (poll, order) = match self.phase {
+            // Discovery polls as soon as the bus is free.
+            Phase::Discovery { .. } => (deadline.is_none().then_some(0), None),
+            Phase::Scenario { t0_ns } if self.next_poll_ns < t0_ns + self.duration_ns => (
+                (!self.poll.is_empty()).then_some(self.next_poll_ns),
+                self.schedule.first().map(|(t, _)| t0_ns + *t),
+            ),
+            Phase::Scenario { .. } => (None, None),
         };
         [poll, order, deadline].into_iter().flatten().min()
     }

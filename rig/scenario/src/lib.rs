@@ -4,6 +4,7 @@
 //! onto the bus hub, runs the plant, records the trace and checks the expectations into a
 //! `report.json`.
 pub mod ia;
+pub mod pace;
 pub mod plant;
 pub mod report;
 pub mod run;

@@ -7,7 +7,9 @@ use std::os::unix::net::UnixStream;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use std::time::Duration;
+
+use bus_hub::{Clock, PacedClock};
 
 use emulators::ax12::{Ax12, Ax12Bus};
 use emulators::pwm_servo::PwmServo;
@@ -90,12 +92,13 @@ impl Plant {
         out
     }
 
-    /// Serves board `address`'s AX-12 bus (its aux UART socket) in a thread until `stop`.
+    /// Serves board `address`'s AX-12 bus (its aux UART socket) in a thread until `stop`, on
+    /// the world clock.
     pub fn spawn_ax12_bus(
         &mut self,
         address: u8,
         mut stream: UnixStream,
-        start: Instant,
+        clock: PacedClock,
         stop: Arc<AtomicBool>,
     ) -> JoinHandle<()> {
         let mut bus = Ax12Bus::new();
@@ -116,7 +119,7 @@ impl Plant {
                 let _ = stream.set_read_timeout(Some(Duration::from_micros(200)));
                 let mut buf = [0u8; 256];
                 while !stop.load(Ordering::Relaxed) {
-                    let now_us = start.elapsed().as_micros() as u64;
+                    let now_us = clock.now_ns() / 1000;
                     match stream.read(&mut buf) {
                         Ok(0) => break,
                         Ok(n) => bus.on_bytes(&buf[..n], now_us),
@@ -127,7 +130,7 @@ impl Plant {
                             ) => {}
                         Err(_) => break,
                     }
-                    let now_us = start.elapsed().as_micros() as u64;
+                    let now_us = clock.now_ns() / 1000;
                     bus.step(now_us);
                     let reply = bus.poll(now_us);
                     if !reply.is_empty() && stream.write_all(&reply).is_err() {

@@ -101,8 +101,14 @@ pub struct Report {
     pub bus: BusHealth,
     /// Servo arrivals per stimulus.
     pub arrivals: Vec<Vec<Arrival>>,
-    /// Guest-vs-host drift per QEMU node, percent.
+    /// Guest-vs-host drift per QEMU node, percent (negative: guest time ran slow).
     pub drift_pct: std::collections::BTreeMap<String, f64>,
+    /// The world clock (run time of the trace, the plant and the emulated boards), paced to
+    /// the QEMU boards; `None` without QEMU boards (host speed).
+    pub world_clock: Option<crate::pace::PaceSummary>,
+    /// Per QEMU node, how far its guest clock was ahead of the world clock at the end (ms;
+    /// negative: behind), counted from its first log line of the run.
+    pub guest_ahead_of_world_ms: std::collections::BTreeMap<String, f64>,
 }
 
 /// What the runner measured, for checking.
@@ -121,15 +127,28 @@ pub struct Measured<'a> {
     pub latency: std::collections::BTreeMap<String, Vec<f64>>,
     /// Drift per node, percent.
     pub drift_pct: std::collections::BTreeMap<String, f64>,
+    /// The pacer's rates.
+    pub world_clock: Option<crate::pace::PaceSummary>,
+    /// Guest ahead of world per node, ms.
+    pub guest_ahead_of_world_ms: std::collections::BTreeMap<String, f64>,
 }
 
-/// The first time servo `id` is within `tol` of `dest` at or after `from_us`.
+/// When servo `id` came to rest within `tol` of `dest`, at or after `from_us`: the time of
+/// its last movement (samples are recorded on change), if its final position is within `tol`.
+///
+/// "Came to rest" rather than "first within tolerance": a servo enters a ±5 band earlier the
+/// faster it moves (16 ms early for an AX-12 at 315 units/s), which would bias the arrival
+/// spread of servos moving at different speeds.
 fn arrival_us(samples: &[ServoSample], id: u8, dest: u16, tol: u16, from_us: u64) -> Option<u64> {
-    samples
-        .iter()
-        .filter(|s| s.id == id && s.t_us >= from_us)
-        .find(|s| s.position.abs_diff(dest) <= tol)
-        .map(|s| s.t_us)
+    let mut mine = samples.iter().filter(|s| s.id == id);
+    let before = mine.clone().rfind(|s| s.t_us < from_us);
+    match mine.rfind(|s| s.t_us >= from_us) {
+        Some(last) => (last.position.abs_diff(dest) <= tol).then_some(last.t_us),
+        // It did not move: arrived at once if it was already there.
+        None => before
+            .filter(|b| b.position.abs_diff(dest) <= tol)
+            .map(|_| from_us),
+    }
 }
 
 /// Checks every expectation of `scenario` against `m`.
@@ -252,6 +271,8 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
         bus: m.bus,
         arrivals,
         drift_pct: m.drift_pct,
+        world_clock: m.world_clock,
+        guest_ahead_of_world_ms: m.guest_ahead_of_world_ms,
     }
 }
 
@@ -313,16 +334,20 @@ mod tests {
     }
 
     #[test]
-    fn arrival_is_the_first_sample_within_tolerance() {
+    fn arrival_is_when_the_servo_comes_to_rest_within_tolerance() {
         let s = |t_us, position| ServoSample {
             t_us,
             id: 7,
             position,
         };
         let samples = [s(0, 100), s(500, 300), s(1_000, 498), s(1_500, 500)];
-        assert_eq!(arrival_us(&samples, 7, 500, 5, 0), Some(1_000));
+        assert_eq!(arrival_us(&samples, 7, 500, 5, 0), Some(1_500));
         assert_eq!(arrival_us(&samples, 7, 500, 0, 0), Some(1_500));
-        assert_eq!(arrival_us(&samples, 7, 900, 5, 0), None);
-        assert_eq!(arrival_us(&samples, 8, 500, 5, 0), None);
+        assert_eq!(arrival_us(&samples, 7, 502, 5, 0), Some(1_500));
+        assert_eq!(arrival_us(&samples, 7, 900, 5, 0), None, "rests elsewhere");
+        assert_eq!(arrival_us(&samples, 8, 500, 5, 0), None, "no such servo");
+        // Already there before the order and not moving: arrived at once.
+        assert_eq!(arrival_us(&samples, 7, 500, 5, 2_000), Some(2_000));
+        assert_eq!(arrival_us(&samples, 7, 100, 5, 2_000), None);
     }
 }

@@ -7,12 +7,15 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use bus_hub::{BusNode, Hub, HubConfig, MonotonicClock, ResponderNode, UnixSocketNode, WireSink};
+use bus_hub::{
+    BusNode, Clock, Hub, HubConfig, PacedClock, ResponderNode, UnixSocketNode, WireSink,
+};
 use bus_protocol::instructions::MoveServos;
 use bus_protocol::{Address, Frame};
 use rig_qemu::{BoardConfig, Drift, Firmware, LogLine, QemuBoard, Straps, Uart};
 
 use crate::ia::{EmulatedIa, IaRecord};
+use crate::pace::Pacer;
 use crate::plant::Plant;
 use crate::report::{self, BusHealth, Measured, Report, ServoSample};
 use crate::spec::{NodeSpec, Scenario};
@@ -81,6 +84,8 @@ pub enum RunError {
 }
 
 const BOOT_TIMEOUT: Duration = Duration::from_secs(15);
+/// How long the run goes on after the scenario's end (plus the IA's answer timeout).
+const GRACE_NS: u64 = 10_000_000;
 /// Plant step and sampling period.
 const PLANT_TICK: Duration = Duration::from_millis(1);
 
@@ -114,7 +119,9 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
         source,
     })?;
 
-    // 1. Boot the QEMU boards; each answers its straps, then logs its boot line.
+    // 1. Boot the QEMU boards; each answers its straps, then logs its boot line. One host CPU
+    // per board (round robin), see `BoardConfig::cpu`.
+    let cpus = rig_qemu::available_cpus();
     let mut qemus = Vec::new();
     for node in &scenario.nodes {
         let NodeSpec::Qemu {
@@ -135,6 +142,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
                 address_switches: *address,
                 jumpers: 0,
             },
+            cpu: (cpus.len() > 1).then(|| cpus[qemus.len() % cpus.len()]),
             ..BoardConfig::new(name.clone())
         };
         say(
@@ -180,14 +188,16 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
         }
     }
 
-    // 2. The plant: PWM servos fed by the boards' I/O links, AX-12 buses on their aux UARTs.
-    let start = Instant::now();
+    // 2. The world clock, paced to the boards (see `pace`). The plant: PWM servos fed by the
+    // boards' I/O links, AX-12 buses on their aux UARTs.
+    let clock = PacedClock::starting_at(Instant::now());
+    let mut pacer = Pacer::new(clock.clone(), qemus.len());
     let stop = Arc::new(AtomicBool::new(false));
     let mut plant = Plant::new(&scenario.servos);
     let mut ax12_threads = Vec::new();
     for q in &mut qemus {
         if let Some(stream) = q.board.take_uart(Uart::Aux) {
-            ax12_threads.push(plant.spawn_ax12_bus(q.address, stream, start, stop.clone()));
+            ax12_threads.push(plant.spawn_ax12_bus(q.address, stream, clock.clone(), stop.clone()));
         }
     }
 
@@ -196,6 +206,8 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
     let record = Arc::new(Mutex::new(IaRecord::default()));
     let mut nodes: Vec<Box<dyn BusNode>> = Vec::new();
     let mut names = Vec::new();
+    let mut discovery_ns = 0;
+    let mut grace_ns = GRACE_NS;
     for node in &scenario.nodes {
         match node {
             NodeSpec::EmulatedIa {
@@ -203,11 +215,16 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
                 poll,
                 poll_period_ms,
                 answer_timeout_ms,
+                discovery_ms,
             } => {
+                discovery_ns = discovery_ns.max(discovery_ms * 1_000_000);
+                grace_ns = grace_ns.max(answer_timeout_ms * 1_000_000 + GRACE_NS);
                 let ia = EmulatedIa::new(
                     poll.clone(),
                     poll_period_ms * 1_000_000,
                     answer_timeout_ms * 1_000_000,
+                    discovery_ms * 1_000_000,
+                    scenario.duration_ms * 1_000_000,
                     schedule.clone(),
                     record.clone(),
                 );
@@ -231,19 +248,20 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
     }
     let recorder = Recorder::default();
     let duration_ns = scenario.duration_ms * 1_000_000;
+    // The scenario's end counts from the end of discovery; the IA then starts nothing new,
+    // and the run goes on for a grace period so that the last exchange completes.
+    let hub_limit_ns = discovery_ns + duration_ns + grace_ns;
     let baud = scenario.bus.baud;
     let hub_stop = stop.clone();
     let hub_recorder = recorder.clone();
     let hub_names = names.clone();
     let scenario_name = scenario.name.clone();
+    let hub_clock = clock.clone();
     let hub = std::thread::Builder::new()
         .name("bus-hub".into())
         .spawn(move || -> Result<bus_hub::HubStats, String> {
-            let mut hub = Hub::with_clock(
-                HubConfig::new(baud),
-                Box::new(MonotonicClock::starting_at(start)),
-            )
-            .map_err(|e| e.to_string())?;
+            let mut hub = Hub::with_clock(HubConfig::new(baud), Box::new(hub_clock))
+                .map_err(|e| e.to_string())?;
             for node in nodes {
                 hub.add_node(node);
             }
@@ -261,9 +279,13 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
             let result = match publisher.as_mut() {
                 Some(p) => {
                     let mut sink = (&mut recorder, p);
-                    hub.run_until(&hub_stop, Some(duration_ns), &mut sink as &mut dyn WireSink)
+                    hub.run_until(
+                        &hub_stop,
+                        Some(hub_limit_ns),
+                        &mut sink as &mut dyn WireSink,
+                    )
                 }
-                None => hub.run_until(&hub_stop, Some(duration_ns), &mut recorder),
+                None => hub.run_until(&hub_stop, Some(hub_limit_ns), &mut recorder),
             };
             drop(announcement);
             result.map_err(|e| e.to_string())?;
@@ -278,19 +300,28 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
     // 4. Plant loop: PWM from the I/O links, servo models, sampling, logs.
     let mut samples: Vec<ServoSample> = Vec::new();
     let mut last: BTreeMap<u8, u16> = BTreeMap::new();
-    let end = start + Duration::from_nanos(duration_ns);
-    while Instant::now() < end {
-        let now_us = start.elapsed().as_micros() as u64;
-        for q in &mut qemus {
+    loop {
+        let t0 = record.lock().unwrap_or_else(|e| e.into_inner()).t0_ns;
+        let end_ns = t0.unwrap_or(discovery_ns) + duration_ns + grace_ns;
+        if clock.now_ns() >= end_ns.min(hub_limit_ns) {
+            break;
+        }
+        let now_us = clock.now_ns() / 1000;
+        for (k, q) in qemus.iter_mut().enumerate() {
             while let Ok(msg) = q.board.link_events().try_recv() {
                 if let rig_qemu::FromBoard::Pwm { pulses } = msg {
                     plant.on_pwm(q.address, &pulses, now_us);
                 }
             }
             while let Ok(line) = q.board.logs().try_recv() {
+                if let Some(guest_us) = line.guest_us {
+                    let arrived = q.board.started() + Duration::from_micros(line.host_us);
+                    pacer.observe(k, guest_us, arrived);
+                }
                 q.logs.push(line);
             }
         }
+        pacer.update(Instant::now());
         plant.step(now_us);
         for (id, position) in plant.positions() {
             if last.insert(id, position) != Some(position) {
@@ -335,6 +366,12 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
             }
         }
     }
+    let mut guest_ahead_of_world_ms = BTreeMap::new();
+    for (q, error) in qemus.iter().zip(pacer.errors_us()) {
+        if let Some(e) = error {
+            guest_ahead_of_world_ms.insert(q.name.clone(), e / 1000.0);
+        }
+    }
     let bus = BusHealth {
         frames: tr.frames.iter().filter(|f| !f.error).count(),
         decode_errors: tr.frames.iter().filter(|f| f.error).count(),
@@ -354,6 +391,8 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
             bus,
             latency,
             drift_pct,
+            world_clock: pacer.summary(),
+            guest_ahead_of_world_ms,
         },
     );
 
@@ -374,10 +413,15 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
     Ok(report)
 }
 
-/// The scenario's stimuli as frames from the IA, at their times (ns of run time).
-fn stimuli(scenario: &Scenario, _opts: &RunOptions) -> Result<Vec<(u64, Frame)>, RunError> {
+/// The scenario's stimuli as bytes from the IA, at their times (ns after discovery).
+fn stimuli(scenario: &Scenario, _opts: &RunOptions) -> Result<Vec<(u64, Vec<u8>)>, RunError> {
     let mut out = Vec::new();
     for (index, stim) in scenario.stimuli.iter().enumerate() {
+        if let Some(raw) = stim.raw_bytes() {
+            let bytes = raw.map_err(|message| RunError::Stimulus { index, message })?;
+            out.push((stim.at_ms * 1_000_000, bytes));
+            continue;
+        }
         let Some(mv) = &stim.move_servos else {
             continue;
         };
@@ -387,10 +431,12 @@ fn stimuli(scenario: &Scenario, _opts: &RunOptions) -> Result<Vec<(u64, Frame)>,
             index,
             message: e.to_string(),
         })?;
-        out.push((
-            stim.at_ms * 1_000_000,
-            Frame::new(Address::IA, Address::BROADCAST, msg),
-        ));
+        let frame = Frame::new(Address::IA, Address::BROADCAST, msg);
+        let bytes = frame.to_bytes().map_err(|e| RunError::Stimulus {
+            index,
+            message: e.to_string(),
+        })?;
+        out.push((stim.at_ms * 1_000_000, bytes.to_vec()));
     }
     Ok(out)
 }

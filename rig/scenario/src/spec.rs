@@ -82,7 +82,16 @@ pub enum NodeSpec {
         /// How long it waits for an answer before counting a timeout, ms.
         #[serde(default = "default_answer_timeout")]
         answer_timeout_ms: u64,
+        /// Discovery: before the scenario starts the IA polls every board of `poll` (waiting
+        /// up to 50 ms for each answer) until each has answered once, or this long has passed.
+        /// Boards still silent then are reported absent, and the scenario starts anyway.
+        #[serde(default = "default_discovery")]
+        discovery_ms: u64,
     },
+}
+
+fn default_discovery() -> u64 {
+    1000
 }
 
 fn default_poll_period() -> u64 {
@@ -129,10 +138,39 @@ pub enum ServoKind {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Stimulus {
-    /// When, ms after the run starts.
+    /// When, ms after the scenario starts (the end of the IA's discovery).
     pub at_ms: u64,
     /// `Deplacement_Servo`: move time and `[global id, destination, max torque]` entries.
     pub move_servos: Option<MoveServosSpec>,
+    /// Bytes the IA puts on the bus as they are (hex, spaces allowed: `"A5 51 00 13"`): to
+    /// test how the boards and the trace cope with garbage.
+    pub raw: Option<String>,
+}
+
+impl Stimulus {
+    /// The `raw` bytes, if any; the error names the bad hex digit pair.
+    pub fn raw_bytes(&self) -> Option<Result<Vec<u8>, String>> {
+        let text = self.raw.as_ref()?;
+        let digits: String = text.chars().filter(|c| !c.is_whitespace()).collect();
+        if !digits.len().is_multiple_of(2) {
+            return Some(Err(format!(
+                "raw = \"{text}\": an odd number of hex digits (write each byte as two digits)"
+            )));
+        }
+        Some(
+            (0..digits.len())
+                .step_by(2)
+                .map(|i| {
+                    u8::from_str_radix(&digits[i..i + 2], 16).map_err(|_| {
+                        format!(
+                            "raw = \"{text}\": `{}` is not a hex byte",
+                            &digits[i..i + 2]
+                        )
+                    })
+                })
+                .collect(),
+        )
+    }
 }
 
 /// The payload of a `MoveServos` stimulus.
@@ -251,6 +289,29 @@ impl Scenario {
     }
 
     fn check(&self) -> Result<(), String> {
+        for (i, pair) in self.stimuli.windows(2).enumerate() {
+            if pair[1].at_ms < pair[0].at_ms {
+                return Err(format!(
+                    "stimulus {} (at_ms = {}) comes before stimulus {i} (at_ms = {}): list stimuli in time order",
+                    i + 1,
+                    pair[1].at_ms,
+                    pair[0].at_ms
+                ));
+            }
+        }
+        for (i, stim) in self.stimuli.iter().enumerate() {
+            match (&stim.move_servos, &stim.raw) {
+                (Some(_), None) => {}
+                (None, Some(_)) => {
+                    if let Some(Err(e)) = stim.raw_bytes() {
+                        return Err(format!("stimulus {i}: {e}"));
+                    }
+                }
+                _ => return Err(format!(
+                    "stimulus {i}: give exactly one of `move_servos = {{ ... }}` or `raw = \"..\"`"
+                )),
+            }
+        }
         let mut names = std::collections::HashSet::new();
         for node in &self.nodes {
             if !names.insert(node.name()) {

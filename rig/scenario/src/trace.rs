@@ -202,7 +202,12 @@ pub fn golden(frames: &[TraceFrame]) -> String {
             }
             if reps > 1 {
                 out.extend(lines[i..i + block].iter().cloned());
-                out.push(format!("  (the {block} line(s) above repeat)"));
+                let what = if block == 1 {
+                    "the line above".to_string()
+                } else {
+                    format!("the {block} lines above")
+                };
+                out.push(format!("  ({what}: {reps} times in all)"));
                 i += reps * block;
                 collapsed = true;
                 break;

@@ -9,16 +9,20 @@ use crate::uart16550::{Divisor, Uart16550};
 use core::ptr::{read_volatile, write_volatile};
 use io_link::{BoardKind, Straps};
 
-/// The minimal device table RTIC needs (interrupts numbered as in UM10524 table 61).
+/// The minimal device table RTIC needs (interrupts numbered as in UM10524 table 61), the
+/// USART named by role: `BUS_UART`.
 pub mod pac {
     device_table!(prio_bits: 3, vectors: [
         PIN_INT0, PIN_INT1, PIN_INT2, PIN_INT3, PIN_INT4, PIN_INT5, PIN_INT6, PIN_INT7, GINT0,
-        GINT1, _, _, _, _, RIT, _, SSP1, I2C, CT16B0, CT16B1, CT32B0, CT32B1, SSP0, USART,
+        GINT1, _, _, _, _, RIT, _, SSP1, I2C, CT16B0, CT16B1, CT32B0, CT32B1, SSP0, BUS_UART,
         USB_IRQ, USB_FIQ, ADC, WWDT, BOD, FLASH, _, _, USB_WAKEUP,
     ]);
 }
 
 pub use crate::uart16550::Uart16550 as Uart;
+
+/// Bus idle timeout override for the board logic: none, the wire keeps the protocol's timing.
+pub const BUS_IDLE_TIMEOUT_US: Option<u32> = None;
 
 /// The chip this layer drives, as logged at boot.
 pub const CHIP: &str = "LPC1347";

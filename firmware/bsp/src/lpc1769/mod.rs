@@ -13,16 +13,20 @@ use crate::uart16550::{Divisor, Uart16550};
 use core::ptr::{read_volatile, write_volatile};
 use io_link::{BoardKind, Straps};
 
-/// The minimal device table RTIC needs (interrupts numbered as in UM10360 table 50).
+/// The minimal device table RTIC needs (interrupts numbered as in UM10360 table 50), the
+/// UARTs named by role: UART1 is `BUS_UART`, UART3 is `AUX_UART`.
 pub mod pac {
     device_table!(prio_bits: 5, vectors: [
-        WDT, TIMER0, TIMER1, TIMER2, TIMER3, UART0, UART1, UART2, UART3, PWM1, I2C0, I2C1, I2C2,
+        WDT, TIMER0, TIMER1, TIMER2, TIMER3, UART0, BUS_UART, UART2, AUX_UART, PWM1, I2C0, I2C1, I2C2,
         SPI, SSP0, SSP1, PLL0, RTC, EINT0, EINT1, EINT2, EINT3, ADC, BOD, USB, CAN, DMA, I2S,
         ENET, RIT, MCPWM, QEI, PLL1, USBACTIVITY, CANACTIVITY,
     ]);
 }
 
 pub use crate::uart16550::Uart16550 as Uart;
+
+/// Bus idle timeout override for the board logic: none, the wire keeps the protocol's timing.
+pub const BUS_IDLE_TIMEOUT_US: Option<u32> = None;
 
 /// The chip this layer drives, as logged at boot.
 pub const CHIP: &str = "LPC1769";

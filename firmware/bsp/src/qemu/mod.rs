@@ -5,15 +5,26 @@
 //! - UART1: the auxiliary port (MF: the AX-12 half-duplex bus; IA: the XBee);
 //! - UART2: the I/O link to the rig (straps at boot; see `specs/io-link.md`).
 //!
-//! Logs go through defmt over semihosting to QEMU's stdout, as defmt's `qemu-run` does; the rig
-//! decodes them with the ELF's table. Exit goes through semihosting too, so QEMU's exit code is
+//! Logs go through defmt over semihosting to QEMU's stdout, one host write per frame (`log.rs`);
+//! the rig decodes them with the ELF's table. Exit goes through semihosting too, so QEMU's exit code is
 //! the firmware's.
+mod log;
 mod pl011;
 
-use defmt_semihosting as _;
 use io_link::{BoardKind, FromBoard, Straps, ToBoard};
 
-pub use lm3s6965 as pac;
+/// The minimal device table RTIC needs, numbered as the lm3s6965's vector table; the UARTs
+/// are named by their role on the board so that apps bind the same names on every chip.
+pub mod pac {
+    device_table!(prio_bits: 3, vectors: [
+        GPIOA, GPIOB, GPIOC, GPIOD, GPIOE, BUS_UART, AUX_UART, SSI0, I2C0, PWM_FAULT,
+        PWM_GENERATOR_0, PWM_GENERATOR_1, PWM_GENERATOR_2, QEI0, ADC0_SEQUENCE_0, ADC0_SEQUENCE_1,
+        ADC0_SEQUENCE_2, ADC0_SEQUENCE_3, WATCHDOG_TIMER_0, TIMER_0A, TIMER_0B, TIMER_1A,
+        TIMER_1B, TIMER_2A, TIMER_2B, ANALOG_COMPARATOR_0, ANALOG_COMPARATOR_1, _, SYSTEM_CONTROL,
+        FLASH_MEMORY_CONTROL, GPIOF, GPIOG, _, LINK_UART, _, TIMER_3A, TIMER_3B, I2C1, QEI1, _, _,
+        _, ETHERNET, HIBERNATION,
+    ]);
+}
 pub use pl011::Pl011 as Uart;
 
 /// The chip this layer drives, as logged at boot.
@@ -22,6 +33,12 @@ pub const CHIP: &str = "lm3s6965 (QEMU)";
 /// Core clock at reset: the 12 MHz crystal path is not modelled; QEMU's RCC gives
 /// 200 MHz / (SYSDIV + 1) = 12.5 MHz with the reset value of SYSDIV.
 pub const CORE_CLOCK_HZ: u32 = 12_500_000;
+
+/// Bus idle timeout for the board logic, overriding the protocol's 4 characters: the rig's
+/// bus hub delivers bytes through a socket, subject to host scheduling, so gaps of a
+/// millisecond can open inside a frame. A partial frame is still dropped well before the
+/// next poll (10 ms), and a new frame's sync resynchronises the decoder anyway.
+pub const BUS_IDLE_TIMEOUT_US: Option<u32> = Some(2_000);
 
 /// How long the board waits for its straps from the rig before taking the defaults.
 pub const STRAPS_TIMEOUT_US: u64 = 2_000_000;
@@ -75,7 +92,7 @@ impl Board {
                     None => {}
                 }
             }
-            // Sleep until the next SysTick (1 ms): QEMU then lets guest time pass at host
+            // Sleep until the next SysTick (10 ms): QEMU then lets guest time pass at host
             // speed instead of spinning through instructions. RTIC's init runs with
             // interrupts masked, so the tick is taken by hand.
             cortex_m::asm::wfi();

@@ -34,6 +34,15 @@ pub struct Pl011 {
 }
 
 impl Pl011 {
+    /// A second handle on the same registers, for [`crate::split`].
+    ///
+    /// # Safety
+    /// The two handles must drive disjoint directions (one only transmits, the other only
+    /// receives): the TX and RX paths of the UART share no state.
+    pub(crate) unsafe fn alias(&self) -> Self {
+        Pl011 { base: self.base }
+    }
+
     /// UART0..UART2 base addresses on the lm3s6965.
     const BASES: [usize; 3] = [0x4000_C000, 0x4000_D000, 0x4000_E000];
 

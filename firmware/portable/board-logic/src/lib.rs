@@ -9,13 +9,17 @@
 //! [`mf::MfBoard`] is driven by three entry points:
 //!
 //! - [`on_bus_byte`](mf::MfBoard::on_bus_byte) from the RS485 RX interrupt, one byte at a time,
-//!   and [`on_bus_idle`](mf::MfBoard::on_bus_idle) when the line has been silent for the idle
-//!   timeout. They return a [`BusOutput`](mf::BusOutput): the bytes to send **now** (if the
+//!   and [`check_bus_idle`](mf::MfBoard::check_bus_idle) from the periodic path, which
+//!   discards a partial frame once the line has been silent for the idle timeout
+//!   ([`MfConfig::bus_idle_timeout_us`](mf::MfConfig::bus_idle_timeout_us)). They return a [`BusOutput`](mf::BusOutput): the bytes to send **now** (if the
 //!   byte completed a question to this board) and `question_end` (a valid frame addressed to
 //!   this board itself just ended: log `rx_end` now and `tx_start` when the answer starts). This
 //!   path only decodes, filters, updates targets and encodes the answer: no AX-12 or PWM I/O.
-//! - [`poll`](mf::MfBoard::poll) every ~1 ms from a timer task: PWM ramps (through
+//! - [`poll`](mf::MfBoard::poll) from the periodic path: PWM ramps (through
 //!   [`ServoPwm`](mf::ServoPwm)) and the AX-12 sequencer (through [`Ax12Port`](mf::Ax12Port)).
+//!   The firmware calls it after every interrupt (a bus byte, an AX-12 byte, the 100 Hz
+//!   tick), so the sequencer reacts to a servo's answer as soon as it arrives and timeouts are
+//!   seen within one tick.
 //!
 //! ### Product rules (decisions)
 //!
@@ -55,8 +59,10 @@
 //! **PWM servos** (local 0-5 = output channel).
 //! - Destination = pulse width in 0.1 µs (the seed's 12546 = 1254.6 µs). Torque is ignored.
 //! - Linear ramp from the current pulse to the destination between the frame's arrival `t0` and
-//!   `t0 + time_ms`, evaluated at every `poll`; `set_pulse` is called only when the value
-//!   changes. An output stays off until its first move; the first ramp starts from
+//!   `t0 + time_ms`. During the ramp the output is updated once per servo frame
+//!   (`pwm_update_us`, default 20 ms: a hobby servo samples its pulse once per frame), and at
+//!   the first `poll` after the start and after the end; `set_pulse` is called only when the
+//!   value changes. An output stays off until its first move; the first ramp starts from
 //!   `pwm_start_pulse` (default 15000 = 1.5 ms, centre), as the servo's position is unknown.
 //!   `time_ms = 0` jumps at the next poll.
 //!
@@ -85,9 +91,10 @@
 //!    Bytes received while no answer is expected are discarded and counted. The port must not
 //!    return the board's own echo.
 //!
-//! Each `poll` runs the sequencer until it has to wait for the servo, so a transaction costs
-//! one servo answer plus at most one poll period: with a 1 ms poll four AX-12s are written
-//! within about 4 ms of each other (the budget is 20 ms).
+//! Each `poll` runs the sequencer until it has to wait for the servo; the firmware polls on
+//! every received AX-12 byte, so a transaction costs about one servo answer (its return delay
+//! plus the packet) and four AX-12s are written within a few ms of each other (the budget is
+//! 20 ms).
 #![no_std]
 #![warn(missing_docs)]
 

@@ -70,11 +70,18 @@ pub struct MfConfig {
     /// How many times an AX-12 transaction is retried after a timeout or a corrupted status
     /// before the failure is reported.
     pub ax12_retries: u8,
+    /// Silence on the bus after which a partial frame is discarded (µs), checked by
+    /// [`MfBoard::check_bus_idle`]. The protocol's value is 4 characters (40 µs at 1 Mbaud);
+    /// an emulated bus, whose bytes reach the board subject to host scheduling, needs more.
+    pub bus_idle_timeout_us: u32,
+    /// Period of the PWM output updates during a ramp (µs): a hobby servo samples its pulse
+    /// once per frame (20 ms), so updating more often changes nothing at the servo.
+    pub pwm_update_us: u32,
 }
 
 impl MfConfig {
     /// Every servo fitted, PWM 500..=2500 µs starting at 1500 µs, AX-12 timeout 3 ms, 2
-    /// retries.
+    /// retries, the protocol's idle timeout, PWM updated every 20 ms.
     pub const DEFAULT: MfConfig = MfConfig {
         fitted: 0x03FF,
         pwm_start_pulse: [15_000; PWM_CHANNELS],
@@ -82,6 +89,8 @@ impl MfConfig {
         pwm_max: 25_000,
         ax12_status_timeout_us: 3_000,
         ax12_retries: 2,
+        bus_idle_timeout_us: (bus_protocol::LineConfig::DEFAULT.idle_timeout_ns() / 1000) as u32,
+        pwm_update_us: 20_000,
     };
 
     /// The default configuration with exactly the local servos of `locals` fitted (IDs above
@@ -242,6 +251,8 @@ struct PwmChannel {
     driven: bool,
     /// Last value given to `set_pulse` (0 = off / never set).
     output: u16,
+    /// When `set_pulse` was last called (µs).
+    output_at_us: u64,
 }
 
 impl PwmChannel {
@@ -253,6 +264,7 @@ impl PwmChannel {
             t1_us: 0,
             driven: false,
             output: 0,
+            output_at_us: 0,
         }
     }
 
@@ -356,6 +368,10 @@ pub struct MfBoard {
     txn: Option<Txn>,
     status: StatusDecoder,
     stats: MfStats,
+    /// When the last bus byte arrived (µs).
+    last_rx_us: u64,
+    /// The idle check ran since the last bus byte.
+    line_quiet: bool,
 }
 
 impl MfBoard {
@@ -376,6 +392,8 @@ impl MfBoard {
             txn: None,
             status: StatusDecoder::new(),
             stats: MfStats::default(),
+            last_rx_us: 0,
+            line_quiet: true,
         }
     }
 
@@ -423,9 +441,24 @@ impl MfBoard {
     /// once, if this byte completed a question to this board.
     pub fn on_bus_byte(&mut self, byte: u8, now_us: u64) -> BusOutput {
         let mut out = BusOutput::default();
+        self.last_rx_us = now_us;
+        self.line_quiet = false;
         let first = self.decoder.push(byte);
         self.drain_decoder(first, now_us, &mut out);
         out
+    }
+
+    /// Discards a partial frame once the bus has been silent for
+    /// [`MfConfig::bus_idle_timeout_us`] since the last byte (as [`on_bus_idle`](Self::on_bus_idle)).
+    /// For the periodic path: calling it early or often is harmless, and it acts once per
+    /// silence.
+    pub fn check_bus_idle(&mut self, now_us: u64) -> BusOutput {
+        let silent = now_us.saturating_sub(self.last_rx_us);
+        if self.line_quiet || silent < u64::from(self.config.bus_idle_timeout_us) {
+            return BusOutput::default();
+        }
+        self.line_quiet = true;
+        self.on_bus_idle(now_us)
     }
 
     /// The bus went idle (no byte for the idle timeout): a partial frame is discarded.
@@ -639,13 +672,19 @@ impl MfBoard {
     /// Periodic work (every ~1 ms): updates the PWM ramps and runs the AX-12 sequencer.
     /// Never blocks: it only handles what the port has already received.
     pub fn poll(&mut self, now_us: u64, pwm: &mut impl ServoPwm, ax12: &mut impl Ax12Port) {
+        let frame = u64::from(self.config.pwm_update_us);
         for (ch, c) in self.pwm.iter_mut().enumerate() {
             if !c.driven {
                 continue;
             }
             let p = c.at(now_us);
-            if p != c.output {
+            // Once per servo frame during a ramp; at once for its start and its end.
+            let due = c.output_at_us < c.t0_us
+                || now_us >= c.t1_us
+                || now_us.saturating_sub(c.output_at_us) >= frame;
+            if p != c.output && due {
                 c.output = p;
+                c.output_at_us = now_us;
                 pwm.set_pulse(ch as u8, p);
             }
         }

@@ -233,8 +233,19 @@ fn board1_seed_move_pwm_ramp_and_ax12_id7() {
     );
     assert_eq!(reached[0].0, T0 + 1_000_000);
     assert_eq!(pwm.calls.last().unwrap().2, 12546);
-    let mid = pwm.calls.iter().find(|c| c.0 == T0 + 500_000).unwrap();
-    assert_eq!(mid.2 as u32, (start as u32 + 12546) / 2);
+    // Every value is the ramp at its instant; one update per 20 ms servo frame, plus the end.
+    let ramp = |t: u64| start as i64 + (12546 - start as i64) * (t - T0) as i64 / 1_000_000;
+    for &(t, _, p) in &pwm.calls {
+        assert_eq!(p as i64, ramp(t), "pulse at {t}");
+    }
+    for w in pwm.calls.windows(2) {
+        let gap = w[1].0 - w[0].0;
+        assert!(
+            gap == 20_000 || w[1].0 == T0 + 1_000_000,
+            "update gap {gap} µs"
+        );
+    }
+    assert_eq!(pwm.calls.len(), 1 + 999_000 / 20_000 + 1);
     assert!(pwm.calls.windows(2).all(|w| w[1].2 < w[0].2), "monotonic");
     assert_eq!(board.pwm_output(2), 12546);
 
@@ -565,7 +576,12 @@ fn unfitted_and_out_of_range_servos_are_refused() {
 
 #[test]
 fn new_move_replaces_from_interpolated_pulse() {
-    let mut board = MfBoard::new(mf(1), MfConfig::default());
+    // Updates at every poll, so the test can look at any instant of the ramp.
+    let config = MfConfig {
+        pwm_update_us: 0,
+        ..MfConfig::default()
+    };
+    let mut board = MfBoard::new(mf(1), config);
     let (mut pwm, mut ax) = (FakePwm::default(), FakeAx12::default());
     let m = MoveServos::new(1000, &[(12, 12546, 0), (13, 20000, 0)]).unwrap();
     feed(
@@ -707,4 +723,46 @@ proptest! {
             prop_assert!((5000..=25000).contains(&p));
         }
     }
+}
+
+#[test]
+fn idle_check_truncates_only_after_the_configured_silence() {
+    let config = MfConfig {
+        bus_idle_timeout_us: 2_000,
+        ..MfConfig::default()
+    };
+    let mut board = MfBoard::new(mf(1), config);
+    let poll = poll_frame(mf(1), 1);
+    let (head, tail) = poll.split_at(4);
+    for (i, &b) in head.iter().enumerate() {
+        assert!(board.on_bus_byte(b, T0 + i as u64).answer.is_none());
+    }
+    // A gap shorter than the timeout (checked twice): the frame survives and is answered.
+    assert!(board.check_bus_idle(T0 + 1_000).answer.is_none());
+    assert!(board.check_bus_idle(T0 + 1_990).answer.is_none());
+    let mut answered = false;
+    for &b in tail {
+        answered |= board.on_bus_byte(b, T0 + 1_995).answer.is_some();
+    }
+    assert!(answered, "the poll split by a 2 ms gap is still answered");
+    assert_eq!(board.stats().truncated, 0);
+
+    // The same split with a longer gap: the head is discarded, the tail alone is garbage.
+    let t1 = T0 + 10_000;
+    for &b in head {
+        board.on_bus_byte(b, t1);
+    }
+    let _ = board.check_bus_idle(t1 + 2_000);
+    let _ = board.check_bus_idle(t1 + 3_000); // once per silence
+    let mut answered = false;
+    for &b in tail {
+        answered |= board.on_bus_byte(b, t1 + 3_000).answer.is_some();
+    }
+    assert!(!answered);
+    assert_eq!(board.stats().truncated, 1);
+    // And the bus recovers: the next whole poll is answered.
+    assert_eq!(
+        poll_board(&mut board, 1, t1 + 20_000),
+        [NothingToSend {}.into()]
+    );
 }

@@ -95,8 +95,13 @@ pub struct UnixSocketNode {
     name: String,
     stream: UnixStream,
     out: VecDeque<u8>,
+    /// `out` ends inside a burst: hold it until the burst ends (see [`RxChar::more_follows`]).
+    holding: bool,
     buf: Box<[u8; 4096]>,
 }
+
+/// The most characters held back waiting for the end of a burst (a frame is at most 128).
+const BURST_MAX: usize = 256;
 
 impl UnixSocketNode {
     /// Wraps a connected stream (it is switched to non-blocking mode).
@@ -113,6 +118,7 @@ impl UnixSocketNode {
             name,
             stream,
             out: VecDeque::new(),
+            holding: false,
             buf: Box::new([0; 4096]),
         })
     }
@@ -163,7 +169,9 @@ impl BusNode for UnixSocketNode {
     }
 
     fn poll_tx(&mut self, _now_ns: u64, out: &mut Vec<u8>) -> Result<(), NodeError> {
-        self.flush_out()?;
+        if !self.holding {
+            self.flush_out()?;
+        }
         loop {
             match self.stream.read(&mut self.buf[..]) {
                 Ok(0) => {
@@ -180,8 +188,14 @@ impl BusNode for UnixSocketNode {
         }
     }
 
+    /// Passes bytes on a burst at a time: QEMU then raises one RX interrupt per frame rather
+    /// than one per byte, and each guest wake-up costs host time that guest time does not see.
     fn deliver(&mut self, rx: RxChar, _now_ns: u64) -> Result<(), NodeError> {
         self.out.push_back(rx.byte);
+        self.holding = rx.more_follows && self.out.len() < BURST_MAX;
+        if self.holding {
+            return Ok(());
+        }
         self.flush_out()
     }
 
