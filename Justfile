@@ -21,9 +21,9 @@ firmware-lpc:
     CARGO_TARGET_DIR={{lpc_target}} scripts/fw-cargo build --release -p ia -p mf --no-default-features --features ia/lpc1769,mf/lpc1769
     CARGO_TARGET_DIR={{lpc_target}} scripts/fw-cargo build --release -p power --no-default-features --features power/lpc1347
 
-# Boot the IA, an MF and the power board side by side in QEMU and show their logs.
-demo seconds="5": firmware
-    cargo run --quiet -p rig -- demo --seconds {{seconds}}
+# The seed scenario end to end (two MF boards in QEMU, emulated IA and servos), summarised.
+demo: firmware
+    cargo run --quiet -p rig -- demo
 
 # Boot one board in QEMU: `just qemu mf --address 3`.
 qemu board *args: firmware

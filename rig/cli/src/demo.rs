@@ -1,69 +1,131 @@
-//! `rig demo`: the three boards side by side in QEMU, their logs interleaved.
+//! `rig demo`: the seed scenario end to end, with a short human summary.
+//!
+//! Two MF boards run the real firmware in QEMU (addresses 1 and 3); the emulated IA polls
+//! them and broadcasts the seed's `Move_3_Servos(12, 12546, 0, 17, 512, 200, 38, 125, 300,
+//! 1000)`; the rig's servo models move and the run is checked against the spec's expectations.
+use std::fmt::Write as _;
+use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::time::{Duration, Instant};
 
-use rig_qemu::{BoardConfig, Firmware, QemuBoard, Straps};
+use rig_scenario::spec::ServoKind;
+use rig_scenario::{Report, Scenario};
 
-use crate::firmware_dir::board_elf;
+use crate::run_cmd::once;
 use crate::stop::StopFlag;
 
 /// Arguments of `rig demo`.
 #[derive(clap::Args)]
 pub struct DemoArgs {
-    /// How long to run, in seconds of host time.
-    #[arg(long, default_value_t = 5.0)]
-    pub seconds: f64,
-    /// The MF board's address (its address switches).
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=15))]
-    pub mf_address: u8,
+    /// The scenario to show (default: this checkout's specs/servo-move-seed.toml).
+    #[arg(long)]
+    pub spec: Option<PathBuf>,
+    /// Where the run's trace, logs and report go.
+    #[arg(long, default_value = "runs/demo")]
+    pub out: PathBuf,
 }
 
 pub fn run(args: DemoArgs) -> Result<ExitCode, String> {
+    let spec = args.spec.unwrap_or_else(|| {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../specs/servo-move-seed.toml")
+    });
+    let scenario = Scenario::load(&spec).map_err(|e| e.to_string())?;
     let stop = StopFlag::install()?;
-    let plan = [
-        ("ia", "ia", Straps::default()),
-        (
-            "mf",
-            &*format!("mf{}", args.mf_address),
-            Straps {
-                address_switches: args.mf_address,
-                jumpers: 0,
-            },
-        ),
-        ("power", "power", Straps::default()),
-    ];
-    let mut boards = Vec::new();
-    for (elf, name, straps) in plan {
-        let firmware = Arc::new(Firmware::load(board_elf(elf)).map_err(|e| e.to_string())?);
-        let config = BoardConfig {
-            straps,
-            ..BoardConfig::new(name)
+    println!("rig demo: {}", scenario.description);
+    let report = once(&scenario, &args.out, &stop, false)?;
+    print!("{}", human_summary(&scenario, &report, &args.out));
+    Ok(if report.passed {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}
+
+fn human_summary(scenario: &Scenario, report: &Report, out: &std::path::Path) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "\nServos:");
+    let moved: Vec<u8> = report.arrivals.iter().flatten().map(|a| a.id).collect();
+    for a in report.arrivals.iter().flatten() {
+        let Some(servo) = scenario.servos.iter().find(|s| s.id == a.id) else {
+            continue;
         };
-        let mut board = QemuBoard::spawn(firmware, &config).map_err(|e| e.to_string())?;
-        board.drain_untaken_uarts();
-        boards.push(board);
+        let (kind, unit) = match servo.kind {
+            ServoKind::Pwm => ("PWM  ", " (0.1 µs pulse)"),
+            ServoKind::Ax12 => ("AX-12", ""),
+        };
+        let when = a.after_ms.map_or("did NOT arrive".to_string(), |t| {
+            format!("arrived {t:.1} ms after the order")
+        });
+        let _ = writeln!(
+            s,
+            "  servo {:>2}  {kind} on board {}  {:>5} -> {:<5}{unit:<15}  {when}",
+            a.id,
+            a.id / 10,
+            servo.initial,
+            a.destination
+        );
     }
-    eprintln!(
-        "rig demo: IA, MF (address {}) and power board booting in QEMU for {} s; Ctrl-C to stop",
-        args.mf_address, args.seconds
+    let still: Vec<String> = scenario
+        .servos
+        .iter()
+        .filter(|s| !moved.contains(&s.id))
+        .map(|s| s.id.to_string())
+        .collect();
+    if !still.is_empty() {
+        let stayed = still.iter().all(|id| {
+            let name = format!("servo {id} does not move");
+            report.assertions.iter().any(|a| a.name == name && a.passed)
+        });
+        let how = if stayed {
+            "stayed still"
+        } else {
+            "see the report"
+        };
+        let _ = writeln!(s, "  servos {} (not in the order): {how}", still.join(", "));
+    }
+    let _ = writeln!(
+        s,
+        "Answer latency (board's own timer, guest clock, budget 500 µs):"
     );
-    let deadline = Instant::now() + Duration::from_secs_f64(args.seconds);
-    while Instant::now() < deadline && !stop.is_set() {
-        let mut idle = true;
-        for board in &boards {
-            while let Ok(line) = board.logs().try_recv() {
-                println!("{:<6} {line}", board.name());
-                idle = false;
-            }
-        }
-        if idle {
-            std::thread::sleep(Duration::from_millis(10));
-        }
+    for (node, l) in &report.latency {
+        let _ = writeln!(
+            s,
+            "  {node}: {} answers, min {:.0} / median {:.0} / max {:.0} µs",
+            l.count, l.min_us, l.median_us, l.max_us
+        );
     }
-    for board in &mut boards {
-        board.stop();
+    let b = &report.bus;
+    let _ = writeln!(
+        s,
+        "Bus: {} frames, {} polls, {} timeouts, {} decode errors, {} collisions",
+        b.frames, b.polls, b.timeouts, b.decode_errors, b.collisions
+    );
+    if let Some(w) = &report.world_clock {
+        let _ = writeln!(
+            s,
+            "World clock: paced to the boards' guest time, rate {:.3} of host time",
+            w.rate_mean
+        );
     }
-    eprintln!("rig demo: stopped all boards");
-    Ok(ExitCode::SUCCESS)
+    let failed: Vec<&str> = report
+        .assertions
+        .iter()
+        .filter(|a| !a.passed)
+        .map(|a| a.name.as_str())
+        .collect();
+    let verdict = if report.passed {
+        format!("PASSED ({} assertions)", report.assertions.len())
+    } else {
+        format!("FAILED: {}", failed.join("; "))
+    };
+    let _ = writeln!(s, "Result: {verdict}");
+    let _ = writeln!(
+        s,
+        "Run directory: {} (report.json, frames.jsonl, trace.jsonl, golden.txt, servos.csv, logs/)",
+        out.display()
+    );
+    let _ = writeln!(
+        s,
+        "Tip: `rig tap` in another terminal prints the bus live while a scenario runs."
+    );
+    s
 }

@@ -11,8 +11,3 @@ pub fn firmware_dir() -> PathBuf {
                 .join("../../firmware/target/thumbv7m-none-eabi/release")
         })
 }
-
-/// The ELF of board `name` (`ia`, `mf`, `power`).
-pub fn board_elf(name: &str) -> PathBuf {
-    firmware_dir().join(name)
-}

@@ -24,7 +24,7 @@ enum Command {
     /// Boot one firmware ELF in QEMU and show its decoded defmt log (also the cargo runner
     /// of the firmware workspace).
     Qemu(qemu_cmd::QemuArgs),
-    /// Boot the IA, an MF and the power board side by side and show their logs.
+    /// Run the seed servo scenario end to end and summarise it.
     Demo(demo::DemoArgs),
     /// Run a scenario spec (QEMU boards, emulated boards, plant) and check its expectations.
     Run(run_cmd::RunArgs),

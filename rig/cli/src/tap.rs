@@ -14,6 +14,9 @@ pub struct TapArgs {
     /// Also print every wire byte.
     #[arg(long)]
     pub bytes: bool,
+    /// Stop after this many decoded frames (default: until the run ends or Ctrl-C).
+    #[arg(long)]
+    pub frames: Option<u64>,
 }
 
 pub fn run(args: TapArgs) -> Result<ExitCode, String> {
@@ -47,7 +50,8 @@ pub fn run(args: TapArgs) -> Result<ExitCode, String> {
         name, desc.baud, desc.nodes
     );
     let mut decoders: Vec<Decoder> = Vec::new();
-    while !fab.termination_requested() {
+    let mut frames = 0u64;
+    while !fab.termination_requested() && args.frames.is_none_or(|n| frames < n) {
         let Some(sample) = sub
             .recv_timeout(Duration::from_millis(200))
             .map_err(|e| e.to_string())?
@@ -72,6 +76,7 @@ pub fn run(args: TapArgs) -> Result<ExitCode, String> {
         }
         let mut next = decoders[node].push(sample.line);
         while let Some(result) = next {
+            frames += 1;
             match result {
                 Ok(frame) => println!(
                     "{t:>12.3} ms {label:<6} {:#04x}->{:#04x} {}",

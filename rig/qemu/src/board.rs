@@ -62,7 +62,8 @@ pub struct BoardConfig {
     /// guest wake-up hands work between QEMU's vCPU and main-loop threads, and the time that
     /// takes is lost to guest time; on one CPU the hand-off is a local context switch instead
     /// of a cross-CPU wake-up. Measured on 2 CPUs with the servo-move-seed scenario: guest
-    /// drift -8.5 % unpinned, -4.5 % with one CPU per board.
+    /// drift -8.5 % unpinned, -4.5 % with one CPU per board; but a busy host thread that lands
+    /// on the board's CPU then stalls the board for 10-20 ms, as it cannot move elsewhere.
     pub cpu: Option<usize>,
 }
 

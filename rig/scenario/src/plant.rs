@@ -25,8 +25,9 @@ pub struct Plant {
     pwm: BTreeMap<u8, PwmServo>,
     /// AX-12 servos not yet handed to their bus thread, by global id.
     ax12_pending: BTreeMap<u8, u16>,
-    /// Present positions published by the AX-12 bus threads, by global id.
-    ax12_positions: Arc<Mutex<BTreeMap<u8, u16>>>,
+    /// Each board's AX-12 bus, by board address: its thread serves the UART, the sampler
+    /// steps the servos' motion to the sampling time.
+    ax12_buses: Vec<(u8, Arc<Mutex<Ax12Bus>>)>,
 }
 
 impl Plant {
@@ -34,7 +35,6 @@ impl Plant {
     pub fn new(spec: &[ServoSpec]) -> Plant {
         let mut pwm = BTreeMap::new();
         let mut ax12_pending = BTreeMap::new();
-        let mut ax12_positions = BTreeMap::new();
         for servo in spec {
             match servo.kind {
                 ServoKind::Pwm => {
@@ -46,14 +46,13 @@ impl Plant {
                 }
                 ServoKind::Ax12 => {
                     ax12_pending.insert(servo.id, servo.initial);
-                    ax12_positions.insert(servo.id, servo.initial);
                 }
             }
         }
         Plant {
             pwm,
             ax12_pending,
-            ax12_positions: Arc::new(Mutex::new(ax12_positions)),
+            ax12_buses: Vec::new(),
         }
     }
 
@@ -74,20 +73,23 @@ impl Plant {
         }
     }
 
-    /// Every servo's position in its destination units, by global id.
-    pub fn positions(&self) -> Vec<(u8, u16)> {
+    /// Every servo's position in its destination units at `now_us`, by global id (AX-12s not
+    /// on a served bus keep their initial position).
+    pub fn positions(&self, now_us: u64) -> Vec<(u8, u16)> {
         let mut out: Vec<(u8, u16)> = self
             .pwm
             .iter()
             .map(|(&id, s)| (id, s.position_as_pulse_tenth_us()))
             .collect();
-        out.extend(
-            self.ax12_positions
-                .lock()
-                .expect("positions lock")
-                .iter()
-                .map(|(&id, &p)| (id, p)),
-        );
+        out.extend(self.ax12_pending.iter().map(|(&id, &p)| (id, p)));
+        for (address, bus) in &self.ax12_buses {
+            let mut bus = bus.lock().unwrap_or_else(|e| e.into_inner());
+            bus.step(now_us);
+            out.extend(
+                bus.servos()
+                    .map(|s| (address * 10 + s.id, s.present_position)),
+            );
+        }
         out.sort_unstable();
         out
     }
@@ -112,15 +114,26 @@ impl Plant {
             self.ax12_pending.remove(&id);
             bus.add(Ax12::with_position(id % 10, position));
         }
-        let positions = self.ax12_positions.clone();
+        let bus = Arc::new(Mutex::new(bus));
+        self.ax12_buses.push((address, bus.clone()));
         std::thread::Builder::new()
             .name(format!("ax12-bus-{address}"))
             .spawn(move || {
-                let _ = stream.set_read_timeout(Some(Duration::from_micros(200)));
                 let mut buf = [0u8; 256];
                 while !stop.load(Ordering::Relaxed) {
+                    // Sleep until the next answer is due, or at most 20 ms (to see `stop`).
                     let now_us = clock.now_ns() / 1000;
-                    match stream.read(&mut buf) {
+                    let due = bus
+                        .lock()
+                        .unwrap_or_else(|e| e.into_inner())
+                        .next_reply_due();
+                    let wait_us =
+                        due.map_or(20_000, |d| d.saturating_sub(now_us).clamp(20, 20_000));
+                    let _ = stream.set_read_timeout(Some(Duration::from_micros(wait_us)));
+                    let read = stream.read(&mut buf);
+                    let now_us = clock.now_ns() / 1000;
+                    let mut bus = bus.lock().unwrap_or_else(|e| e.into_inner());
+                    match read {
                         Ok(0) => break,
                         Ok(n) => bus.on_bytes(&buf[..n], now_us),
                         Err(e)
@@ -130,15 +143,11 @@ impl Plant {
                             ) => {}
                         Err(_) => break,
                     }
-                    let now_us = clock.now_ns() / 1000;
                     bus.step(now_us);
                     let reply = bus.poll(now_us);
+                    drop(bus);
                     if !reply.is_empty() && stream.write_all(&reply).is_err() {
                         break;
-                    }
-                    let mut p = positions.lock().expect("positions lock");
-                    for s in bus.servos() {
-                        p.insert(address * 10 + s.id, s.present_position);
                     }
                 }
             })

@@ -69,10 +69,16 @@ pub struct BusHealth {
     pub decode_errors: usize,
     /// Collisions counted by the hub.
     pub collisions: u64,
-    /// Polls without an answer in time.
+    /// Polls without an answer in time (after discovery).
     pub timeouts: usize,
-    /// Polls sent.
+    /// Timeouts per polled address (only addresses that had some).
+    pub timeouts_by_address: std::collections::BTreeMap<u8, usize>,
+    /// Polls sent (after discovery).
     pub polls: usize,
+    /// Boards that never answered during the IA's discovery.
+    pub absent: Vec<u8>,
+    /// How long discovery took, ms (the scenario's time zero).
+    pub discovery_ms: Option<f64>,
 }
 
 /// Arrival of one servo of a stimulus.
@@ -91,8 +97,10 @@ pub struct Arrival {
 pub struct Report {
     /// Scenario name.
     pub scenario: String,
-    /// All assertions held.
+    /// All assertions held (and the run was not interrupted).
     pub passed: bool,
+    /// The run was stopped early (Ctrl-C): the figures cover only what ran.
+    pub interrupted: bool,
     /// Each assertion.
     pub assertions: Vec<Assertion>,
     /// Answer latency per QEMU node.
@@ -266,6 +274,7 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
     Report {
         scenario: scenario.name.clone(),
         passed: assertions.iter().all(|a| a.passed),
+        interrupted: false,
         assertions,
         latency,
         bus: m.bus,
@@ -284,7 +293,13 @@ pub fn summary(report: &Report) -> String {
         s,
         "scenario {}: {}",
         report.scenario,
-        if report.passed { "PASSED" } else { "FAILED" }
+        if report.interrupted {
+            "INTERRUPTED"
+        } else if report.passed {
+            "PASSED"
+        } else {
+            "FAILED"
+        }
     );
     for (i, arrivals) in report.arrivals.iter().enumerate() {
         for a in arrivals {
@@ -309,6 +324,28 @@ pub fn summary(report: &Report) -> String {
         "  bus: {} frames, {} polls, {} timeouts, {} decode errors, {} collisions",
         b.frames, b.polls, b.timeouts, b.decode_errors, b.collisions
     );
+    if !b.absent.is_empty() {
+        let _ = writeln!(
+            s,
+            "  absent (never answered discovery): {:?}; timeouts by address: {:?}",
+            b.absent, b.timeouts_by_address
+        );
+    }
+    if let Some(w) = &report.world_clock {
+        let drift: Vec<String> = report
+            .drift_pct
+            .iter()
+            .map(|(n, d)| format!("{n} {d:+.1} %"))
+            .collect();
+        let _ = writeln!(
+            s,
+            "  world clock paced to the boards: rate {:.3} (min {:.3}, max {:.3}); guest vs host: {}",
+            w.rate_mean,
+            w.rate_min,
+            w.rate_max,
+            drift.join(", ")
+        );
+    }
     for a in report.assertions.iter().filter(|a| !a.passed) {
         let _ = writeln!(
             s,

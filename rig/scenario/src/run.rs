@@ -30,6 +30,14 @@ pub struct RunOptions {
     pub firmware_dir: PathBuf,
     /// Print progress to stderr.
     pub progress: bool,
+    /// Pin each QEMU board to one host CPU (round robin). Guest time then lags host time
+    /// less (-4.5 % instead of -8.5 % on 2 CPUs), but a rig thread that lands on a board's
+    /// CPU can stall that board for 10-20 ms; the world clock absorbs the lag anyway, so the
+    /// default is off.
+    pub pin_cpus: bool,
+    /// Set (e.g. by a Ctrl-C handler) to end the run early: everything recorded so far is
+    /// still written, and the report says the run was interrupted.
+    pub interrupt: Option<Arc<AtomicBool>>,
 }
 
 /// Why a run could not be carried out (assertion failures are not errors: see the report).
@@ -119,8 +127,8 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
         source,
     })?;
 
-    // 1. Boot the QEMU boards; each answers its straps, then logs its boot line. One host CPU
-    // per board (round robin), see `BoardConfig::cpu`.
+    // 1. Boot the QEMU boards; each answers its straps, then logs its boot line. Optionally
+    // one host CPU per board (round robin), see `BoardConfig::cpu`.
     let cpus = rig_qemu::available_cpus();
     let mut qemus = Vec::new();
     for node in &scenario.nodes {
@@ -142,7 +150,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
                 address_switches: *address,
                 jumpers: 0,
             },
-            cpu: (cpus.len() > 1).then(|| cpus[qemus.len() % cpus.len()]),
+            cpu: (opts.pin_cpus && cpus.len() > 1).then(|| cpus[qemus.len() % cpus.len()]),
             ..BoardConfig::new(name.clone())
         };
         say(
@@ -298,12 +306,25 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
     );
 
     // 4. Plant loop: PWM from the I/O links, servo models, sampling, logs.
+    let mut interrupted = false;
     let mut samples: Vec<ServoSample> = Vec::new();
     let mut last: BTreeMap<u8, u16> = BTreeMap::new();
     loop {
         let t0 = record.lock().unwrap_or_else(|e| e.into_inner()).t0_ns;
         let end_ns = t0.unwrap_or(discovery_ns) + duration_ns + grace_ns;
         if clock.now_ns() >= end_ns.min(hub_limit_ns) {
+            break;
+        }
+        if opts
+            .interrupt
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::SeqCst))
+        {
+            say(
+                opts,
+                "interrupted: stopping the boards and writing what was recorded",
+            );
+            interrupted = true;
             break;
         }
         let now_us = clock.now_ns() / 1000;
@@ -323,7 +344,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
         }
         pacer.update(Instant::now());
         plant.step(now_us);
-        for (id, position) in plant.positions() {
+        for (id, position) in plant.positions(now_us) {
             if last.insert(id, position) != Some(position) {
                 samples.push(ServoSample {
                     t_us: now_us,
@@ -377,11 +398,17 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
         decode_errors: tr.frames.iter().filter(|f| f.error).count(),
         collisions: stats.collisions,
         timeouts: ia.timeouts.len(),
+        timeouts_by_address: ia.timeouts.iter().fold(BTreeMap::new(), |mut m, (a, _)| {
+            *m.entry(*a).or_insert(0) += 1;
+            m
+        }),
         polls: ia.polls.len(),
+        absent: ia.absent.clone(),
+        discovery_ms: ia.t0_ns.map(|t| t as f64 / 1e6),
     };
     let initial: Vec<(u8, u16)> = scenario.servos.iter().map(|s| (s.id, s.initial)).collect();
     let stimuli_sent_us: Vec<u64> = ia.stimuli_sent_ns.iter().map(|t| t / 1000).collect();
-    let report = report::check(
+    let mut report = report::check(
         scenario,
         Measured {
             samples: &samples,
@@ -396,6 +423,10 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
         },
     );
 
+    if interrupted {
+        report.interrupted = true;
+        report.passed = false;
+    }
     write_jsonl(&out("trace.jsonl"), &tr.bytes)?;
     write_jsonl(&out("frames.jsonl"), &tr.frames)?;
     write_file(&out("golden.txt"), &trace::golden(&tr.frames))?;

@@ -307,9 +307,11 @@ impl Scenario {
                         return Err(format!("stimulus {i}: {e}"));
                     }
                 }
-                _ => return Err(format!(
+                _ => {
+                    return Err(format!(
                     "stimulus {i}: give exactly one of `move_servos = {{ ... }}` or `raw = \"..\"`"
-                )),
+                ))
+                }
             }
         }
         let mut names = std::collections::HashSet::new();
