@@ -83,11 +83,12 @@ pub struct Trace {
 }
 
 /// A silence this long ends a frame in progress: the decoder is told the line went idle.
-/// Deliberately longer than the protocol's 4-character idle timeout: QEMU does not pace its
-/// UARTs, and host scheduling can spread the bytes of one frame from the firmware's FIFO over
-/// tens of µs, which a real UART would send back to back. The protocol's inter-frame silence
-/// is still far above this.
-const IDLE_GAP_NS: u64 = 1_000_000;
+/// Far longer than the protocol's 4-character idle timeout: QEMU does not pace its UARTs and
+/// writes each byte to its socket as the firmware writes it, so host scheduling can split one
+/// frame on the emulated wire (measured: 1.2 ms between the first byte of an MF answer and
+/// the rest, while the IA, which has no idle timeout, took the answer). A frame cut short is
+/// still found: the next frame's sync byte and CRC resynchronise the decoder.
+const IDLE_GAP_NS: u64 = 10_000_000;
 
 /// Decodes `events` per sending node.
 pub fn decode(events: &[WireEvent], names: &[String], char_ns: u64) -> Trace {
