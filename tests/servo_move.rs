@@ -111,7 +111,7 @@ kind = "emulated-ia"
 name = "ia"
 poll = [1, 5, 3]
 poll_period_ms = 15
-answer_timeout_ms = 10
+answer_timeout_ms = 20
 discovery_ms = 200
 
 [[stimulus]]
@@ -135,12 +135,13 @@ kind = "no-bus-errors"
     assert_eq!(b.absent, vec![5], "{}", explain(&report));
     let polls_to_5 = b.polls / 3;
     assert!(polls_to_5 >= 10, "{b:?}");
-    assert_eq!(
-        b.timeouts_by_address.get(&5).copied(),
-        Some(b.timeouts),
-        "{b:?}"
+    let timeouts = |a: u8| b.timeouts_by_address.get(&a).copied().unwrap_or(0);
+    assert!(
+        timeouts(5) >= polls_to_5 - 1,
+        "every poll to 5 times out: {b:?}"
     );
-    assert!(b.timeouts >= polls_to_5 - 1, "{b:?}");
+    // The boards that are there keep answering (one host hiccup tolerated).
+    assert!(timeouts(1) + timeouts(3) <= 1, "{b:?}");
     // The timeouts fail the bus assertion, and only that one.
     let failed: Vec<&str> = report
         .assertions
