@@ -8,7 +8,7 @@ mod app {
     use bsp::BoardKind;
 
     /// The IA board is the bus master; its address is fixed.
-    const ADDRESS: u8 = 0;
+    const ADDRESS: u8 = bus_protocol::Address::IA.raw();
 
     #[shared]
     struct Shared {}

@@ -7,7 +7,7 @@ mod app {
     use bsp::BoardKind;
 
     /// The power board's fixed bus address.
-    const ADDRESS: u8 = 0x10;
+    const ADDRESS: u8 = bus_protocol::Address::POWER.raw();
 
     #[shared]
     struct Shared {}
