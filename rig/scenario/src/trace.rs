@@ -189,12 +189,12 @@ pub fn golden(frames: &[TraceFrame]) -> String {
             _ => format!("{} ERROR {}", f.node, f.text),
         })
         .collect();
-    // Collapse runs of a repeated block (e.g. the poll cycle) of up to 4 lines.
+    // Collapse runs of a repeated block (e.g. the poll cycle) of up to 16 lines.
     let mut out: Vec<String> = Vec::new();
     let mut i = 0;
     while i < lines.len() {
         let mut collapsed = false;
-        for block in 1..=4 {
+        for block in 1..=16 {
             let mut reps = 1;
             while i + (reps + 1) * block <= lines.len()
                 && lines[i..i + block] == lines[i + reps * block..i + (reps + 1) * block]
