@@ -26,6 +26,7 @@ fn run(scenario: &Scenario, out: &Path) -> Report {
         progress: false,
         interrupt: None,
         pin_cpus: false,
+        observer: None,
     };
     rig_scenario::run(scenario, &opts)
         .unwrap_or_else(|e| panic!("the run could not be carried out: {e}"))

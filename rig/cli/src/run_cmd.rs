@@ -3,7 +3,11 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use rig_scenario::{Report, RunOptions, Scenario};
+use std::io::IsTerminal;
+use std::sync::Arc;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use rig_scenario::{Report, RunOptions, RunProgress, Scenario};
 
 use crate::firmware_dir::firmware_dir;
 use crate::stop::StopFlag;
@@ -90,8 +94,40 @@ pub fn once(
         progress: true,
         interrupt: Some(stop.flag()),
         pin_cpus,
+        observer: None,
     };
-    rig_scenario::run(scenario, &opts).map_err(|e| e.to_string())
+    let bar = progress_bar(scenario.duration_ms);
+    let opts = RunOptions {
+        observer: bar.clone().map(|bar| {
+            Arc::new(move |p: &RunProgress| {
+                if p.started {
+                    bar.set_message("running");
+                    bar.set_position(p.elapsed_ms.min(p.duration_ms));
+                } else {
+                    bar.set_message("discovering the boards");
+                }
+            }) as Arc<dyn Fn(&RunProgress) + Send + Sync>
+        }),
+        ..opts
+    };
+    let result = rig_scenario::run(scenario, &opts).map_err(|e| e.to_string());
+    if let Some(bar) = bar {
+        bar.finish_and_clear();
+    }
+    result
+}
+
+/// A progress bar over the scenario's duration, when stderr is a terminal.
+fn progress_bar(duration_ms: u64) -> Option<ProgressBar> {
+    if !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let bar = ProgressBar::new(duration_ms);
+    let style = ProgressStyle::with_template("rig run: {msg:<24} [{bar:30}] {pos}/{len} ms")
+        .ok()?
+        .progress_chars("=> ");
+    bar.set_style(style);
+    Some(bar)
 }
 
 fn exit(ok: bool) -> ExitCode {

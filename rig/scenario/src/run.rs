@@ -22,7 +22,7 @@ use crate::spec::{NodeSpec, Scenario};
 use crate::trace::{self, Recorder};
 
 /// How to run.
-#[derive(Debug, Clone)]
+#[derive(Clone)]
 pub struct RunOptions {
     /// Where to write the trace, logs and report (created if missing).
     pub out_dir: PathBuf,
@@ -38,6 +38,34 @@ pub struct RunOptions {
     /// Set (e.g. by a Ctrl-C handler) to end the run early: everything recorded so far is
     /// still written, and the report says the run was interrupted.
     pub interrupt: Option<Arc<AtomicBool>>,
+    /// Called about every 100 ms while the scenario runs (for a progress bar).
+    pub observer: Option<Arc<dyn Fn(&RunProgress) + Send + Sync>>,
+}
+
+impl std::fmt::Debug for RunOptions {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RunOptions")
+            .field("out_dir", &self.out_dir)
+            .field("firmware_dir", &self.firmware_dir)
+            .field("progress", &self.progress)
+            .field("pin_cpus", &self.pin_cpus)
+            .field("interrupt", &self.interrupt.is_some())
+            .field("observer", &self.observer.is_some())
+            .finish()
+    }
+}
+
+/// Where a run is, for [`RunOptions::observer`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunProgress {
+    /// `false` while the IA discovers the boards (before time zero).
+    pub started: bool,
+    /// Scenario time elapsed (world clock, after time zero), ms.
+    pub elapsed_ms: u64,
+    /// The scenario's duration, ms.
+    pub duration_ms: u64,
+    /// The world clock's current rate (world ns per host ns).
+    pub rate: f64,
 }
 
 /// Why a run could not be carried out (assertion failures are not errors: see the report).
@@ -307,6 +335,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
 
     // 4. Plant loop: PWM from the I/O links, servo models, sampling, logs.
     let mut interrupted = false;
+    let mut last_progress = Instant::now();
     let mut samples: Vec<ServoSample> = Vec::new();
     let mut last: BTreeMap<u8, u16> = BTreeMap::new();
     loop {
@@ -343,6 +372,18 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
             }
         }
         pacer.update(Instant::now());
+        if let Some(observe) = &opts.observer {
+            if last_progress.elapsed() >= Duration::from_millis(100) {
+                last_progress = Instant::now();
+                let now = clock.now_ns();
+                observe(&RunProgress {
+                    started: t0.is_some(),
+                    elapsed_ms: t0.map_or(0, |t| now.saturating_sub(t) / 1_000_000),
+                    duration_ms: scenario.duration_ms,
+                    rate: clock.rate(),
+                });
+            }
+        }
         plant.step(now_us);
         for (id, position) in plant.positions(now_us) {
             if last.insert(id, position) != Some(position) {
