@@ -7,7 +7,7 @@ use std::io::IsTerminal;
 use std::sync::Arc;
 
 use indicatif::{ProgressBar, ProgressStyle};
-use rig_scenario::{Report, RunOptions, RunProgress, Scenario};
+use rig_scenario::{Observer, Report, RunOptions, RunProgress, Scenario};
 
 use crate::firmware_dir::firmware_dir;
 use crate::stop::StopFlag;
@@ -106,7 +106,7 @@ pub fn once(
                 } else {
                     bar.set_message("discovering the boards");
                 }
-            }) as Arc<dyn Fn(&RunProgress) + Send + Sync>
+            }) as Observer
         }),
         ..opts
     };

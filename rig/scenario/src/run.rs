@@ -39,8 +39,11 @@ pub struct RunOptions {
     /// still written, and the report says the run was interrupted.
     pub interrupt: Option<Arc<AtomicBool>>,
     /// Called about every 100 ms while the scenario runs (for a progress bar).
-    pub observer: Option<Arc<dyn Fn(&RunProgress) + Send + Sync>>,
+    pub observer: Option<Observer>,
 }
+
+/// A progress callback, see [`RunOptions::observer`].
+pub type Observer = Arc<dyn Fn(&RunProgress) + Send + Sync>;
 
 impl std::fmt::Debug for RunOptions {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
