@@ -36,6 +36,9 @@ pub struct IaRecord {
     pub timeouts: Vec<(u8, u64)>,
     /// When each stimulus went on the wire.
     pub stimuli_sent_ns: Vec<u64>,
+    /// Every poll and stimulus scheduled before the end has been sent and the last exchange
+    /// is over: the scenario is complete.
+    pub finished: bool,
 }
 
 enum State {
@@ -205,8 +208,14 @@ impl Responder for EmulatedIa {
         let Phase::Scenario { t0_ns } = self.phase else {
             return;
         };
-        if now_ns >= t0_ns + self.duration_ns {
-            return; // the scenario is over: let the last exchange finish, start nothing
+        // Everything *scheduled* before the end is sent, however late the host runs, so the
+        // frame sequence does not depend on host timing; nothing after it.
+        let end = t0_ns + self.duration_ns;
+        self.schedule.retain(|(at, _)| t0_ns + *at < end);
+        let polls_done = self.poll.is_empty() || self.next_poll_ns >= end;
+        if polls_done && self.schedule.is_empty() {
+            self.record().finished = true;
+            return;
         }
         if let Some((at, _)) = self.schedule.first() {
             if t0_ns + *at <= now_ns {
@@ -216,7 +225,7 @@ impl Responder for EmulatedIa {
                 return;
             }
         }
-        if self.poll.is_empty() || now_ns < self.next_poll_ns {
+        if polls_done || now_ns < self.next_poll_ns {
             return;
         }
         let address = self.poll[self.next_poll];
@@ -236,11 +245,19 @@ impl Responder for EmulatedIa {
         let (poll, order) = match self.phase {
             // Discovery polls as soon as the bus is free.
             Phase::Discovery { .. } => (deadline.is_none().then_some(0), None),
-            Phase::Scenario { t0_ns } if self.next_poll_ns < t0_ns + self.duration_ns => (
-                (!self.poll.is_empty()).then_some(self.next_poll_ns),
-                self.schedule.first().map(|(t, _)| t0_ns + *t),
-            ),
-            Phase::Scenario { .. } => (None, None),
+            Phase::Scenario { t0_ns } => {
+                let end = t0_ns + self.duration_ns;
+                let poll =
+                    (!self.poll.is_empty() && self.next_poll_ns < end).then_some(self.next_poll_ns);
+                let order = self
+                    .schedule
+                    .first()
+                    .map(|(t, _)| t0_ns + *t)
+                    .filter(|&t| t < end);
+                // Once both are done, one more call (when idle) records `finished`.
+                let finish = (poll.is_none() && order.is_none() && deadline.is_none()).then_some(0);
+                (poll.or(finish), order)
+            }
         };
         [poll, order, deadline].into_iter().flatten().min()
     }

@@ -123,8 +123,10 @@ pub enum RunError {
 }
 
 const BOOT_TIMEOUT: Duration = Duration::from_secs(15);
-/// How long the run goes on after the scenario's end (plus the IA's answer timeout).
+/// How long the run goes on after the IA's last exchange (or the scenario's end).
 const GRACE_NS: u64 = 10_000_000;
+/// How long past its end a scenario may run while a late IA catches up.
+const LATE_CAP_NS: u64 = 2_000_000_000;
 /// Plant step and sampling period.
 const PLANT_TICK: Duration = Duration::from_millis(1);
 
@@ -246,6 +248,10 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
     let mut nodes: Vec<Box<dyn BusNode>> = Vec::new();
     let mut names = Vec::new();
     let mut discovery_ns = 0;
+    let has_ia = scenario
+        .nodes
+        .iter()
+        .any(|n| matches!(n, NodeSpec::EmulatedIa { .. }));
     let mut grace_ns = GRACE_NS;
     for node in &scenario.nodes {
         match node {
@@ -287,9 +293,10 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
     }
     let recorder = Recorder::default();
     let duration_ns = scenario.duration_ms * 1_000_000;
-    // The scenario's end counts from the end of discovery; the IA then starts nothing new,
-    // and the run goes on for a grace period so that the last exchange completes.
-    let hub_limit_ns = discovery_ns + duration_ns + grace_ns;
+    // The scenario's end counts from the end of discovery. The run goes on until the IA has
+    // sent everything scheduled before the end and its last exchange is over (plus a grace
+    // period), however late the host ran; `hub_limit_ns` caps it.
+    let hub_limit_ns = discovery_ns + duration_ns + grace_ns + LATE_CAP_NS;
     let baud = scenario.bus.baud;
     let hub_stop = stop.clone();
     let hub_recorder = recorder.clone();
@@ -341,10 +348,22 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
     let mut last_progress = Instant::now();
     let mut samples: Vec<ServoSample> = Vec::new();
     let mut last: BTreeMap<u8, u16> = BTreeMap::new();
+    let mut finished_at: Option<u64> = None;
     loop {
-        let t0 = record.lock().unwrap_or_else(|e| e.into_inner()).t0_ns;
-        let end_ns = t0.unwrap_or(discovery_ns) + duration_ns + grace_ns;
-        if clock.now_ns() >= end_ns.min(hub_limit_ns) {
+        let (t0, finished) = {
+            let r = record.lock().unwrap_or_else(|e| e.into_inner());
+            (r.t0_ns, r.finished)
+        };
+        let now = clock.now_ns();
+        let end_ns = t0.unwrap_or(discovery_ns) + duration_ns;
+        if finished && finished_at.is_none() {
+            finished_at = Some(now);
+        }
+        let ia_done = has_ia
+            .then_some(finished_at)
+            .flatten()
+            .or((!has_ia).then_some(end_ns));
+        if ia_done.is_some_and(|f| now >= f.max(end_ns) + GRACE_NS) || now >= hub_limit_ns {
             break;
         }
         if opts
