@@ -33,20 +33,17 @@ impl Ax12Port for Ax12Uart {
     }
 }
 
-/// The aux RX interrupt's side: drains the UART into the queue. A full queue drops bytes
-/// (counted); the sequencer then sees a corrupted answer and retries.
+/// The aux RX interrupt's side: drains the UART into the queue. A full queue drops bytes;
+/// the sequencer then sees a corrupted answer, retries, and reports the servo if it persists.
 pub struct Ax12Rx {
     pub uart: bsp::UartRx,
     pub queue: Producer<'static, u8, AX12_RX_QUEUE>,
-    pub dropped: u32,
 }
 
 impl Ax12Rx {
     pub fn drain(&mut self) {
         while let Some(b) = self.uart.read() {
-            if self.queue.enqueue(b).is_err() {
-                self.dropped = self.dropped.wrapping_add(1);
-            }
+            let _ = self.queue.enqueue(b);
         }
         self.uart.clear_rx_interrupt();
     }

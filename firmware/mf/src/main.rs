@@ -75,7 +75,6 @@ mod app {
                 aux_rx: Ax12Rx {
                     uart: aux_rx,
                     queue: producer,
-                    dropped: 0,
                 },
                 ax12: Ax12Uart::new(aux_tx, consumer),
                 pwm: PwmOutputs::new(pwm),

@@ -74,8 +74,7 @@ pub fn run(args: TapArgs) -> Result<ExitCode, String> {
         if args.bytes {
             println!("{t:>12.3} ms {label:<6} {:02x}", sample.line);
         }
-        let mut next = decoders[node].push(sample.line);
-        while let Some(result) = next {
+        for result in decoders[node].events(&[sample.line]) {
             frames += 1;
             match result {
                 Ok(frame) => println!(
@@ -86,7 +85,6 @@ pub fn run(args: TapArgs) -> Result<ExitCode, String> {
                 ),
                 Err(e) => println!("{t:>12.3} ms {label:<6} ERROR {e}"),
             }
-            next = decoders[node].poll();
         }
     }
     Ok(ExitCode::SUCCESS)

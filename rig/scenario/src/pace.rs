@@ -41,8 +41,9 @@ pub struct Pacer {
     boards: Vec<Board>,
     integral: f64,
     last_update: Option<Instant>,
-    /// (world ms, rate) at each update, for the report.
-    history: Vec<(f64, f64)>,
+    /// The rates set so far, for the report (running figures: a run may last hours).
+    rates: Option<PaceSummary>,
+    updates: u64,
 }
 
 /// What the pacer did over a run.
@@ -66,7 +67,8 @@ impl Pacer {
             boards: vec![Board::default(); boards],
             integral: 1.0,
             last_update: None,
-            history: Vec::new(),
+            rates: None,
+            updates: 0,
         }
     }
 
@@ -98,8 +100,18 @@ impl Pacer {
         self.integral = (self.integral + p * dt / TAU_I_S).clamp(RATE_MIN, RATE_MAX);
         let rate = (self.integral + p).clamp(RATE_MIN, RATE_MAX);
         self.clock.set_rate_at(now, rate);
-        let world_ms = self.clock.run_ns_at(now) as f64 / 1e6;
-        self.history.push((world_ms, rate));
+        self.updates += 1;
+        let n = self.updates as f64;
+        let r = self.rates.get_or_insert(PaceSummary {
+            rate_min: rate,
+            rate_mean: rate,
+            rate_max: rate,
+            rate_final: rate,
+        });
+        r.rate_min = r.rate_min.min(rate);
+        r.rate_max = r.rate_max.max(rate);
+        r.rate_mean += (rate - r.rate_mean) / n;
+        r.rate_final = rate;
     }
 
     /// Each board's guest time ahead of the world at its last observation (µs).
@@ -109,14 +121,7 @@ impl Pacer {
 
     /// Rates over the run (`None` before the first update).
     pub fn summary(&self) -> Option<PaceSummary> {
-        let rates: Vec<f64> = self.history.iter().map(|&(_, r)| r).collect();
-        let last = *rates.last()?;
-        Some(PaceSummary {
-            rate_min: rates.iter().copied().fold(f64::INFINITY, f64::min),
-            rate_mean: rates.iter().sum::<f64>() / rates.len() as f64,
-            rate_max: rates.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-            rate_final: last,
-        })
+        self.rates
     }
 }
 
@@ -146,6 +151,10 @@ mod tests {
             }
         }
         assert!((rate_after_2s - speed).abs() < 0.01, "rate {rate_after_2s}");
+        let summary = pacer.summary().unwrap();
+        assert!(summary.rate_min <= summary.rate_mean && summary.rate_mean <= summary.rate_max);
+        assert_eq!(summary.rate_final, clock.rate());
+        assert!((summary.rate_final - speed).abs() < 0.01, "{summary:?}");
         let error = pacer.errors_us()[0].unwrap();
         assert!(error.abs() < 1_000.0, "error {error} µs after 4 s");
     }

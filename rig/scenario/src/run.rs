@@ -252,7 +252,6 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
         .nodes
         .iter()
         .any(|n| matches!(n, NodeSpec::EmulatedIa { .. }));
-    let mut grace_ns = GRACE_NS;
     for node in &scenario.nodes {
         match node {
             NodeSpec::EmulatedIa {
@@ -263,7 +262,6 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
                 discovery_ms,
             } => {
                 discovery_ns = discovery_ns.max(discovery_ms * 1_000_000);
-                grace_ns = grace_ns.max(answer_timeout_ms * 1_000_000 + GRACE_NS);
                 let ia = EmulatedIa::new(
                     poll.clone(),
                     poll_period_ms * 1_000_000,
@@ -296,7 +294,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
     // The scenario's end counts from the end of discovery. The run goes on until the IA has
     // sent everything scheduled before the end and its last exchange is over (plus a grace
     // period), however late the host ran; `hub_limit_ns` caps it.
-    let hub_limit_ns = discovery_ns + duration_ns + grace_ns + LATE_CAP_NS;
+    let hub_limit_ns = discovery_ns + duration_ns + LATE_CAP_NS;
     let baud = scenario.bus.baud;
     let hub_stop = stop.clone();
     let hub_recorder = recorder.clone();
@@ -359,11 +357,9 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
         if finished && finished_at.is_none() {
             finished_at = Some(now);
         }
-        let ia_done = has_ia
-            .then_some(finished_at)
-            .flatten()
-            .or((!has_ia).then_some(end_ns));
-        if ia_done.is_some_and(|f| now >= f.max(end_ns) + GRACE_NS) || now >= hub_limit_ns {
+        // Without an IA nothing schedules the bus: the scenario ends on time.
+        let done_at = if has_ia { finished_at } else { Some(end_ns) };
+        if done_at.is_some_and(|f| now >= f.max(end_ns) + GRACE_NS) || now >= hub_limit_ns {
             break;
         }
         if opts

@@ -122,30 +122,36 @@ pub fn decode(events: &[WireEvent], names: &[String], char_ns: u64) -> Trace {
         let (decoder, sent) = &mut per_node[i];
         if let Some(last) = sent.last() {
             if event.start_ns.saturating_sub(last.end_ns) > IDLE_GAP_NS.max(4 * char_ns) {
-                let mut next = decoder.idle();
-                while let Some(result) = next {
-                    frames.push(frame_of(result, decoder.last_span(), sent, &node));
-                    next = decoder.poll();
-                }
+                let first = decoder.idle();
+                drain(first, decoder, sent, &node, &mut frames);
             }
         }
         sent.push(event);
-        let mut next = decoder.push(event.line);
-        while let Some(result) = next {
-            frames.push(frame_of(result, decoder.last_span(), sent, &node));
-            next = decoder.poll();
-        }
+        let first = decoder.push(event.line);
+        drain(first, decoder, sent, &node, &mut frames);
     }
     for (i, (decoder, sent)) in per_node.iter_mut().enumerate() {
         let node = name(bus_hub::NodeId(i as u16));
-        let mut next = decoder.idle();
-        while let Some(result) = next {
-            frames.push(frame_of(result, decoder.last_span(), sent, &node));
-            next = decoder.poll();
-        }
+        let first = decoder.idle();
+        drain(first, decoder, sent, &node, &mut frames);
     }
     frames.sort_by(|a, b| a.start_us.total_cmp(&b.start_us));
     Trace { bytes, frames }
+}
+
+/// Records `first` and every further event the decoder reveals after it.
+fn drain(
+    first: Option<Result<bus_protocol::Frame, bus_protocol::DecodeError>>,
+    decoder: &mut Decoder,
+    sent: &[&WireEvent],
+    node: &str,
+    frames: &mut Vec<TraceFrame>,
+) {
+    let mut next = first;
+    while let Some(result) = next {
+        frames.push(frame_of(result, decoder.last_span(), sent, node));
+        next = decoder.poll();
+    }
 }
 
 fn frame_of(

@@ -207,30 +207,17 @@ pub fn encode_raw(
     if payload.len() > MAX_PAYLOAD {
         return Err(crate::EncodeError::PayloadTooLong { len: payload.len() });
     }
-    let total = OVERHEAD + payload.len();
+    let needed = OVERHEAD + payload.len();
     let available = out.len();
     let frame = out
-        .get_mut(..total)
-        .ok_or(crate::EncodeError::BufferTooSmall {
-            needed: total,
-            available,
-        })?;
-    let (head, rest) = frame.split_at_mut(HEADER_LEN);
-    head.copy_from_slice(&[
-        SYNC0,
-        sync1(version),
-        dst,
-        src,
-        instruction,
-        payload.len() as u8,
-    ]);
-    let (body, crc_bytes) = rest.split_at_mut(payload.len());
+        .get_mut(..HEADER_LEN + payload.len())
+        .filter(|_| available >= needed)
+        .ok_or(crate::EncodeError::BufferTooSmall { needed, available })?;
+    let (head, body) = frame.split_at_mut(HEADER_LEN);
+    // The length byte (head[5]) is written by `seal`.
+    head.copy_from_slice(&[SYNC0, sync1(version), dst, src, instruction, 0]);
     body.copy_from_slice(payload);
-    let mut digest = CRC.digest();
-    digest.update(head);
-    digest.update(body);
-    crc_bytes.copy_from_slice(&digest.finalize().to_be_bytes());
-    Ok(total)
+    seal(out, payload.len())
 }
 
 /// Finalises a frame whose header and payload are already in `out[..HEADER_LEN + len]`:
