@@ -7,6 +7,8 @@
 //! - [`init`]: clocks, the time base and the UARTs, returning a [`Board`];
 //! - [`Board::read_straps`]: the board's address switches and jumpers;
 //! - [`time::now_us`]: microseconds since reset (defmt timestamps, latency events);
+//! - [`wait_for_interrupt`]: idle until an interrupt was taken (`wfi` on the chips; a
+//!   polling loop under QEMU, where `wfi` would make guest time jump);
 //! - [`exit`]: end the run (semihosting under QEMU, a breakpoint on real boards).
 //!
 //! | feature   | chip                    | runs here | logs over        |
@@ -64,6 +66,6 @@ pub fn idle_with_heartbeat() -> ! {
             last = now;
             defmt::info!("alive uptime_ms={=u32}", now);
         }
-        cortex_m::asm::wfi();
+        wait_for_interrupt();
     }
 }

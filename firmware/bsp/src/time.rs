@@ -5,17 +5,15 @@
 //! differs. It is used rather than a chip timer because QEMU's lm3s6965 general-purpose timers
 //! cannot be read back (their value register is not modelled), while its SysTick can.
 //!
-//! The tick is slow on purpose. Under QEMU (`-icount`, real-time mode) every wake-up of the
-//! guest costs the host some 60-70 µs that guest time does not see, so guest time falls behind
-//! host time in proportion to the wake-up rate: measured with `rig qemu mf --seconds 6`, -7.4 %
-//! at 1 kHz and -1.3 % at 100 Hz. Boards do not need a fast tick: their periodic work also runs
-//! after every interrupt (a received byte), and the tick only bounds how late a timeout is seen.
+//! The tick is 1 kHz, chosen for the robot: the motion loops run at that rate, and the tick
+//! bounds how late a timeout is seen. (Under the rig's lockstep clock QEMU's guest time is
+//! instructions × 8 ns whatever the tick rate, so the tick costs nothing in accuracy there.)
 use core::sync::atomic::{AtomicU32, Ordering};
 use cortex_m::peripheral::{syst::SystClkSource, SCB, SYST};
 use cortex_m_rt::exception;
 
 /// SysTick interrupts per second.
-pub const TICK_HZ: u32 = 100;
+pub const TICK_HZ: u32 = 1_000;
 /// Microseconds per tick.
 pub const TICK_US: u32 = 1_000_000 / TICK_HZ;
 
@@ -66,7 +64,7 @@ pub fn now_us() -> u64 {
 }
 
 /// Keeps time while interrupts are masked (RTIC's `init` runs so): takes a pending SysTick
-/// by hand. Wait loops in `init` call it after each `wfi`, which still wakes on a pending
+/// by hand. Wait loops in `init` call it on every turn, which still sees a pending
 /// exception with interrupts masked.
 pub fn tick_while_masked() {
     if SCB::is_pendst_pending() {

@@ -6,7 +6,7 @@
 //! - the bus UART's RX interrupt feeds it byte by byte and sends its answer at once, logging
 //!   `latency q_end=<µs> a_start=<µs>` (guest clock) for each answered question;
 //! - the aux UART's RX interrupt queues the AX-12s' answers;
-//! - the idle loop wakes after every interrupt (those two and the 100 Hz tick), runs the
+//! - the idle loop wakes after every interrupt (those two and the 1 kHz tick), runs the
 //!   periodic path (idle-line check, PWM ramps, AX-12 sequencer) and forwards PWM outputs
 //!   (under QEMU over the I/O link).
 #![no_std]
@@ -34,12 +34,23 @@ mod app {
         aux_rx: Ax12Rx,
         ax12: Ax12Uart,
         pwm: PwmOutputs,
+        /// Test images only: how long each answer is held back (µs).
+        answer_delay: u64,
     }
 
     #[init(local = [aux_queue: Queue<u8, AX12_RX_QUEUE> = Queue::new()])]
     fn init(cx: init::Context) -> (Shared, Local) {
         let mut board = bsp::init(cx.core.SYST, 1_000_000, 1_000_000);
-        let switches = board.read_straps(BoardKind::MultiFunction).address_switches;
+        let straps = board.read_straps(BoardKind::MultiFunction);
+        let switches = straps.address_switches;
+        // Test images only (feature `test-answer-delay`): see Cargo.toml.
+        let answer_delay = if cfg!(feature = "test-answer-delay") {
+            let us = u64::from(straps.jumpers) * 10;
+            defmt::warn!("test image: answers held back {=u64} µs", us);
+            us
+        } else {
+            0
+        };
         defmt::info!(
             "boot board={=str} address={=u8} version={=str} chip={=str}",
             BoardKind::MultiFunction.name(),
@@ -49,10 +60,7 @@ mod app {
         );
         let (mut bus, aux, pwm) = board.into_parts();
         let (aux_tx, mut aux_rx) = bsp::split(aux);
-        let mut config = MfConfig::DEFAULT;
-        if let Some(timeout) = bsp::BUS_IDLE_TIMEOUT_US {
-            config.bus_idle_timeout_us = timeout;
-        }
+        let config = MfConfig::DEFAULT;
         let logic = match Address::multi_function(switches) {
             Ok(address) => {
                 bus.listen_rx();
@@ -78,15 +86,17 @@ mod app {
                 },
                 ax12: Ax12Uart::new(aux_tx, consumer),
                 pwm: PwmOutputs::new(pwm),
+                answer_delay,
             },
         )
     }
 
     /// The bus RX interrupt: the latency-critical path. Drains the FIFO (QEMU's PL011 raises
     /// the interrupt only on empty → non-empty) and answers a poll as soon as it is complete.
-    #[task(binds = BUS_UART, shared = [board], local = [bus, q_end: u64 = 0], priority = 2)]
+    #[task(binds = BUS_UART, shared = [board], local = [bus, q_end: u64 = 0, answer_delay], priority = 2)]
     fn bus_rx(mut cx: bus_rx::Context) {
         let bus = cx.local.bus;
+        let answer_delay = *cx.local.answer_delay;
         let q_end = cx.local.q_end;
         cx.shared.board.lock(|board| {
             let Some(board) = board.as_mut() else { return };
@@ -98,6 +108,9 @@ mod app {
                 }
                 if let Some(answer) = out.answer {
                     let a_start = bsp::time::now_us();
+                    if cfg!(feature = "test-answer-delay") {
+                        while bsp::time::now_us() < a_start + answer_delay {}
+                    }
                     for &b in answer.iter() {
                         bus.write_byte(b);
                     }
@@ -119,7 +132,7 @@ mod app {
     fn idle(mut cx: idle::Context) -> ! {
         let mut last_alive = bsp::time::now_ms();
         loop {
-            cortex_m::asm::wfi();
+            bsp::wait_for_interrupt();
             let now = bsp::time::now_us();
             let (ax12, pwm) = (&mut *cx.local.ax12, &mut *cx.local.pwm);
             cx.shared.board.lock(|board| {

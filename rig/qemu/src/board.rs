@@ -24,6 +24,10 @@ pub enum Timing {
     /// `align=off,sleep=off`: guest time runs as fast as QEMU executes and jumps over idle
     /// periods. For firmware-only runs.
     FreeRunning,
+    /// `align=off,sleep=off` with the rig's lockstep plugin: the vCPU runs only as far as the
+    /// rig grants ([`QemuBoard::take_lockstep`]), so guest time, instructions × 8 ns, is the
+    /// rig's one virtual clock. Needs QEMU >= 9.2.
+    Lockstep,
 }
 
 impl Timing {
@@ -31,7 +35,7 @@ impl Timing {
     pub fn icount(self) -> &'static str {
         match self {
             Timing::Realtime => "shift=3,align=on,sleep=on",
-            Timing::FreeRunning => "shift=3,align=off,sleep=off",
+            Timing::FreeRunning | Timing::Lockstep => "shift=3,align=off,sleep=off",
         }
     }
 }
@@ -117,6 +121,27 @@ pub enum QemuError {
         /// What it printed on stderr.
         stderr: String,
     },
+    /// The lockstep plugin is not built.
+    #[error("the lockstep plugin {} was not found (looked in {}): build it with `cargo build -p qemu-lockstep`, or point RIG_QEMU_PLUGIN at it", crate::PLUGIN_FILE, looked.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "))]
+    PluginMissing {
+        /// Where the rig looked.
+        looked: Vec<PathBuf>,
+    },
+    /// QEMU is older than the plugin API the lockstep plugin needs.
+    #[error("qemu-system-arm {found} is too old for the rig's lockstep plugin (it needs QEMU >= 9.2, TCG plugin API v4): on Debian 12 install it from bookworm-backports (`apt-get install -t bookworm-backports qemu-system-arm`, which `scripts/setup` does); Debian 13's own QEMU is recent enough")]
+    QemuTooOld {
+        /// The version found.
+        found: String,
+    },
+    /// QEMU refused to load the plugin.
+    #[error("QEMU cannot load the rig's lockstep plugin ({stderr}): it needs a QEMU built with TCG plugins, version >= 9.2 (plugin API v4); on Debian 12 install qemu-system-arm from bookworm-backports (`scripts/setup` does)")]
+    PluginRefused {
+        /// What QEMU said.
+        stderr: String,
+    },
+    /// The shared-memory region for the lockstep barrier could not be created.
+    #[error("lockstep shared memory: {0}")]
+    Region(#[from] lockstep::RegionError),
     /// QEMU did not connect its UART sockets in time.
     #[error("QEMU did not connect UART{uart} within {secs} s")]
     ConnectTimeout {
@@ -150,6 +175,10 @@ pub struct QemuBoard {
     link_events: Receiver<FromBoard>,
     started: Instant,
     exit: Option<Exit>,
+    /// The lockstep barrier (Lockstep timing): the rig's port until taken, and the region, to
+    /// release the vCPU before stopping QEMU.
+    lockstep: Option<lockstep::RigPort>,
+    region: Option<Arc<lockstep::Region>>,
     // Declared last: removed after QEMU is gone.
     rundir: RunDir,
 }
@@ -192,6 +221,16 @@ impl QemuBoard {
         .map(|s| s.to_string())
         .collect();
         args.push(config.timing.icount().to_string());
+        let region = if config.timing == Timing::Lockstep {
+            crate::plugin::check_qemu(&qemu)?;
+            let plugin = crate::plugin::find_plugin()?;
+            let region = Arc::new(lockstep::Region::create(&config.name)?);
+            args.push("-plugin".into());
+            args.push(format!("{},shm={}", plugin.display(), region.path()));
+            Some(region)
+        } else {
+            None
+        };
         for uart in 0..3 {
             let path = rundir.join(&format!("uart{uart}.sock"));
             let listener = UnixListener::bind(&path).map_err(io(format!("binding {path:?}")))?;
@@ -256,20 +295,27 @@ impl QemuBoard {
             link_events: mpsc::channel().1,
             started,
             exit: None,
+            lockstep: region
+                .as_ref()
+                .map(|r| lockstep::RigPort::new(r.clone())),
+            region,
             rundir,
         };
-        let link = board.uarts[Uart::Link as usize]
-            .take()
-            .expect("the link is connected");
-        let (link_tx, link_rx) = mpsc::channel();
-        board.link_events = link_rx;
-        let straps = config.straps;
-        link.set_nonblocking(false)
-            .map_err(io("configuring the I/O link socket"))?;
-        std::thread::Builder::new()
-            .name(format!("{}-link", config.name))
-            .spawn(move || serve_link(link, straps, link_tx))
-            .map_err(io("starting the I/O link thread"))?;
+        // Under lockstep the I/O link is the caller's, in virtual time like the other UARTs.
+        if config.timing != Timing::Lockstep {
+            let link = board.uarts[Uart::Link as usize]
+                .take()
+                .expect("the link is connected");
+            let (link_tx, link_rx) = mpsc::channel();
+            board.link_events = link_rx;
+            let straps = config.straps;
+            link.set_nonblocking(false)
+                .map_err(io("configuring the I/O link socket"))?;
+            std::thread::Builder::new()
+                .name(format!("{}-link", config.name))
+                .spawn(move || serve_link(link, straps, link_tx))
+                .map_err(io("starting the I/O link thread"))?;
+        }
 
         let (tx, rx) = mpsc::channel();
         board.logs = rx;
@@ -285,6 +331,12 @@ impl QemuBoard {
             .spawn(move || pump_stderr(stderr, started, etx))
             .map_err(io("starting the stderr thread"))?;
         Ok(board)
+    }
+
+    /// The rig's end of the lockstep barrier (Lockstep timing; `None` once taken). The vCPU
+    /// waits at guest time 0 until the first grant.
+    pub fn take_lockstep(&mut self) -> Option<lockstep::RigPort> {
+        self.lockstep.take()
     }
 
     /// Messages the board sent over the I/O link (its `Hello` first), as they arrive.
@@ -354,6 +406,10 @@ impl QemuBoard {
         if let Some(exit) = self.try_exit() {
             return exit;
         }
+        // A vCPU parked at the barrier keeps QEMU from acting on SIGTERM: let it run.
+        if let Some(region) = &self.region {
+            region.release();
+        }
         // SAFETY: plain kill(2) on our own child's pid.
         unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM) };
         let deadline = Instant::now() + Duration::from_secs(1);
@@ -407,6 +463,9 @@ fn accept(
                 .filter(|l| !QEMU_NOISE.contains(&l.trim()))
                 .collect::<Vec<_>>()
                 .join("; ");
+            if let Some(e) = crate::plugin::explain_plugin_failure(&stderr) {
+                return Err(e);
+            }
             return Err(QemuError::ExitedEarly { status, stderr });
         }
         if Instant::now() > deadline {

@@ -8,10 +8,15 @@
 mod board;
 mod defmt_log;
 mod firmware;
+mod lockstep_io;
+mod plugin;
 mod rundir;
 
 pub use board::{available_cpus, BoardConfig, Exit, QemuBoard, QemuError, Timing, Uart};
 pub use defmt_log::{Drift, LineSource, LogLevel, LogLine};
 pub use firmware::{Firmware, FirmwareError};
 pub use io_link::{BoardKind, FromBoard, Straps};
+pub use lockstep;
+pub use lockstep_io::{InjectError, LockstepIo};
+pub use plugin::{check_qemu, find_plugin, MIN_QEMU, PLUGIN_FILE};
 pub use rundir::RunDir;

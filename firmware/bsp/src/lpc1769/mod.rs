@@ -25,9 +25,6 @@ pub mod pac {
 
 pub use crate::uart16550::Uart16550 as Uart;
 
-/// Bus idle timeout override for the board logic: none, the wire keeps the protocol's timing.
-pub const BUS_IDLE_TIMEOUT_US: Option<u32> = None;
-
 /// The chip this layer drives, as logged at boot.
 pub const CHIP: &str = "LPC1769";
 
@@ -175,3 +172,9 @@ impl Pwm {
 }
 
 pub use crate::probe::exit;
+
+/// Sleeps until an interrupt has been taken (`wfi`).
+#[inline(always)]
+pub fn wait_for_interrupt() {
+    cortex_m::asm::wfi();
+}

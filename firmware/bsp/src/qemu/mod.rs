@@ -34,12 +34,6 @@ pub const CHIP: &str = "lm3s6965 (QEMU)";
 /// 200 MHz / (SYSDIV + 1) = 12.5 MHz with the reset value of SYSDIV.
 pub const CORE_CLOCK_HZ: u32 = 12_500_000;
 
-/// Bus idle timeout for the board logic, overriding the protocol's 4 characters: the rig's
-/// bus hub delivers bytes through a socket, subject to host scheduling, so gaps of a
-/// millisecond can open inside a frame. A partial frame is still dropped well before the
-/// next poll (10 ms), and a new frame's sync resynchronises the decoder anyway.
-pub const BUS_IDLE_TIMEOUT_US: Option<u32> = Some(2_000);
-
 /// How long the board waits for its straps from the rig before taking the defaults.
 pub const STRAPS_TIMEOUT_US: u64 = 2_000_000;
 
@@ -92,10 +86,9 @@ impl Board {
                     None => {}
                 }
             }
-            // Sleep until the next SysTick (10 ms): QEMU then lets guest time pass at host
-            // speed instead of spinning through instructions. RTIC's init runs with
-            // interrupts masked, so the tick is taken by hand.
-            cortex_m::asm::wfi();
+            // Poll, without `wfi`: under the rig's lockstep clock guest time is the
+            // instruction count, and a `wfi` would let QEMU jump it (see `wait_for_interrupt`).
+            // RTIC's init runs with interrupts masked, so the tick is taken by hand.
             crate::time::tick_while_masked();
         }
         defmt::warn!("no straps from the rig within 2 s: using defaults (all switches off)");
@@ -125,6 +118,34 @@ impl Board {
     /// Splits the board (after `read_straps`) into bus UART, aux UART and PWM outputs.
     pub fn into_parts(self) -> (Uart, Uart, Pwm) {
         (self.bus, self.aux, Pwm { link: self.link })
+    }
+}
+
+/// Waits until an interrupt has been taken, as `wfi` does on the real chips.
+///
+/// Under QEMU with `-icount shift=3,sleep=off` (the rig's lockstep clock), a `wfi` makes QEMU
+/// jump its virtual clock to the next timer deadline without executing instructions, so the
+/// guest's clock would run ahead of the instruction count that the rig's clock is. The board
+/// therefore idles by polling, as a real chip that never sleeps would: it marks the word just
+/// below the stack pointer and spins until the exception entry of any interrupt overwrites it
+/// with the stacked frame (that word is the stacked return address, or xPSR when the frame
+/// was realigned: neither can be all ones). The loop is three instructions reading RAM.
+#[inline(always)]
+pub fn wait_for_interrupt() {
+    // SAFETY: the word below SP is free (Arm has no red zone: interrupts stack there anyway);
+    // the loop touches no other memory.
+    unsafe {
+        core::arch::asm!(
+            "mvn {mark}, #0",
+            "str {mark}, [sp, #-8]",
+            "2:",
+            "ldr {seen}, [sp, #-8]",
+            "cmp {seen}, {mark}",
+            "beq 2b",
+            mark = out(reg) _,
+            seen = out(reg) _,
+            options(nostack),
+        );
     }
 }
 

@@ -1,0 +1,97 @@
+//! The shared-memory layout: one [`NodeShm`] per QEMU board, mapped by the rig and by the
+//! board's lockstep plugin. Every field the other side reads is an atomic; the two sides write
+//! disjoint cache lines.
+use std::sync::atomic::{AtomicU32, AtomicU64};
+
+/// Identifies a mapped region as ours ("RIGLOCK1").
+pub const MAGIC: u64 = u64::from_le_bytes(*b"RIGLOCK1");
+/// Layout version; the plugin refuses a region of another version.
+pub const LAYOUT_VERSION: u32 = 1;
+/// Entries of the transmit ring. One quantum (10 µs = 1250 instructions) cannot store more
+/// than 1250 bytes, and the rig empties the ring at every barrier.
+pub const TX_RING: usize = 4096;
+/// Nanoseconds of guest time per instruction (`-icount shift=3`).
+pub const NS_PER_INSN: u64 = 8;
+
+/// The plugin's state, [`NodeShm::state`].
+pub mod state {
+    /// The plugin has not attached yet.
+    pub const NOT_STARTED: u32 = 0;
+    /// The vCPU runs towards its horizon.
+    pub const RUNNING: u32 = 1;
+    /// The vCPU waits at the barrier.
+    pub const PARKED: u32 = 2;
+    /// QEMU is exiting (the plugin's atexit callback ran).
+    pub const EXITED: u32 = 3;
+}
+
+/// One byte a guest UART transmitted, stamped with the instruction that wrote it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct TxEntry {
+    /// Guest time of the write: instructions executed × [`NS_PER_INSN`].
+    pub t_ns: u64,
+    /// Which UART (0 = bus, 1 = aux, 2 = I/O link).
+    pub uart: u32,
+    /// The byte.
+    pub byte: u32,
+}
+
+/// The rig's half (written by the rig, read by the plugin).
+#[repr(C, align(64))]
+#[derive(Debug)]
+pub struct RigSide {
+    /// [`MAGIC`] once the rig has initialised the region.
+    pub magic: AtomicU64,
+    /// [`LAYOUT_VERSION`].
+    pub version: AtomicU32,
+    /// Bit `u` set: before resuming, the plugin reads UART `u`'s flag register, which waits
+    /// until QEMU's main loop has put the bytes just written to that UART's socket into the
+    /// UART (see the crate docs).
+    pub sync_mask: AtomicU32,
+    /// The vCPU may run until its guest time reaches this (ns).
+    pub horizon_ns: AtomicU64,
+    /// Incremented by every grant (published with `Release` after `horizon_ns`/`sync_mask`).
+    pub grant_seq: AtomicU64,
+    /// Read position of the transmit ring.
+    pub tx_tail: AtomicU64,
+    /// Set to make the plugin stop waiting (the rig is shutting the node down).
+    pub release: AtomicU32,
+}
+
+/// The plugin's half (written by the plugin, read by the rig).
+#[repr(C, align(64))]
+#[derive(Debug)]
+pub struct PluginSide {
+    /// One of [`state`].
+    pub state: AtomicU32,
+    /// The plugin's API version as QEMU reported it at install (for diagnostics).
+    pub api_version: AtomicU32,
+    /// The last grant the vCPU parked for (equal to `grant_seq` once parked after it).
+    pub parked_seq: AtomicU64,
+    /// Guest time when parked (ns).
+    pub now_ns: AtomicU64,
+    /// Write position of the transmit ring.
+    pub tx_head: AtomicU64,
+    /// Bytes dropped because the ring was full.
+    pub tx_dropped: AtomicU64,
+    /// `wfi` instructions executed (each lets QEMU jump guest time without instructions).
+    pub wfi_count: AtomicU64,
+    /// Barrier waits that had to yield the CPU (spinning did not suffice).
+    pub yields: AtomicU64,
+}
+
+/// The whole region of one node.
+#[repr(C)]
+#[derive(Debug)]
+pub struct NodeShm {
+    /// Written by the rig.
+    pub rig: RigSide,
+    /// Written by the plugin.
+    pub plugin: PluginSide,
+    /// Transmit ring, written by the plugin at `tx_head % TX_RING`, read by the rig.
+    pub tx: [TxEntry; TX_RING],
+}
+
+/// Size of the region in bytes.
+pub const REGION_SIZE: usize = std::mem::size_of::<NodeShm>();

@@ -1,0 +1,113 @@
+//! The plugin's side of one node's barrier (runs on QEMU's vCPU thread).
+use std::sync::atomic::Ordering;
+
+use crate::layout::{state, TxEntry, TX_RING};
+use crate::region::Region;
+use crate::spin;
+
+/// A grant the vCPU received.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Grant {
+    /// Run until guest time reaches this (ns).
+    pub horizon_ns: u64,
+    /// UARTs to synchronise with before resuming (bit per UART).
+    pub sync_mask: u32,
+}
+
+/// What the plugin drives of its node's region.
+#[derive(Debug)]
+pub struct PluginPort {
+    region: Region,
+    seen_seq: u64,
+    released: bool,
+}
+
+impl PluginPort {
+    /// Wraps a region opened with [`Region::open`] and marks the plugin attached.
+    pub fn new(region: Region, api_version: u32) -> PluginPort {
+        let p = &region.shm().plugin;
+        p.api_version.store(api_version, Ordering::Relaxed);
+        p.state.store(state::RUNNING, Ordering::Release);
+        PluginPort {
+            region,
+            seen_seq: 0,
+            released: false,
+        }
+    }
+
+    /// Parks at guest time `now_ns` and waits for the next grant. `None` once the rig has
+    /// released the node (run freely from then on).
+    pub fn park(&mut self, now_ns: u64) -> Option<Grant> {
+        if self.released {
+            return None;
+        }
+        let shm = self.region.shm();
+        shm.plugin.now_ns.store(now_ns, Ordering::Relaxed);
+        shm.plugin.parked_seq.store(self.seen_seq, Ordering::Relaxed);
+        shm.plugin.state.store(state::PARKED, Ordering::Release);
+        let seen = self.seen_seq;
+        let waited = spin::wait_until(
+            || {
+                shm.rig.grant_seq.load(Ordering::Acquire) != seen
+                    || shm.rig.release.load(Ordering::Acquire) != 0
+            },
+            |_| true,
+        );
+        if let Ok(yields) = waited {
+            if yields > 0 {
+                shm.plugin.yields.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        shm.plugin.state.store(state::RUNNING, Ordering::Release);
+        if shm.rig.release.load(Ordering::Acquire) != 0 {
+            self.released = true;
+            return None;
+        }
+        self.seen_seq = shm.rig.grant_seq.load(Ordering::Acquire);
+        Some(Grant {
+            horizon_ns: shm.rig.horizon_ns.load(Ordering::Relaxed),
+            sync_mask: shm.rig.sync_mask.load(Ordering::Relaxed),
+        })
+    }
+
+    /// Records a byte UART `uart` transmitted at guest time `t_ns`.
+    pub fn push_tx(&self, t_ns: u64, uart: u32, byte: u8) {
+        let shm = self.region.shm();
+        let head = shm.plugin.tx_head.load(Ordering::Relaxed);
+        let tail = shm.rig.tx_tail.load(Ordering::Acquire);
+        if head - tail >= TX_RING as u64 {
+            shm.plugin.tx_dropped.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
+        let slot = (head % TX_RING as u64) as usize;
+        // SAFETY: the slot lies between tail and head + 1, which the rig does not read until
+        // the Release store of the new head below; only this thread writes slots.
+        unsafe {
+            let p = std::ptr::addr_of!(shm.tx[slot]) as *mut TxEntry;
+            p.write_volatile(TxEntry {
+                t_ns,
+                uart,
+                byte: u32::from(byte),
+            });
+        }
+        shm.plugin.tx_head.store(head + 1, Ordering::Release);
+    }
+
+    /// Counts one `wfi`.
+    pub fn count_wfi(&self) {
+        self.region
+            .shm()
+            .plugin
+            .wfi_count
+            .fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// Marks the node exited (QEMU's atexit).
+    pub fn exit(&self) {
+        self.region
+            .shm()
+            .plugin
+            .state
+            .store(state::EXITED, Ordering::Release);
+    }
+}
