@@ -10,7 +10,7 @@ use std::process::ExitCode;
 use rig_scenario::spec::ServoKind;
 use rig_scenario::{Report, Scenario};
 
-use crate::run_cmd::once;
+use crate::run_cmd::{once, Tuning};
 use crate::stop::StopFlag;
 
 /// Arguments of `rig demo`.
@@ -31,7 +31,7 @@ pub fn run(args: DemoArgs) -> Result<ExitCode, String> {
     let scenario = Scenario::load(&spec).map_err(|e| e.to_string())?;
     let stop = StopFlag::install()?;
     println!("rig demo: {}", scenario.description);
-    let report = once(&scenario, &args.out, &stop, false)?;
+    let report = once(&scenario, &args.out, &stop, Tuning::default())?;
     print!("{}", human_summary(&scenario, &report, &args.out));
     Ok(if report.passed {
         ExitCode::SUCCESS
@@ -84,13 +84,17 @@ fn human_summary(scenario: &Scenario, report: &Report, out: &std::path::Path) ->
     }
     let _ = writeln!(
         s,
-        "Answer latency (board's own timer, guest clock, budget 500 µs):"
+        "Answer latency on the wire (end of the poll's stop bit to the answer's start bit, virtual clock, budget 500 µs):"
     );
     for (node, l) in &report.latency {
+        let own = report
+            .firmware_latency
+            .get(node)
+            .map_or(String::new(), |f| format!("; the board's own timer says median {:.0} µs", f.median_us));
         let _ = writeln!(
             s,
-            "  {node}: {} answers, min {:.0} / median {:.0} / max {:.0} µs",
-            l.count, l.min_us, l.median_us, l.max_us
+            "  {node}: {} answers, min {:.1} / median {:.1} / p99 {:.1} / max {:.1} µs{own}",
+            l.count, l.min_us, l.median_us, l.p99_us, l.max_us
         );
     }
     let b = &report.bus;
@@ -99,13 +103,12 @@ fn human_summary(scenario: &Scenario, report: &Report, out: &std::path::Path) ->
         "Bus: {} frames, {} polls, {} timeouts, {} decode errors, {} collisions",
         b.frames, b.polls, b.timeouts, b.decode_errors, b.collisions
     );
-    if let Some(w) = &report.world_clock {
-        let _ = writeln!(
-            s,
-            "World clock: paced to the boards' guest time, rate {:.3} of host time",
-            w.rate_mean
-        );
-    }
+    let c = &report.clock;
+    let _ = writeln!(
+        s,
+        "Clock: one virtual clock for the boards and the rig ({} ns resolution, worst byte delivery error {} ns); {:.2} s of virtual time in {:.2} s, {:.2}x real time",
+        c.resolution_ns, c.delivery_error_max_ns, c.virtual_s, c.wall_s, c.real_time_factor
+    );
     let failed: Vec<&str> = report
         .assertions
         .iter()

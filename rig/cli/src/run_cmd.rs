@@ -1,5 +1,6 @@
 //! `rig run SPEC [--out DIR] [--repeat N]`: run one scenario and check it; with `--repeat`,
-//! run it N times and check that the decoded frame sequence (the golden trace) repeats.
+//! run it N times and check that the byte trace (`trace.jsonl`, every byte with its virtual
+//! times) and the decoded frame sequence (the golden trace) repeat exactly.
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -24,9 +25,33 @@ pub struct RunArgs {
     /// Run the scenario this many times and compare the golden traces.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub repeat: u32,
-    /// Pin each QEMU board to one host CPU (less guest lag, occasional 10-20 ms stalls).
-    #[arg(long)]
-    pub pin_cpus: bool,
+    /// Longest step between two barriers, µs of virtual time. Default: one character time
+    /// of the fastest line (10 µs at 1 Mbaud), which delivers every byte exactly; a longer
+    /// step runs faster and delivers bytes up to one step late (the report gives the worst).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=10_000))]
+    pub quantum_us: Option<u64>,
+    /// Declare a QEMU board stuck when it does not reach the barrier for this many seconds
+    /// of wall time (a hung guest or a stalled host); the run goes on without it.
+    #[arg(long, default_value_t = 10)]
+    pub stuck_after_s: u64,
+}
+
+/// What `once` takes from the arguments.
+#[derive(Clone, Copy)]
+pub struct Tuning {
+    /// See [`RunArgs::quantum_us`].
+    pub quantum_us: Option<u64>,
+    /// See [`RunArgs::stuck_after_s`].
+    pub stuck_after_s: u64,
+}
+
+impl Default for Tuning {
+    fn default() -> Self {
+        Tuning {
+            quantum_us: None,
+            stuck_after_s: 10,
+        }
+    }
 }
 
 pub fn run(args: RunArgs) -> Result<ExitCode, String> {
@@ -35,42 +60,50 @@ pub fn run(args: RunArgs) -> Result<ExitCode, String> {
     let out_dir = args
         .out
         .unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
+    let tuning = Tuning {
+        quantum_us: args.quantum_us,
+        stuck_after_s: args.stuck_after_s,
+    };
     if args.repeat == 1 {
-        let report = once(&scenario, &out_dir, &stop, args.pin_cpus)?;
+        let report = once(&scenario, &out_dir, &stop, tuning)?;
         print!("{}", rig_scenario::report::summary(&report));
         println!("run directory: {}", out_dir.display());
         return Ok(exit(report.passed));
     }
-    let mut goldens: Vec<String> = Vec::new();
+    let mut goldens: Vec<(String, Vec<u8>)> = Vec::new();
     let mut passed = 0;
+    let read = |path: PathBuf| std::fs::read(&path).map_err(|e| format!("reading {}: {e}", path.display()));
     for k in 1..=args.repeat {
         let dir = out_dir.join(format!("run-{k:02}"));
-        let report = once(&scenario, &dir, &stop, args.pin_cpus)?;
+        let report = once(&scenario, &dir, &stop, tuning)?;
         passed += usize::from(report.passed);
-        let golden = std::fs::read_to_string(dir.join("golden.txt"))
-            .map_err(|e| format!("reading {}: {e}", dir.join("golden.txt").display()))?;
-        let same = goldens.first().is_none_or(|g| *g == golden);
+        let golden = String::from_utf8_lossy(&read(dir.join("golden.txt"))?).into_owned();
+        let bytes = read(dir.join("trace.jsonl"))?;
+        let (same_golden, same_bytes) = goldens
+            .first()
+            .map_or((true, true), |(g, b)| (*g == golden, *b == bytes));
+        let verdict = match (same_bytes, same_golden) {
+            (true, _) => "byte trace identical to run 1",
+            (false, true) => "byte trace DIFFERS from run 1 (the frame sequence is the same)",
+            (false, false) => "byte trace and frame sequence DIFFER from run 1",
+        };
         println!(
-            "run {k}/{}: {}, golden trace {}",
+            "run {k}/{}: {}, {verdict} ({:.2}x real time)",
             args.repeat,
             if report.passed { "passed" } else { "FAILED" },
-            if same {
-                "identical to run 1"
-            } else {
-                "DIFFERS from run 1"
-            }
+            report.clock.real_time_factor
         );
         if !report.passed {
             print!("{}", rig_scenario::report::summary(&report));
         }
-        goldens.push(golden);
+        goldens.push((golden, bytes));
         if stop.is_set() {
             break;
         }
     }
     let identical = goldens.iter().filter(|g| **g == goldens[0]).count();
     println!(
-        "{}: {passed}/{} runs passed; decoded frame sequence identical in {identical}/{} runs",
+        "{}: {passed}/{} runs passed; byte trace (trace.jsonl) and frame sequence identical in {identical}/{} runs",
         scenario.name,
         goldens.len(),
         goldens.len()
@@ -86,22 +119,21 @@ pub fn once(
     scenario: &Scenario,
     out_dir: &Path,
     stop: &StopFlag,
-    pin_cpus: bool,
+    tuning: Tuning,
 ) -> Result<Report, String> {
     let opts = RunOptions {
-        out_dir: out_dir.to_path_buf(),
-        firmware_dir: firmware_dir(),
         progress: true,
         interrupt: Some(stop.flag()),
-        pin_cpus,
-        observer: None,
+        stuck_after: std::time::Duration::from_secs(tuning.stuck_after_s),
+        quantum_ns: tuning.quantum_us.map(|us| us * 1000),
+        ..RunOptions::new(out_dir, firmware_dir())
     };
     let bar = progress_bar(scenario.duration_ms);
     let opts = RunOptions {
         observer: bar.clone().map(|bar| {
             Arc::new(move |p: &RunProgress| {
                 if p.started {
-                    bar.set_message("running");
+                    bar.set_message(format!("running, {:.2}x real time", p.real_time_factor));
                     bar.set_position(p.elapsed_ms.min(p.duration_ms));
                 } else {
                     bar.set_message("discovering the boards");
@@ -123,7 +155,7 @@ fn progress_bar(duration_ms: u64) -> Option<ProgressBar> {
         return None;
     }
     let bar = ProgressBar::new(duration_ms);
-    let style = ProgressStyle::with_template("rig run: {msg:<24} [{bar:30}] {pos}/{len} ms")
+    let style = ProgressStyle::with_template("rig run: {msg:<32} [{bar:30}] {pos}/{len} ms")
         .ok()?
         .progress_chars("=> ");
     bar.set_style(style);

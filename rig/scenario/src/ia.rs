@@ -76,6 +76,8 @@ pub struct EmulatedIa {
     decoder: Decoder,
     state: State,
     phase: Phase,
+    /// Everything is sent and the last exchange is over.
+    finished: bool,
     record: Arc<Mutex<IaRecord>>,
 }
 
@@ -107,6 +109,7 @@ impl EmulatedIa {
             duration_ns,
             decoder: Decoder::new(),
             state: State::Idle,
+            finished: false,
             record,
         }
     }
@@ -214,6 +217,7 @@ impl Responder for EmulatedIa {
         self.schedule.retain(|(at, _)| t0_ns + *at < end);
         let polls_done = self.poll.is_empty() || self.next_poll_ns >= end;
         if polls_done && self.schedule.is_empty() {
+            self.finished = true;
             self.record().finished = true;
             return;
         }
@@ -238,6 +242,9 @@ impl Responder for EmulatedIa {
     }
 
     fn next_wakeup_ns(&self) -> Option<u64> {
+        if self.finished {
+            return None;
+        }
         let deadline = match self.state {
             State::Waiting { deadline_ns, .. } => Some(deadline_ns),
             State::Idle => None,

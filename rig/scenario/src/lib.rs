@@ -1,10 +1,9 @@
 //! Scenarios: specification files and the runner that executes them.
 //!
-//! `spec` parses `specs/*.toml`; `run` boots the QEMU boards, wires them with emulated boards
-//! onto the bus hub, runs the plant, records the trace and checks the expectations into a
-//! `report.json`.
+//! `spec` parses `specs/*.toml`; `run` boots the QEMU boards in lockstep with the rig's one
+//! virtual clock, wires them with emulated boards onto the bus, the AX-12 buses and the I/O
+//! links, runs the plant, records the trace and checks the expectations into a `report.json`.
 pub mod ia;
-pub mod pace;
 pub mod plant;
 pub mod report;
 pub mod run;

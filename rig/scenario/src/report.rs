@@ -15,10 +15,12 @@ pub struct ServoSample {
     pub position: u16,
 }
 
-/// Answer latency of one node, from its own (guest) clock.
+/// Answer latency of one node: count and distribution, in the named clock.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Latency {
-    /// Which clock the figures are in.
+    /// Which clock the figures are in: `virtual` (the rig's, measured on the wire from the
+    /// end of the question's last stop bit to the start of the answer's first start bit) or
+    /// `guest` (the board's own SysTick, between two instructions of its RX handler).
     pub clock: &'static str,
     /// Number of question/answer pairs.
     pub count: usize,
@@ -26,23 +28,28 @@ pub struct Latency {
     pub min_us: f64,
     /// Median, µs.
     pub median_us: f64,
+    /// 99th percentile (nearest rank), µs.
+    pub p99_us: f64,
     /// Largest, µs.
     pub max_us: f64,
 }
 
 impl Latency {
-    /// Statistics of `samples` (µs), `None` when empty.
-    pub fn of(mut samples: Vec<f64>) -> Option<Latency> {
+    /// Statistics of `samples` (µs) in `clock`, `None` when empty.
+    pub fn of(clock: &'static str, mut samples: Vec<f64>) -> Option<Latency> {
         if samples.is_empty() {
             return None;
         }
         samples.sort_by(f64::total_cmp);
+        let n = samples.len();
+        let rank = |p: f64| samples[((p * n as f64).ceil() as usize).clamp(1, n) - 1];
         Some(Latency {
-            clock: "guest",
-            count: samples.len(),
+            clock,
+            count: n,
             min_us: samples[0],
-            median_us: samples[samples.len() / 2],
-            max_us: samples[samples.len() - 1],
+            median_us: rank(0.5),
+            p99_us: rank(0.99),
+            max_us: samples[n - 1],
         })
     }
 }
@@ -103,20 +110,31 @@ pub struct Report {
     pub interrupted: bool,
     /// Each assertion.
     pub assertions: Vec<Assertion>,
-    /// Answer latency per QEMU node.
+    /// Answer latency per answering node, measured by the rig on the wire (`virtual` clock).
     pub latency: std::collections::BTreeMap<String, Latency>,
+    /// Per node: the latency the board measured itself (its guest clock), a cross-check.
+    pub firmware_latency: std::collections::BTreeMap<String, Latency>,
     /// Bus health.
     pub bus: BusHealth,
     /// Servo arrivals per stimulus.
     pub arrivals: Vec<Vec<Arrival>>,
-    /// Guest-vs-host drift per QEMU node, percent (negative: guest time ran slow).
-    pub drift_pct: std::collections::BTreeMap<String, f64>,
-    /// The world clock (run time of the trace, the plant and the emulated boards), paced to
-    /// the QEMU boards; `None` without QEMU boards (host speed).
-    pub world_clock: Option<crate::pace::PaceSummary>,
-    /// Per QEMU node, how far its guest clock was ahead of the world clock at the end (ms;
-    /// negative: behind), counted from its first log line of the run.
-    pub guest_ahead_of_world_ms: std::collections::BTreeMap<String, f64>,
+    /// The run's one virtual clock: resolution, quantum, delivery error, real-time factor.
+    pub clock: crate::run::ClockFigures,
+    /// The lines of the run and their baud rates (the bus, each AX-12 bus, each I/O link).
+    pub lines: Vec<LineInfo>,
+    /// QEMU boards that left the run early (died or stuck), by name.
+    pub faults: std::collections::BTreeMap<String, crate::run::Fate>,
+}
+
+/// One line of the run.
+#[derive(Debug, Clone, Serialize)]
+pub struct LineInfo {
+    /// `bus`, `ax12:<board>`, `link:<board>`.
+    pub name: String,
+    /// Baud rate.
+    pub baud: u32,
+    /// Characters that crossed it.
+    pub chars: usize,
 }
 
 /// What the runner measured, for checking.
@@ -131,14 +149,16 @@ pub struct Measured<'a> {
     pub frames: &'a [TraceFrame],
     /// Bus health.
     pub bus: BusHealth,
-    /// Latency samples per node, µs.
+    /// Latency samples per node measured on the wire (virtual clock), µs.
     pub latency: std::collections::BTreeMap<String, Vec<f64>>,
-    /// Drift per node, percent.
-    pub drift_pct: std::collections::BTreeMap<String, f64>,
-    /// The pacer's rates.
-    pub world_clock: Option<crate::pace::PaceSummary>,
-    /// Guest ahead of world per node, ms.
-    pub guest_ahead_of_world_ms: std::collections::BTreeMap<String, f64>,
+    /// Latency samples per node the boards measured themselves (guest clock), µs.
+    pub firmware_latency: std::collections::BTreeMap<String, Vec<f64>>,
+    /// The clock's figures.
+    pub clock: crate::run::ClockFigures,
+    /// The lines.
+    pub lines: Vec<LineInfo>,
+    /// Boards that left early.
+    pub faults: std::collections::BTreeMap<String, crate::run::Fate>,
 }
 
 /// When servo `id` came to rest within `tol` of `dest`, at or after `from_us`: the time of
@@ -254,9 +274,15 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                 }
             }
             Expectation::Latency { node, max_us } => {
-                let stats = m.latency.get(node).cloned().and_then(Latency::of);
+                let stats = m
+                    .latency
+                    .get(node)
+                    .cloned()
+                    .and_then(|v| Latency::of("virtual", v));
                 assertions.push(Assertion {
-                    name: format!("{node}: answer latency < {max_us} µs (guest clock)"),
+                    name: format!(
+                        "{node}: answer latency < {max_us} µs (virtual clock, on the wire)"
+                    ),
                     passed: stats.as_ref().is_some_and(|s| s.max_us < *max_us),
                     measured: stats
                         .as_ref()
@@ -266,22 +292,25 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
             }
         }
     }
-    let latency = m
-        .latency
-        .into_iter()
-        .filter_map(|(node, samples)| Latency::of(samples).map(|l| (node, l)))
-        .collect();
+    let stats = |clock, all: std::collections::BTreeMap<String, Vec<f64>>| {
+        all.into_iter()
+            .filter_map(|(node, samples)| Latency::of(clock, samples).map(|l| (node, l)))
+            .collect()
+    };
+    let latency = stats("virtual", m.latency);
+    let firmware_latency = stats("guest", m.firmware_latency);
     Report {
         scenario: scenario.name.clone(),
         passed: assertions.iter().all(|a| a.passed),
         interrupted: false,
         assertions,
         latency,
+        firmware_latency,
         bus: m.bus,
         arrivals,
-        drift_pct: m.drift_pct,
-        world_clock: m.world_clock,
-        guest_ahead_of_world_ms: m.guest_ahead_of_world_ms,
+        clock: m.clock,
+        lines: m.lines,
+        faults: m.faults,
     }
 }
 
@@ -312,10 +341,16 @@ pub fn summary(report: &Report) -> String {
         }
     }
     for (node, l) in &report.latency {
+        let own = report
+            .firmware_latency
+            .get(node)
+            .map_or(String::new(), |f| {
+                format!(" (the board's own figure: median {:.1} µs)", f.median_us)
+            });
         let _ = writeln!(
             s,
-            "  {node}: answer latency ({} clock) n={} min {:.1} / median {:.1} / max {:.1} µs",
-            l.clock, l.count, l.min_us, l.median_us, l.max_us
+            "  {node}: answer latency on the wire ({} clock) n={} min {:.1} / median {:.1} / p99 {:.1} / max {:.1} µs{own}",
+            l.clock, l.count, l.min_us, l.median_us, l.p99_us, l.max_us
         );
     }
     let b = &report.bus;
@@ -331,20 +366,20 @@ pub fn summary(report: &Report) -> String {
             b.absent, b.timeouts_by_address
         );
     }
-    if let Some(w) = &report.world_clock {
-        let drift: Vec<String> = report
-            .drift_pct
-            .iter()
-            .map(|(n, d)| format!("{n} {d:+.1} %"))
-            .collect();
-        let _ = writeln!(
-            s,
-            "  world clock paced to the boards: rate {:.3} (min {:.3}, max {:.3}); guest vs host: {}",
-            w.rate_mean,
-            w.rate_min,
-            w.rate_max,
-            drift.join(", ")
-        );
+    let c = &report.clock;
+    let _ = writeln!(
+        s,
+        "  clock: {} ({} ns resolution, {} µs quantum, worst delivery error {} ns); {:.3} s in {:.3} s of wall time, {:.2}x real time",
+        c.clock,
+        c.resolution_ns,
+        c.quantum_ns / 1000,
+        c.delivery_error_max_ns,
+        c.virtual_s,
+        c.wall_s,
+        c.real_time_factor
+    );
+    for (node, fate) in &report.faults {
+        let _ = writeln!(s, "  {node} left the run: {fate:?}");
     }
     for a in report.assertions.iter().filter(|a| !a.passed) {
         let _ = writeln!(
@@ -362,12 +397,15 @@ mod tests {
 
     #[test]
     fn latency_statistics() {
-        let l = Latency::of(vec![30.0, 10.0, 20.0]).unwrap();
+        let l = Latency::of("virtual", vec![30.0, 10.0, 20.0]).unwrap();
         assert_eq!(
-            (l.count, l.min_us, l.median_us, l.max_us),
-            (3, 10.0, 20.0, 30.0)
+            (l.count, l.min_us, l.median_us, l.p99_us, l.max_us),
+            (3, 10.0, 20.0, 30.0, 30.0)
         );
-        assert!(Latency::of(vec![]).is_none());
+        let many: Vec<f64> = (1..=200).map(f64::from).collect();
+        let l = Latency::of("virtual", many).unwrap();
+        assert_eq!((l.median_us, l.p99_us), (100.0, 198.0));
+        assert!(Latency::of("guest", vec![]).is_none());
     }
 
     #[test]

@@ -69,6 +69,9 @@ pub enum NodeSpec {
         firmware: String,
         /// Bus address (MF: its address switches).
         address: u8,
+        /// What its jumpers read (IA: strategy options; test MF images: an answer delay).
+        #[serde(default)]
+        jumpers: u8,
     },
     /// The emulated IA board: a scripted bus master.
     EmulatedIa {
@@ -99,7 +102,8 @@ fn default_poll_period() -> u64 {
 }
 
 fn default_answer_timeout() -> u64 {
-    5
+    // The protocol's answer window (1 ms).
+    u64::from(bus_protocol::timing::ANSWER_WINDOW_US) / 1000
 }
 
 impl NodeSpec {

@@ -41,6 +41,8 @@ impl WireSink for Recorder {
 /// One wire character in the trace file.
 #[derive(Debug, Clone, Serialize)]
 pub struct TraceByte {
+    /// The line: `bus`, `ax12:<board>` (a board's AX-12 bus), `link:<board>` (its I/O link).
+    pub wire: String,
     /// Node that drove it.
     pub node: String,
     /// Byte driven.
@@ -82,15 +84,8 @@ pub struct Trace {
     pub frames: Vec<TraceFrame>,
 }
 
-/// A silence this long ends a frame in progress: the decoder is told the line went idle.
-/// Far longer than the protocol's 4-character idle timeout: QEMU does not pace its UARTs and
-/// writes each byte to its socket as the firmware writes it, so host scheduling can split one
-/// frame on the emulated wire (measured: 1.2 ms between the first byte of an MF answer and
-/// the rest, while the IA, which has no idle timeout, took the answer). A frame cut short is
-/// still found: the next frame's sync byte and CRC resynchronise the decoder.
-const IDLE_GAP_NS: u64 = 10_000_000;
-
-/// Decodes `events` per sending node.
+/// Decodes the bus's `events` per sending node. A silence of the protocol's idle timeout
+/// (4 characters) ends a frame in progress, as it does in every receiver.
 pub fn decode(events: &[WireEvent], names: &[String], char_ns: u64) -> Trace {
     let name = |id: bus_hub::NodeId| {
         names
@@ -101,6 +96,7 @@ pub fn decode(events: &[WireEvent], names: &[String], char_ns: u64) -> Trace {
     let bytes = events
         .iter()
         .map(|e| TraceByte {
+            wire: "bus".into(),
             node: name(e.node),
             byte: e.byte,
             line: e.line,
@@ -121,7 +117,8 @@ pub fn decode(events: &[WireEvent], names: &[String], char_ns: u64) -> Trace {
         let node = name(event.node);
         let (decoder, sent) = &mut per_node[i];
         if let Some(last) = sent.last() {
-            if event.start_ns.saturating_sub(last.end_ns) > IDLE_GAP_NS.max(4 * char_ns) {
+            let idle_ns = u64::from(bus_protocol::timing::IDLE_TIMEOUT_CHARS) * char_ns;
+            if event.start_ns.saturating_sub(last.end_ns) > idle_ns {
                 let first = decoder.idle();
                 drain(first, decoder, sent, &node, &mut frames);
             }
@@ -185,14 +182,23 @@ fn frame_of(
     }
 }
 
-/// The decoded frame sequence with times removed and repeated identical exchanges collapsed,
-/// so that it is stable from run to run: the golden trace.
-pub fn golden(frames: &[TraceFrame]) -> String {
+/// The decoded frame sequence, each answer with its latency on the wire (`latency_us[i]` for
+/// frame `i`, whole µs: a latency change changes the golden trace) and repeated identical
+/// exchanges collapsed, so that it is stable from run to run: the golden trace.
+pub fn golden(frames: &[TraceFrame], latency_us: &[Option<f64>]) -> String {
     let lines: Vec<String> = frames
         .iter()
-        .map(|f| match (f.src, f.dst) {
-            (Some(s), Some(d)) => format!("{} {s:#04x}->{d:#04x} {}", f.node, f.text),
-            _ => format!("{} ERROR {}", f.node, f.text),
+        .enumerate()
+        .map(|(i, f)| {
+            let lat = latency_us
+                .get(i)
+                .copied()
+                .flatten()
+                .map_or(String::new(), |l| format!("  (+{l:.0} µs)"));
+            match (f.src, f.dst) {
+                (Some(s), Some(d)) => format!("{} {s:#04x}->{d:#04x} {}{lat}", f.node, f.text),
+                _ => format!("{} ERROR {}", f.node, f.text),
+            }
         })
         .collect();
     // Collapse runs of a repeated block (e.g. the poll cycle) of up to 16 lines.

@@ -1,0 +1,207 @@
+//! Executing a scenario, phase by phase (as RTIC's `xtask/src/run/`):
+//! - [`boot`]: start each QEMU board under the lockstep plugin, parked at time 0;
+//! - [`setup`](self::setup): the world around them: the bus, each board's AX-12 bus and I/O
+//!   link (each a bus hub), the emulated IA, the plant, all on one virtual clock;
+//! - [`lockstep_loop`]: boards and world advance together until the scenario is over;
+//! - [`results`]: trace, latency on the wire, report, files.
+//!
+//! Wall time changes no result: a loaded host only makes a run slower.
+mod boot;
+mod link;
+pub mod lockstep_loop;
+mod qemu_line;
+mod results;
+mod setup;
+pub mod world;
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Duration;
+
+pub use lockstep_loop::{ClockFigures, Fate};
+
+use crate::report::Report;
+use crate::spec::Scenario;
+
+/// How to run.
+#[derive(Clone)]
+pub struct RunOptions {
+    /// Where to write the trace, logs and report (created if missing).
+    pub out_dir: PathBuf,
+    /// Where board images named in the spec (`mf`, `ia`, `power`) are.
+    pub firmware_dir: PathBuf,
+    /// Print progress to stderr.
+    pub progress: bool,
+    /// Set (e.g. by a Ctrl-C handler) to end the run early: everything recorded so far is
+    /// still written, and the report says the run was interrupted.
+    pub interrupt: Option<Arc<AtomicBool>>,
+    /// Called about every 100 ms of wall time while the scenario runs (for a progress bar).
+    pub observer: Option<Observer>,
+    /// A QEMU board that does not reach the barrier for this long (wall time) is reported
+    /// stuck and stopped; the run goes on without it.
+    pub stuck_after: Duration,
+    /// Longest step between two barriers (ns of virtual time). The default, one character at
+    /// the fastest line's baud rate, delivers every byte exactly; a longer one runs faster
+    /// and delivers up to one quantum late (the report gives the worst error).
+    pub quantum_ns: Option<u64>,
+}
+
+impl RunOptions {
+    /// Defaults: no progress, no interrupt flag, stuck after 10 s, exact quantum.
+    pub fn new(out_dir: impl Into<PathBuf>, firmware_dir: impl Into<PathBuf>) -> Self {
+        RunOptions {
+            out_dir: out_dir.into(),
+            firmware_dir: firmware_dir.into(),
+            progress: false,
+            interrupt: None,
+            observer: None,
+            stuck_after: Duration::from_secs(10),
+            quantum_ns: None,
+        }
+    }
+}
+
+/// A progress callback, see [`RunOptions::observer`].
+pub type Observer = Arc<dyn Fn(&RunProgress) + Send + Sync>;
+
+impl std::fmt::Debug for RunOptions {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RunOptions")
+            .field("out_dir", &self.out_dir)
+            .field("firmware_dir", &self.firmware_dir)
+            .field("progress", &self.progress)
+            .field("interrupt", &self.interrupt.is_some())
+            .field("observer", &self.observer.is_some())
+            .field("stuck_after", &self.stuck_after)
+            .field("quantum_ns", &self.quantum_ns)
+            .finish()
+    }
+}
+
+/// Where a run is, for [`RunOptions::observer`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunProgress {
+    /// `false` while the IA discovers the boards (before time zero).
+    pub started: bool,
+    /// Scenario time elapsed (virtual, after time zero), ms.
+    pub elapsed_ms: u64,
+    /// The scenario's duration, ms.
+    pub duration_ms: u64,
+    /// Virtual time per wall time so far.
+    pub real_time_factor: f64,
+}
+
+/// Why a run could not be carried out (assertion failures are not errors: see the report).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RunError {
+    /// A firmware image is missing or unusable.
+    #[error("node {node}: {source}")]
+    Firmware {
+        /// The node.
+        node: String,
+        /// Why.
+        source: rig_qemu::FirmwareError,
+    },
+    /// QEMU could not start.
+    #[error("node {node}: {source}")]
+    Qemu {
+        /// The node.
+        node: String,
+        /// Why.
+        source: rig_qemu::QemuError,
+    },
+    /// QEMU did not reach its first barrier.
+    #[error("node {node}: QEMU did not reach the lockstep barrier within {secs} s (is the plugin loaded? QEMU said: {log})")]
+    NoBarrier {
+        /// The node.
+        node: String,
+        /// Time allowed.
+        secs: u64,
+        /// What QEMU printed.
+        log: String,
+    },
+    /// A stimulus cannot be encoded.
+    #[error("stimulus {index}: {message}")]
+    Stimulus {
+        /// Index in the spec.
+        index: usize,
+        /// Why.
+        message: String,
+    },
+    /// The bus hub failed.
+    #[error("bus hub: {0}")]
+    Hub(String),
+    /// Writing the outputs failed.
+    #[error("writing {path}: {source}")]
+    Output {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+}
+
+/// How long the run goes on after the IA's last exchange (or the scenario's end), ns.
+const GRACE_NS: u64 = 10_000_000;
+
+/// Runs `scenario`; writes `trace.jsonl`, `frames.jsonl`, `golden.txt`, `servos.csv`,
+/// `logs/<node>.log` and `report.json` into `opts.out_dir`.
+pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
+    let out = |name: &str| opts.out_dir.join(name);
+    std::fs::create_dir_all(out("logs")).map_err(|source| RunError::Output {
+        path: out("logs"),
+        source,
+    })?;
+    let mut boards = boot::boot(scenario, opts)?;
+    let mut setup = setup::setup(scenario, opts, &mut boards)?;
+    let duration_ns = scenario.duration_ms * 1_000_000;
+    let quantum_ns = opts.quantum_ns.unwrap_or(setup.char_ns_min).max(1);
+    let record = setup.record.clone();
+    let has_ia = setup.has_ia;
+    let started = std::time::Instant::now();
+    let mut progress = |t_ns: u64| {
+        let (t0, _) = setup::ia_state(&record);
+        if let Some(observe) = &opts.observer {
+            let wall = started.elapsed().as_secs_f64();
+            observe(&RunProgress {
+                started: t0.is_some(),
+                elapsed_ms: t0.map_or(0, |t0| t_ns.saturating_sub(t0) / 1_000_000),
+                duration_ms: scenario.duration_ms,
+                real_time_factor: if wall > 0.0 { t_ns as f64 / 1e9 / wall } else { 0.0 },
+            });
+        }
+    };
+    let mut finished_at = None;
+    let (end, clock) = lockstep_loop::run(
+        &mut boards,
+        &mut setup.world,
+        lockstep_loop::Coordination {
+            quantum_ns,
+            stuck_after: opts.stuck_after,
+            interrupt: opts.interrupt.as_deref(),
+            progress: &mut progress,
+        },
+        |world| {
+            let now = world.now_ns();
+            let (t0, finished) = setup::ia_state(&record);
+            if !has_ia {
+                return now >= duration_ns;
+            }
+            if finished && finished_at.is_none() {
+                finished_at = Some(now);
+            }
+            let end_ns = t0.map_or(u64::MAX, |t0| t0 + duration_ns);
+            finished_at.is_some_and(|f| now >= f.max(end_ns) + GRACE_NS)
+        },
+    );
+    results::finish(
+        scenario,
+        opts,
+        boards,
+        setup,
+        clock,
+        end == lockstep_loop::End::Interrupted,
+    )
+}

@@ -1,0 +1,204 @@
+//! Phase 2: the world around the booted boards, on one virtual clock.
+use std::sync::{Arc, Mutex};
+
+use bus_hub::{BusNode, Hub, HubConfig, ManualClock, ResponderNode};
+use bus_protocol::instructions::MoveServos;
+use bus_protocol::{Address, Frame};
+use rig_qemu::Straps;
+
+use super::link::LinkPeer;
+use super::lockstep_loop::Board;
+use super::qemu_line::QemuLine;
+use super::world::{Wire, World};
+use super::{RunError, RunOptions};
+use crate::ia::{EmulatedIa, IaRecord};
+use crate::plant::Plant;
+use crate::spec::{NodeSpec, Scenario};
+
+/// Baud rate of the AX-12 buses and the I/O links.
+const AUX_BAUD: u32 = 1_000_000;
+
+/// The world and what the runner keeps of its set-up.
+pub(super) struct Setup {
+    pub world: World,
+    pub record: Arc<Mutex<IaRecord>>,
+    pub has_ia: bool,
+    /// The shortest character time of any line: the exact quantum.
+    pub char_ns_min: u64,
+    /// Kept alive while the run goes on: `rig tap` finds the run by it.
+    pub _announcement: Option<fabric::RunAnnouncement>,
+    pub _fabric: Option<fabric::Fabric>,
+}
+
+/// (time zero, finished) of the emulated IA.
+pub(super) fn ia_state(record: &Mutex<IaRecord>) -> (Option<u64>, bool) {
+    let r = record.lock().unwrap_or_else(|e| e.into_inner());
+    (r.t0_ns, r.finished)
+}
+
+fn wire(name: String, baud: u32, clock: &ManualClock, nodes: Vec<Box<dyn BusNode>>) -> Result<Wire, RunError> {
+    let mut hub = Hub::with_clock(HubConfig::new(baud), Box::new(clock.clone()))
+        .map_err(|e| RunError::Hub(e.to_string()))?;
+    let names = nodes.iter().map(|n| n.name().to_string()).collect();
+    for node in nodes {
+        hub.add_node(node);
+    }
+    Ok(Wire {
+        name,
+        baud,
+        hub,
+        names,
+        events: Vec::new(),
+        node_events: Vec::new(),
+    })
+}
+
+pub(super) fn setup(
+    scenario: &Scenario,
+    opts: &RunOptions,
+    boards: &mut [Board],
+) -> Result<Setup, RunError> {
+    let clock = ManualClock::new();
+    let plant = Arc::new(Mutex::new(Plant::new(&scenario.servos)));
+    let mut world = World::new(clock.clone(), plant.clone());
+    let schedule = stimuli(scenario)?;
+    let record = Arc::new(Mutex::new(IaRecord::default()));
+    let mut has_ia = false;
+
+    // The bus: every node in spec order.
+    let mut nodes: Vec<Box<dyn BusNode>> = Vec::new();
+    for node in &scenario.nodes {
+        match node {
+            NodeSpec::EmulatedIa {
+                name,
+                poll,
+                poll_period_ms,
+                answer_timeout_ms,
+                discovery_ms,
+            } => {
+                has_ia = true;
+                let ia = EmulatedIa::new(
+                    poll.clone(),
+                    poll_period_ms * 1_000_000,
+                    answer_timeout_ms * 1_000_000,
+                    discovery_ms * 1_000_000,
+                    scenario.duration_ms * 1_000_000,
+                    schedule.clone(),
+                    record.clone(),
+                );
+                nodes.push(Box::new(ResponderNode::new(name.clone(), ia)));
+            }
+            NodeSpec::Qemu { name, .. } => {
+                let b = boards.iter().find(|b| &b.name == name).expect("booted");
+                nodes.push(Box::new(QemuLine::new(name.clone(), b.lines[0].clone())));
+            }
+        }
+    }
+    let bus = wire("bus".into(), scenario.bus.baud, &clock, nodes)?;
+    // Publish the live bus for `rig tap`; a run works without it.
+    let fabric = fabric::RunName::new(&scenario.name)
+        .ok()
+        .and_then(|run| fabric::Fabric::open(&run, "hub").ok());
+    let announcement = fabric
+        .as_ref()
+        .and_then(|f| f.announce_run(&bus.names, bus.baud).ok());
+    world.publisher = fabric
+        .as_ref()
+        .and_then(|f| fabric::WirePublisherSink::new(f).ok())
+        .map(|p| Box::new(p) as Box<dyn bus_hub::WireSink>);
+    world.wires.push(bus);
+
+    // Each board's AX-12 bus (its aux UART) and I/O link.
+    for b in boards.iter() {
+        let (straps, address) = scenario
+            .nodes
+            .iter()
+            .find_map(|n| match n {
+                NodeSpec::Qemu {
+                    name,
+                    address,
+                    jumpers,
+                    ..
+                } if *name == b.name => Some((
+                    Straps {
+                        address_switches: *address,
+                        jumpers: *jumpers,
+                    },
+                    *address,
+                )),
+                _ => None,
+            })
+            .expect("a booted board is in the spec");
+        let servos = plant.lock().unwrap_or_else(|e| e.into_inner()).ax12_bus(address);
+        world.wires.push(wire(
+            format!("ax12:{}", b.name),
+            AUX_BAUD,
+            &clock,
+            vec![
+                Box::new(QemuLine::new(b.name.clone(), b.lines[1].clone())),
+                Box::new(ResponderNode::new("ax12", servos)),
+            ],
+        )?);
+        world.wires.push(wire(
+            format!("link:{}", b.name),
+            AUX_BAUD,
+            &clock,
+            vec![
+                Box::new(QemuLine::new(b.name.clone(), b.lines[2].clone())),
+                Box::new(ResponderNode::new(
+                    "rig",
+                    LinkPeer::new(address, straps, plant.clone()),
+                )),
+            ],
+        )?);
+    }
+    let char_ns_min = world
+        .wires
+        .iter()
+        .map(|w| w.hub.chars_time_ns(1))
+        .min()
+        .unwrap_or(10_000);
+    super::boot::say(
+        opts,
+        format!(
+            "running {} for {} ms on the virtual clock",
+            scenario.name, scenario.duration_ms
+        ),
+    );
+    Ok(Setup {
+        world,
+        record,
+        has_ia,
+        char_ns_min,
+        _announcement: announcement,
+        _fabric: fabric,
+    })
+}
+
+/// The scenario's stimuli as bytes from the IA, at their times (ns after discovery).
+fn stimuli(scenario: &Scenario) -> Result<Vec<(u64, Vec<u8>)>, RunError> {
+    let mut out = Vec::new();
+    for (index, stim) in scenario.stimuli.iter().enumerate() {
+        if let Some(raw) = stim.raw_bytes() {
+            let bytes = raw.map_err(|message| RunError::Stimulus { index, message })?;
+            out.push((stim.at_ms * 1_000_000, bytes));
+            continue;
+        }
+        let Some(mv) = &stim.move_servos else {
+            continue;
+        };
+        let entries: Vec<(u8, u16, u16)> =
+            mv.servos.iter().map(|e| (e[0] as u8, e[1], e[2])).collect();
+        let msg = MoveServos::new(mv.time_ms, &entries).map_err(|e| RunError::Stimulus {
+            index,
+            message: e.to_string(),
+        })?;
+        let frame = Frame::new(Address::IA, Address::BROADCAST, msg);
+        let bytes = frame.to_bytes().map_err(|e| RunError::Stimulus {
+            index,
+            message: e.to_string(),
+        })?;
+        out.push((stim.at_ms * 1_000_000, bytes.to_vec()));
+    }
+    Ok(out)
+}
