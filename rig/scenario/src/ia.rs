@@ -10,6 +10,7 @@
 //! Discovery also lets freshly booted QEMU boards warm up (their first answers can take a few
 //! milliseconds while QEMU translates code it has not run yet) without a late answer colliding
 //! with the next poll, so runs repeat frame for frame.
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 use bus_hub::{Responder, RxChar};
@@ -78,6 +79,8 @@ pub struct EmulatedIa {
     phase: Phase,
     /// Everything is sent and the last exchange is over.
     finished: bool,
+    /// A question is out and its answer window open (see [`EmulatedIa::exchange_open`]).
+    open: Arc<AtomicBool>,
     record: Arc<Mutex<IaRecord>>,
 }
 
@@ -110,8 +113,21 @@ impl EmulatedIa {
             decoder: Decoder::new(),
             state: State::Idle,
             finished: false,
+            open: Arc::default(),
             record,
         }
+    }
+
+    /// A flag that is set while a question is out and its answer window open: the only time
+    /// a slave may drive the bus. The scenario runner uses it to take long steps while the
+    /// bus is silent.
+    pub fn exchange_open(&self) -> Arc<AtomicBool> {
+        self.open.clone()
+    }
+
+    fn set_idle(&mut self) {
+        self.state = State::Idle;
+        self.open.store(false, Ordering::Relaxed);
     }
 
     fn record(&self) -> std::sync::MutexGuard<'_, IaRecord> {
@@ -129,6 +145,7 @@ impl EmulatedIa {
             sent_ns: now_ns,
             deadline_ns: now_ns + timeout_ns,
         };
+        self.open.store(true, Ordering::Relaxed);
     }
 
     /// Discovery step; returns `true` while discovery goes on.
@@ -175,7 +192,7 @@ impl Responder for EmulatedIa {
         if !(from_polled || result.is_err()) {
             return;
         }
-        self.state = State::Idle;
+        self.set_idle();
         match &mut self.phase {
             Phase::Discovery { pending, .. } => {
                 if from_polled {
@@ -203,7 +220,7 @@ impl Responder for EmulatedIa {
                 Phase::Scenario { .. } => self.record().timeouts.push((address, sent_ns)),
             }
             self.decoder.reset();
-            self.state = State::Idle;
+            self.set_idle();
         }
         if self.discover(now_ns, out) {
             return;

@@ -112,6 +112,24 @@ pub struct Ax12Line {
     bus: Arc<Mutex<Ax12Bus>>,
 }
 
+impl Ax12Line {
+    /// The soonest any servo of this bus can answer an instruction that starts now, with a
+    /// line of `char_ns` per character: a whole packet (at least 6 characters) plus its
+    /// return delay; `u64::MAX` when no servo answers (none there, or status return level 0).
+    pub fn lookahead(&self, char_ns: u64) -> impl Fn() -> u64 {
+        let bus = self.bus.clone();
+        move || {
+            let bus = lock(&bus);
+            let ids: Vec<u8> = bus.servos().map(|s| s.id).collect();
+            ids.iter()
+                .filter_map(|&id| bus.servo(id))
+                .map(|s| 6 * char_ns + s.return_delay_us() * 1000)
+                .min()
+                .unwrap_or(u64::MAX)
+        }
+    }
+}
+
 impl Responder for Ax12Line {
     fn on_byte(&mut self, rx: RxChar, now_ns: u64) {
         lock(&self.bus).on_bytes(&[rx.byte], now_ns / 1000);

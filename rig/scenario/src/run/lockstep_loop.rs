@@ -63,8 +63,10 @@ pub struct ClockFigures {
     pub clock: &'static str,
     /// Guest time per instruction: the resolution of every byte's timestamp, ns.
     pub resolution_ns: u64,
-    /// Longest step between two barriers, ns.
+    /// The exact step between two barriers (one character of the fastest line), ns.
     pub quantum_ns: u64,
+    /// The longest step taken, ns (longer than the quantum where the lookahead allowed).
+    pub longest_step_ns: u64,
     /// Barriers crossed.
     pub barriers: u64,
     /// Bytes injected into QEMU UARTs.
@@ -98,8 +100,10 @@ pub enum End {
 
 /// How the coordinator runs.
 pub struct Coordination<'a> {
-    /// Longest step, ns.
+    /// The exact step, ns.
     pub quantum_ns: u64,
+    /// Step further when the world's lookahead allows (see `RunOptions::protocol_lookahead`).
+    pub protocol_lookahead: bool,
     /// A board that does not reach the barrier for this long is stuck.
     pub stuck_after: Duration,
     /// Ctrl-C.
@@ -190,7 +194,16 @@ pub fn run(
             last_progress = Instant::now();
             (c.progress)(t);
         }
-        let next = world.next_deadline().max(t + 1).min(t + c.quantum_ns);
+        let step = if c.protocol_lookahead {
+            world.lookahead_ns().max(c.quantum_ns)
+        } else {
+            c.quantum_ns
+        };
+        let next = world
+            .next_deadline()
+            .max(t + 1)
+            .min(t.saturating_add(step));
+        fig.longest_step_ns = fig.longest_step_ns.max(next - t);
         for (k, b) in boards.iter_mut().enumerate() {
             if b.fate.is_none() {
                 b.io.port.grant(next, std::mem::take(&mut syncs[k]));

@@ -45,6 +45,11 @@ pub struct RunOptions {
     /// the fastest line's baud rate, delivers every byte exactly; a longer one runs faster
     /// and delivers up to one quantum late (the report gives the worst error).
     pub quantum_ns: Option<u64>,
+    /// Take longer steps where the protocol says nothing unknown can reach a board: while
+    /// no question is out on the bus (only the IA speaks unasked), within an AX-12 bus's
+    /// reply delay, on an I/O link after its straps. Deliveries stay exact (the report's
+    /// worst delivery error says so); off, every step is one quantum.
+    pub protocol_lookahead: bool,
 }
 
 impl RunOptions {
@@ -58,6 +63,7 @@ impl RunOptions {
             observer: None,
             stuck_after: Duration::from_secs(10),
             quantum_ns: None,
+            protocol_lookahead: true,
         }
     }
 }
@@ -75,6 +81,7 @@ impl std::fmt::Debug for RunOptions {
             .field("observer", &self.observer.is_some())
             .field("stuck_after", &self.stuck_after)
             .field("quantum_ns", &self.quantum_ns)
+            .field("protocol_lookahead", &self.protocol_lookahead)
             .finish()
     }
 }
@@ -179,6 +186,7 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
         &mut setup.world,
         lockstep_loop::Coordination {
             quantum_ns,
+            protocol_lookahead: opts.protocol_lookahead,
             stuck_after: opts.stuck_after,
             interrupt: opts.interrupt.as_deref(),
             progress: &mut progress,

@@ -64,6 +64,8 @@ pub(super) fn setup(
     let schedule = stimuli(scenario)?;
     let record = Arc::new(Mutex::new(IaRecord::default()));
     let mut has_ia = false;
+    let char_ns = |baud: u32| 10_000_000_000 / u64::from(baud.max(1));
+    let bus_char_ns = char_ns(scenario.bus.baud);
 
     // The bus: every node in spec order.
     let mut nodes: Vec<Box<dyn BusNode>> = Vec::new();
@@ -86,6 +88,16 @@ pub(super) fn setup(
                     schedule.clone(),
                     record.clone(),
                 );
+                // Only the IA speaks unasked: while no question is out, no board drives the
+                // bus before the IA's next transmission, which the world knows.
+                let open = ia.exchange_open();
+                world.lookahead.push(Box::new(move || {
+                    if open.load(std::sync::atomic::Ordering::Relaxed) {
+                        bus_char_ns
+                    } else {
+                        u64::MAX
+                    }
+                }));
                 nodes.push(Box::new(ResponderNode::new(name.clone(), ia)));
             }
             NodeSpec::Qemu { name, .. } => {
@@ -93,6 +105,10 @@ pub(super) fn setup(
                 nodes.push(Box::new(QemuLine::new(name.clone(), b.lines[0].clone())));
             }
         }
+    }
+    if !has_ia {
+        // Without the emulated IA nothing says when the boards may speak.
+        world.lookahead.push(Box::new(move || bus_char_ns));
     }
     let bus = wire("bus".into(), scenario.bus.baud, &clock, nodes)?;
     // Publish the live bus for `rig tap`; a run works without it.
@@ -130,6 +146,20 @@ pub(super) fn setup(
             })
             .expect("a booted board is in the spec");
         let servos = plant.lock().unwrap_or_else(|e| e.into_inner()).ax12_bus(address);
+        world
+            .lookahead
+            .push(Box::new(servos.lookahead(char_ns(AUX_BAUD))));
+        let peer = LinkPeer::new(address, straps, plant.clone());
+        // The rig's end of the link speaks once, answering the board's Hello.
+        let hello = peer.hello_ns.clone();
+        let link_char_ns = char_ns(AUX_BAUD);
+        world.lookahead.push(Box::new(move || {
+            if hello.lock().unwrap_or_else(|e| e.into_inner()).is_some() {
+                u64::MAX
+            } else {
+                link_char_ns
+            }
+        }));
         world.wires.push(wire(
             format!("ax12:{}", b.name),
             AUX_BAUD,
@@ -145,10 +175,7 @@ pub(super) fn setup(
             &clock,
             vec![
                 Box::new(QemuLine::new(b.name.clone(), b.lines[2].clone())),
-                Box::new(ResponderNode::new(
-                    "rig",
-                    LinkPeer::new(address, straps, plant.clone()),
-                )),
+                Box::new(ResponderNode::new("rig", peer)),
             ],
         )?);
     }

@@ -56,6 +56,10 @@ pub struct World {
     next_sample_ns: u64,
     /// Publishes the bus live for `rig tap` (a run works without it).
     pub publisher: Option<Box<dyn WireSink>>,
+    /// Lookahead bounds: each says how long from now nothing unknown yet can be delivered
+    /// to a QEMU board through one channel (ns; `u64::MAX`: unbounded). See
+    /// [`World::lookahead_ns`].
+    pub lookahead: Vec<Box<dyn Fn() -> u64>>,
 }
 
 impl World {
@@ -69,6 +73,7 @@ impl World {
             last: BTreeMap::new(),
             next_sample_ns: 0,
             publisher: None,
+            lookahead: Vec::new(),
         }
     }
 
@@ -76,6 +81,13 @@ impl World {
     pub fn now_ns(&self) -> u64 {
         use bus_hub::Clock;
         self.clock.now_ns()
+    }
+
+    /// How far past now the QEMU boards may run before a byte that is not known yet could
+    /// be due to one of them: the smallest bound of every channel (the bus while an exchange
+    /// is open, each AX-12 bus's reply delay, each I/O link before its straps).
+    pub fn lookahead_ns(&self) -> u64 {
+        self.lookahead.iter().map(|f| f()).min().unwrap_or(u64::MAX)
     }
 
     /// The next time something in the world is due.
