@@ -1,36 +1,15 @@
-//! The servo scenario end to end: two MF boards in QEMU on the emulated bus, the emulated IA,
-//! the servo models; the run is held against its golden trace and its expectations, repeated,
-//! and driven with bad input (a board that never answers, garbage on the bus).
+//! The servo scenario end to end: two MF boards in QEMU in lockstep with the rig's one
+//! virtual clock, the emulated IA, the servo models; the run is held against its golden trace
+//! (which carries every answer's latency on the wire) and its expectations, repeated byte for
+//! byte, with a loaded host, and driven with bad input (a board that never answers, garbage
+//! on the bus).
 //!
 //! The golden traces live beside their specs, `specs/golden/<scenario>.snap`; regenerate
 //! them with `just bless` (`INSTA_UPDATE=always`), review them with `cargo insta review`.
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use hil_suites::repo_root;
-use rig_scenario::{Report, RunOptions, Scenario};
-
-fn firmware_dir() -> PathBuf {
-    let dir = repo_root().join("firmware/target/thumbv7m-none-eabi/release");
-    assert!(
-        dir.join("mf").exists(),
-        "no MF image in {}: run `just firmware` first",
-        dir.display()
-    );
-    dir
-}
-
-fn run(scenario: &Scenario, out: &Path) -> Report {
-    let opts = RunOptions {
-        out_dir: out.to_path_buf(),
-        firmware_dir: firmware_dir(),
-        progress: false,
-        interrupt: None,
-        pin_cpus: false,
-        observer: None,
-    };
-    rig_scenario::run(scenario, &opts)
-        .unwrap_or_else(|e| panic!("the run could not be carried out: {e}"))
-}
+use hil_suites::{burn_cpus, firmware_dir, repo_root, run, spec};
+use rig_scenario::{Report, RunOptions};
 
 fn explain(report: &Report) -> String {
     rig_scenario::report::summary(report)
@@ -40,9 +19,8 @@ fn golden(out: &Path) -> String {
     std::fs::read_to_string(out.join("golden.txt")).expect("golden.txt written")
 }
 
-fn spec(name: &str) -> Scenario {
-    let path = repo_root().join("specs").join(format!("{name}.toml"));
-    Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"))
+fn trace(out: &Path) -> Vec<u8> {
+    std::fs::read(out.join("trace.jsonl")).expect("trace.jsonl written")
 }
 
 /// Holds `out`'s decoded frame sequence against `specs/golden/<name>.snap`.
@@ -50,28 +28,73 @@ fn assert_golden(name: &str, out: &Path) {
     insta::with_settings!({
         snapshot_path => repo_root().join("specs/golden"),
         prepend_module_to_snapshot => false,
-        description => format!("decoded frame sequence of specs/{name}.toml"),
+        description => format!("decoded frame sequence of specs/{name}.toml, each answer with its latency on the wire"),
     }, {
         insta::assert_snapshot!(name, golden(out));
     });
 }
 
-/// Three runs of the seed scenario: each passes every expectation, and each decoded frame
-/// sequence equals the blessed golden trace (so they also equal each other).
+/// The seed scenario passes on the protocol's real timing (1 ms answer window, no timeout),
+/// the rig's latency on the wire agrees with the boards' own figure, every byte reached its
+/// receivers within one character time, and a second run beside two CPU-burning threads
+/// writes the same `trace.jsonl`, byte for byte.
 #[test]
-fn seed_scenario_passes_and_repeats_its_golden_trace() {
+fn seed_scenario_passes_on_real_timing_and_repeats_byte_for_byte_on_a_loaded_host() {
     let scenario = spec("servo-move-seed");
     let tmp = tempfile::tempdir().unwrap();
-    for k in 1..=3 {
-        let out = tmp.path().join(format!("run-{k}"));
-        let report = run(&scenario, &out);
-        assert!(report.passed, "run {k}:\n{}", explain(&report));
-        for (node, l) in &report.latency {
-            assert!(l.count > 100, "{node}: only {} answers measured", l.count);
-            assert!(l.max_us < 500.0, "{node}: latency {} µs", l.max_us);
-        }
-        assert_golden("servo-move-seed", &out);
+    let first = tmp.path().join("run-1");
+    let report = run(&scenario, &first, |_| {});
+    assert!(report.passed, "{}", explain(&report));
+    assert_eq!(report.bus.timeouts, 0, "{}", explain(&report));
+    let c = &report.clock;
+    assert_eq!(c.clock, "virtual");
+    assert_eq!(c.resolution_ns, 8);
+    assert!(
+        c.delivery_error_max_ns <= 10_000,
+        "a byte reached a board {} ns late",
+        c.delivery_error_max_ns
+    );
+    assert_eq!(c.wfi, 0, "a board slept in wfi: its clock left the instruction clock");
+    assert_eq!(c.tx_dropped, 0);
+    for (node, l) in &report.latency {
+        assert_eq!(l.clock, "virtual");
+        assert!(l.count > 100, "{node}: only {} answers measured", l.count);
+        assert!(l.p99_us < 500.0, "{node}: latency {} µs", l.p99_us);
+        let own = &report.firmware_latency[node];
+        assert!(
+            (l.median_us - own.median_us).abs() < 5.0,
+            "{node}: the wire says {} µs, the board says {} µs",
+            l.median_us,
+            own.median_us
+        );
     }
+    assert_golden("servo-move-seed", &first);
+
+    let second = tmp.path().join("run-2");
+    let burner = burn_cpus(2);
+    let again = run(&scenario, &second, |_| {});
+    drop(burner);
+    assert!(again.passed, "{}", explain(&again));
+    assert!(
+        trace(&first) == trace(&second),
+        "trace.jsonl differs between two runs (the second beside two busy threads)"
+    );
+}
+
+/// The protocol lookahead (long steps while the bus is silent) delivers exactly what the
+/// exact quantum does: both runs write the same byte trace.
+#[test]
+fn long_steps_while_the_bus_is_silent_change_nothing() {
+    let mut scenario = spec("servo-move-seed");
+    scenario.duration_ms = 600;
+    let tmp = tempfile::tempdir().unwrap();
+    let (fast, exact) = (tmp.path().join("fast"), tmp.path().join("exact"));
+    let a = run(&scenario, &fast, |_| {});
+    let b = run(&scenario, &exact, |o: &mut RunOptions| o.protocol_lookahead = false);
+    assert!(a.clock.longest_step_ns > 10 * a.clock.quantum_ns, "{:?}", a.clock);
+    assert_eq!(b.clock.longest_step_ns, b.clock.quantum_ns, "{:?}", b.clock);
+    assert!(b.clock.barriers > 5 * a.clock.barriers);
+    assert!(trace(&fast) == trace(&exact), "the byte traces differ");
 }
 
 /// `specs/absent-board.toml`: the IA also polls address 5, where no board is. Discovery
@@ -82,14 +105,15 @@ fn a_board_that_never_answers_is_reported_and_the_run_goes_on() {
     let scenario = spec("absent-board");
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("out");
-    let report = run(&scenario, &out);
+    let report = run(&scenario, &out, |_| {});
     let b = &report.bus;
     assert_eq!(b.absent, vec![5], "{}", explain(&report));
     let polls_to_5 = b.polls / 3;
     assert!(polls_to_5 >= 10, "{b:?}");
     let timeouts = |a: u8| b.timeouts_by_address.get(&a).copied().unwrap_or(0);
+    // Polls go round 1, 5, 3: address 5 gets a third of them, give or take the last round.
     assert!(
-        timeouts(5) >= polls_to_5 - 1,
+        (polls_to_5..=polls_to_5 + 1).contains(&timeouts(5)),
         "every poll to 5 times out: {b:?}"
     );
     // The boards that are there keep answering, and the scenario's expectations hold.
@@ -106,7 +130,7 @@ fn garbage_on_the_bus_is_counted_traced_and_survived() {
     let scenario = spec("bus-garbage");
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("out");
-    let report = run(&scenario, &out);
+    let report = run(&scenario, &out, |_| {});
     assert!(report.bus.decode_errors >= 2, "{}", explain(&report));
     assert_eq!(report.bus.timeouts, 0, "{}", explain(&report));
     assert!(report.passed, "{}", explain(&report));
@@ -118,7 +142,7 @@ fn garbage_on_the_bus_is_counted_traced_and_survived() {
     let ia: Vec<u8> = trace
         .lines()
         .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
-        .filter(|v| v["node"] == "ia")
+        .filter(|v| v["wire"] == "bus" && v["node"] == "ia")
         .map(|v| v["byte"].as_u64().unwrap() as u8)
         .collect();
     for raw in [&scenario.stimuli[0], &scenario.stimuli[1]] {
@@ -128,4 +152,33 @@ fn garbage_on_the_bus_is_counted_traced_and_survived() {
             "{garbage:02x?} not in the IA's bytes"
         );
     }
+}
+
+/// The AX-12 buses and the I/O links are traced like the bus, on the same clock.
+#[test]
+fn every_line_is_traced_on_the_one_clock() {
+    let mut scenario = spec("servo-move-seed");
+    scenario.duration_ms = 600;
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let report = run(&scenario, &out, |_| {});
+    let names: Vec<&str> = report.lines.iter().map(|l| l.name.as_str()).collect();
+    assert_eq!(
+        names,
+        ["bus", "ax12:mf1", "link:mf1", "ax12:mf3", "link:mf3"]
+    );
+    assert!(report.lines.iter().all(|l| l.chars > 0), "{:?}", report.lines);
+    // The link carried the Hello, the straps and the PWM outputs; every line's bytes are in
+    // trace.jsonl with wire times one character (10 µs at 1 Mbaud) long.
+    let text = std::fs::read_to_string(out.join("trace.jsonl")).unwrap();
+    let rows: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    for wire in names {
+        let mine: Vec<_> = rows.iter().filter(|r| r["wire"] == wire).collect();
+        assert!(!mine.is_empty(), "no byte of {wire}");
+        for r in mine {
+            let d = r["end_us"].as_f64().unwrap() - r["start_us"].as_f64().unwrap();
+            assert!((d - 10.0).abs() < 1e-6, "{wire}: a character lasted {d} µs");
+        }
+    }
+    let _ = firmware_dir();
 }

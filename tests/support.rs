@@ -54,3 +54,59 @@ pub fn wait_for_line(
     }
     (None, seen)
 }
+
+/// The QEMU images' directory (panics with the fix when the MF image is not built).
+pub fn firmware_dir() -> PathBuf {
+    let dir = repo_root().join("firmware/target/thumbv7m-none-eabi/release");
+    assert!(
+        dir.join("mf").exists(),
+        "no MF image in {}: run `just firmware` first",
+        dir.display()
+    );
+    dir
+}
+
+/// `specs/<name>.toml`.
+pub fn spec(name: &str) -> rig_scenario::Scenario {
+    let path = repo_root().join("specs").join(format!("{name}.toml"));
+    rig_scenario::Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Runs `scenario` into `out` with the default options as `tune` changes them; panics when
+/// the run cannot be carried out.
+pub fn run(
+    scenario: &rig_scenario::Scenario,
+    out: &std::path::Path,
+    tune: impl FnOnce(&mut rig_scenario::RunOptions),
+) -> rig_scenario::Report {
+    let mut opts = rig_scenario::RunOptions::new(out, firmware_dir());
+    tune(&mut opts);
+    rig_scenario::run(scenario, &opts)
+        .unwrap_or_else(|e| panic!("the run could not be carried out: {e}"))
+}
+
+/// `n` threads spinning until the returned guard is dropped: a loaded host.
+pub fn burn_cpus(n: usize) -> impl Drop {
+    struct Burner(Arc<std::sync::atomic::AtomicBool>, Vec<std::thread::JoinHandle<()>>);
+    impl Drop for Burner {
+        fn drop(&mut self) {
+            self.0.store(true, std::sync::atomic::Ordering::Relaxed);
+            for t in self.1.drain(..) {
+                let _ = t.join();
+            }
+        }
+    }
+    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let threads = (0..n)
+        .map(|_| {
+            let stop = stop.clone();
+            std::thread::spawn(move || {
+                let mut x = 0u64;
+                while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                    x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+                }
+            })
+        })
+        .collect();
+    Burner(stop, threads)
+}

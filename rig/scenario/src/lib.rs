@@ -11,5 +11,5 @@ pub mod spec;
 pub mod trace;
 
 pub use report::Report;
-pub use run::{run, Observer, RunError, RunOptions, RunProgress};
+pub use run::{run, ClockFigures, Fate, Observer, RunError, RunOptions, RunProgress};
 pub use spec::{Scenario, SpecError};

@@ -32,7 +32,8 @@ pub fn wire_latency(frames: &[TraceFrame], master: &str) -> Vec<Option<f64>> {
         }
         if let (Some((dst, q_end)), false, Some(src)) = (open, f.error, f.src) {
             if src == dst && f.start_us >= q_end {
-                out[i] = Some(f.start_us - q_end);
+                // Whole ns: the wire times are ns, the µs floats only carry them.
+                out[i] = Some(((f.start_us - q_end) * 1000.0).round() / 1000.0);
                 open = None;
             }
         }
