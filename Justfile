@@ -16,21 +16,30 @@ setup:
 firmware:
     scripts/fw-cargo build --release
 
+# Test-only images: an MF that holds its answers back (feature `test-answer-delay`), for the
+# suite that checks the rig, not the firmware, measures latency.
+firmware-test:
+    CARGO_TARGET_DIR={{justfile_directory()}}/firmware/target/test-delay scripts/fw-cargo build --release -p mf --features test-answer-delay
+
+# The rig's QEMU lockstep plugin (loaded by every scenario run).
+plugin:
+    cargo build --quiet -p qemu-lockstep
+
 # Build the real-chip images: IA and MF for the LPC1769, power for the LPC1347.
 firmware-lpc:
     CARGO_TARGET_DIR={{lpc_target}} scripts/fw-cargo build --release -p ia -p mf --no-default-features --features ia/lpc1769,mf/lpc1769
     CARGO_TARGET_DIR={{lpc_target}} scripts/fw-cargo build --release -p power --no-default-features --features power/lpc1347
 
 # The seed scenario end to end (two MF boards in QEMU, emulated IA and servos), summarised.
-demo: firmware
+demo: firmware plugin
     cargo run --quiet -p rig -- demo
 
 # Boot one board in QEMU: `just qemu mf --address 3`.
-qemu board *args: firmware
+qemu board *args: firmware plugin
     cargo run --quiet -p rig -- qemu firmware/target/thumbv7m-none-eabi/release/{{board}} {{args}}
 
 # The whole test suite: host tests of every crate, firmware builds for every chip, QEMU boots.
-test: firmware firmware-lpc
+test: firmware firmware-lpc firmware-test plugin
     cargo test --workspace --doc --quiet
     cargo nextest run --workspace --no-fail-fast
 

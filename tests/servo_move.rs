@@ -54,7 +54,10 @@ fn seed_scenario_passes_on_real_timing_and_repeats_byte_for_byte_on_a_loaded_hos
         "a byte reached a board {} ns late",
         c.delivery_error_max_ns
     );
-    assert_eq!(c.wfi, 0, "a board slept in wfi: its clock left the instruction clock");
+    assert_eq!(
+        c.wfi, 0,
+        "a board slept in wfi: its clock left the instruction clock"
+    );
     assert_eq!(c.tx_dropped, 0);
     for (node, l) in &report.latency {
         assert_eq!(l.clock, "virtual");
@@ -90,8 +93,14 @@ fn long_steps_while_the_bus_is_silent_change_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let (fast, exact) = (tmp.path().join("fast"), tmp.path().join("exact"));
     let a = run(&scenario, &fast, |_| {});
-    let b = run(&scenario, &exact, |o: &mut RunOptions| o.protocol_lookahead = false);
-    assert!(a.clock.longest_step_ns > 10 * a.clock.quantum_ns, "{:?}", a.clock);
+    let b = run(&scenario, &exact, |o: &mut RunOptions| {
+        o.protocol_lookahead = false
+    });
+    assert!(
+        a.clock.longest_step_ns > 10 * a.clock.quantum_ns,
+        "{:?}",
+        a.clock
+    );
     assert_eq!(b.clock.longest_step_ns, b.clock.quantum_ns, "{:?}", b.clock);
     assert!(b.clock.barriers > 5 * a.clock.barriers);
     assert!(trace(&fast) == trace(&exact), "the byte traces differ");
@@ -167,11 +176,18 @@ fn every_line_is_traced_on_the_one_clock() {
         names,
         ["bus", "ax12:mf1", "link:mf1", "ax12:mf3", "link:mf3"]
     );
-    assert!(report.lines.iter().all(|l| l.chars > 0), "{:?}", report.lines);
+    assert!(
+        report.lines.iter().all(|l| l.chars > 0),
+        "{:?}",
+        report.lines
+    );
     // The link carried the Hello, the straps and the PWM outputs; every line's bytes are in
     // trace.jsonl with wire times one character (10 µs at 1 Mbaud) long.
     let text = std::fs::read_to_string(out.join("trace.jsonl")).unwrap();
-    let rows: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let rows: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
     for wire in names {
         let mine: Vec<_> = rows.iter().filter(|r| r["wire"] == wire).collect();
         assert!(!mine.is_empty(), "no byte of {wire}");

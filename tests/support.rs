@@ -87,7 +87,10 @@ pub fn run(
 
 /// `n` threads spinning until the returned guard is dropped: a loaded host.
 pub fn burn_cpus(n: usize) -> impl Drop {
-    struct Burner(Arc<std::sync::atomic::AtomicBool>, Vec<std::thread::JoinHandle<()>>);
+    struct Burner(
+        Arc<std::sync::atomic::AtomicBool>,
+        Vec<std::thread::JoinHandle<()>>,
+    );
     impl Drop for Burner {
         fn drop(&mut self) {
             self.0.store(true, std::sync::atomic::Ordering::Relaxed);

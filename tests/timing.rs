@@ -26,7 +26,10 @@ fn delay_image() -> PathBuf {
 /// The seed scenario with its text changed by `edit`, cut to `duration_ms`.
 fn seed_with(edit: impl Fn(String) -> String, duration_ms: u64, dir: &Path) -> Scenario {
     let text = std::fs::read_to_string(repo_root().join("specs/servo-move-seed.toml")).unwrap();
-    let text = edit(text).replace("duration_ms = 2000", &format!("duration_ms = {duration_ms}"));
+    let text = edit(text).replace(
+        "duration_ms = 2000",
+        &format!("duration_ms = {duration_ms}"),
+    );
     let path = dir.join("spec.toml");
     std::fs::write(&path, text).unwrap();
     Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"))
@@ -38,7 +41,11 @@ fn delayed(delay_us: u64, duration_ms: u64, dir: &Path) -> Report {
         |t| {
             t.replace(
                 "firmware = \"mf\"",
-                &format!("firmware = \"{}\"\njumpers = {}", image.display(), delay_us / 10),
+                &format!(
+                    "firmware = \"{}\"\njumpers = {}",
+                    image.display(),
+                    delay_us / 10
+                ),
             )
         },
         duration_ms,
@@ -86,7 +93,10 @@ fn an_answer_held_back_600_us_fails_the_latency_budget_with_the_figure() {
         assert!(!passed, "{node} passed with {measured} µs");
         // The worst answer is the first, to a discovery poll that came while the board was
         // still booting (about 100 µs more).
-        assert!(measured > 600.0 && measured < 800.0, "{node}: {measured} µs");
+        assert!(
+            measured > 600.0 && measured < 800.0,
+            "{node}: {measured} µs"
+        );
         // The board's own figure would have passed.
         assert!(report.firmware_latency[node].max_us < 50.0);
     }
@@ -129,7 +139,14 @@ fn signal_later(node: String, signal: i32, after: Duration) -> std::thread::Join
 }
 
 fn fault_scenario(victim: &str, dir: &Path) -> Scenario {
-    seed_with(|t| t.replace("name = \"mf1\"", &format!("name = \"{victim}\"")).replace("node = \"mf1\"", &format!("node = \"{victim}\"")), 1500, dir)
+    seed_with(
+        |t| {
+            t.replace("name = \"mf1\"", &format!("name = \"{victim}\""))
+                .replace("node = \"mf1\"", &format!("node = \"{victim}\""))
+        },
+        1500,
+        dir,
+    )
 }
 
 fn assert_nothing_left(victim: &str) {
@@ -137,7 +154,11 @@ fn assert_nothing_left(victim: &str) {
     let left: Vec<_> = std::fs::read_dir(std::env::temp_dir())
         .unwrap()
         .flatten()
-        .filter(|e| e.file_name().to_string_lossy().starts_with(&format!("rig-{victim}-")))
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with(&format!("rig-{victim}-"))
+        })
         .collect();
     assert!(left.is_empty(), "run directories left: {left:?}");
 }
@@ -149,9 +170,17 @@ fn a_board_killed_mid_run_is_reported_dead_and_the_run_goes_on() {
     let scenario = fault_scenario(&victim, tmp.path());
     let killer = signal_later(victim.clone(), libc::SIGKILL, Duration::from_millis(700));
     let report = run(&scenario, &tmp.path().join("out"), |_| {});
-    assert!(killer.join().unwrap(), "the QEMU of {victim} was found and killed");
-    let fate = report.faults.get(&victim).unwrap_or_else(|| panic!("{report:#?}"));
-    let Fate::Died { at_ms, .. } = fate else { panic!("{fate:?}") };
+    assert!(
+        killer.join().unwrap(),
+        "the QEMU of {victim} was found and killed"
+    );
+    let fate = report
+        .faults
+        .get(&victim)
+        .unwrap_or_else(|| panic!("{report:#?}"));
+    let Fate::Died { at_ms, .. } = fate else {
+        panic!("{fate:?}")
+    };
     assert!(*at_ms > 0.0 && *at_ms < 2_500.0, "{at_ms}");
     assert!(!report.passed);
     // The other board kept answering after the death; everything was written.
@@ -160,9 +189,16 @@ fn a_board_killed_mid_run_is_reported_dead_and_the_run_goes_on() {
         .lines()
         .filter(|l| l.contains("\"node\":\"mf3\""))
         .last()
-        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["start_us"].as_f64().unwrap())
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).unwrap()["start_us"]
+                .as_f64()
+                .unwrap()
+        })
         .expect("mf3 answered");
-    assert!(last_mf3 / 1000.0 > *at_ms, "mf3's last answer at {last_mf3} µs");
+    assert!(
+        last_mf3 / 1000.0 > *at_ms,
+        "mf3's last answer at {last_mf3} µs"
+    );
     assert!(report.bus.timeouts > 0, "polls to the dead board time out");
     assert_nothing_left(&victim);
 }
@@ -178,8 +214,13 @@ fn a_board_that_stops_reaching_the_barrier_is_reported_stuck() {
         o.stuck_after = Duration::from_secs(2)
     });
     assert!(stopper.join().unwrap());
-    let fate = report.faults.get(&victim).unwrap_or_else(|| panic!("{report:#?}"));
-    let Fate::Stuck { waited_s, .. } = fate else { panic!("{fate:?}") };
+    let fate = report
+        .faults
+        .get(&victim)
+        .unwrap_or_else(|| panic!("{report:#?}"));
+    let Fate::Stuck { waited_s, .. } = fate else {
+        panic!("{fate:?}")
+    };
     assert!((2.0..5.0).contains(waited_s), "{waited_s}");
     assert!(started.elapsed() < Duration::from_secs(60));
     assert!(report.latency.contains_key("mf3"));

@@ -32,7 +32,8 @@
 //! ## Time base
 //! All times are `u64` nanoseconds of run time (since the hub's clock zero), behind the
 //! [`Clock`] trait: [`MonotonicClock`] (real time, `CLOCK_MONOTONIC`) or [`ManualClock`]
-//! (virtual time for tests and the native mode). ns rather than µs so 115 200-baud character
+//! (virtual time: the scenario runner's one clock, stepped event by event in lockstep with the
+//! QEMU boards, and tests). ns rather than µs so 115 200-baud character
 //! times do not accumulate rounding; [`WireEvent::start_us`] converts.
 //!
 //! ## Driving the hub
@@ -80,7 +81,7 @@ pub mod nodes;
 mod wait;
 mod wire;
 
-pub use clock::{Clock, ManualClock, MonotonicClock, PacedClock};
+pub use clock::{Clock, ManualClock, MonotonicClock};
 pub use hub::{Hub, HubConfig, HubError, HubStats, NodeStats, RunEnd, StepReport};
 pub use node::{BusNode, NodeError, NodeOptions, RxChar};
 pub use nodes::fake::{FakeNode, FakeProbe, Received};

@@ -90,7 +90,9 @@ fn human_summary(scenario: &Scenario, report: &Report, out: &std::path::Path) ->
         let own = report
             .firmware_latency
             .get(node)
-            .map_or(String::new(), |f| format!("; the board's own timer says median {:.0} µs", f.median_us));
+            .map_or(String::new(), |f| {
+                format!("; the board's own timer says median {:.0} µs", f.median_us)
+            });
         let _ = writeln!(
             s,
             "  {node}: {} answers, min {:.1} / median {:.1} / p99 {:.1} / max {:.1} µs{own}",

@@ -72,7 +72,9 @@ pub fn run(args: RunArgs) -> Result<ExitCode, String> {
     }
     let mut goldens: Vec<(String, Vec<u8>)> = Vec::new();
     let mut passed = 0;
-    let read = |path: PathBuf| std::fs::read(&path).map_err(|e| format!("reading {}: {e}", path.display()));
+    let read = |path: PathBuf| {
+        std::fs::read(&path).map_err(|e| format!("reading {}: {e}", path.display()))
+    };
     for k in 1..=args.repeat {
         let dir = out_dir.join(format!("run-{k:02}"));
         let report = once(&scenario, &dir, &stop, tuning)?;

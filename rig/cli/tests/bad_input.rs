@@ -95,3 +95,63 @@ fn qemu_missing() {
         "apt-get install qemu-system-arm",
     );
 }
+
+/// A directory holding a fake `qemu-system-arm` that prints `version` for `--version` and
+/// otherwise fails with `complaint` on stderr.
+fn fake_qemu(version: &str, complaint: &str) -> tempfile::TempDir {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("qemu-system-arm");
+    std::fs::write(
+        &script,
+        format!(
+            "#!/bin/sh\nif [ \"$1\" = --version ]; then echo 'QEMU emulator version {version} (fake)'; exit 0; fi\necho '{complaint}' >&2\nexit 1\n"
+        ),
+    )
+    .unwrap();
+    std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755)).unwrap();
+    dir
+}
+
+fn run_seed_with(qemu_dir: &Path) -> (i32, String) {
+    let spec = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../specs/servo-move-seed.toml");
+    let out = tempfile::tempdir().unwrap();
+    let path = format!("{}:/usr/bin:/bin", qemu_dir.display());
+    let (code, err) = rig(
+        &[
+            "run".as_ref(),
+            spec.as_os_str(),
+            "--out".as_ref(),
+            out.path().as_os_str(),
+        ],
+        Some(&path),
+    );
+    let last = err.lines().last().unwrap_or_default().to_string();
+    (code, last)
+}
+
+#[test]
+fn a_qemu_too_old_for_the_plugin_says_what_to_install() {
+    let fake = fake_qemu("7.2.15", "unused");
+    let (code, err) = run_seed_with(fake.path());
+    assert_eq!(code, 2, "{err}");
+    assert!(err.starts_with("rig: error: "), "{err}");
+    assert!(err.contains("7.2 is too old"), "{err}");
+    assert!(err.contains("bookworm-backports"), "{err}");
+}
+
+#[test]
+fn a_qemu_without_plugin_support_says_what_to_install() {
+    let fake = fake_qemu(
+        "10.0.2",
+        "qemu-system-arm: -plugin x.so: plugin interface not enabled in this build",
+    );
+    let (code, err) = run_seed_with(fake.path());
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("cannot load the rig's lockstep plugin"),
+        "{err}"
+    );
+    assert!(err.contains("plugin interface not enabled"), "{err}");
+    assert!(err.contains(">= 9.2"), "{err}");
+}

@@ -4,7 +4,9 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use lockstep::{spin, PluginPort, Region, RigPort};
 
 fn barrier(c: &mut Criterion) {
-    let mut rig = RigPort::new(std::sync::Arc::new(Region::create("bench").expect("create")));
+    let mut rig = RigPort::new(std::sync::Arc::new(
+        Region::create("bench").expect("create"),
+    ));
     let path = rig.path();
     let vcpu = std::thread::spawn(move || {
         let mut port = PluginPort::new(Region::open(&path).expect("open"), 4);

@@ -43,7 +43,9 @@ impl PluginPort {
         }
         let shm = self.region.shm();
         shm.plugin.now_ns.store(now_ns, Ordering::Relaxed);
-        shm.plugin.parked_seq.store(self.seen_seq, Ordering::Relaxed);
+        shm.plugin
+            .parked_seq
+            .store(self.seen_seq, Ordering::Relaxed);
         shm.plugin.state.store(state::PARKED, Ordering::Release);
         let seen = self.seen_seq;
         let waited = spin::wait_until(

@@ -35,7 +35,11 @@ fn grants_park_and_carry_stamped_bytes_in_order() {
         horizon = k * 10_000;
         rig.grant(horizon, (k % 4) as u32);
         wait(&rig);
-        assert!(rig.now_ns() >= horizon, "parked at {} before {horizon}", rig.now_ns());
+        assert!(
+            rig.now_ns() >= horizon,
+            "parked at {} before {horizon}",
+            rig.now_ns()
+        );
         rig.drain_tx(&mut bytes);
         assert!(bytes.iter().all(|b| b.t_ns <= rig.now_ns()));
     }
@@ -80,7 +84,10 @@ fn a_region_of_another_build_is_refused_with_the_fix() {
 
 #[test]
 fn waiting_gives_up_when_the_check_says_so() {
-    let r = spin::wait_until(|| false, |elapsed| elapsed < std::time::Duration::from_millis(5));
+    let r = spin::wait_until(
+        || false,
+        |elapsed| elapsed < std::time::Duration::from_millis(5),
+    );
     let elapsed = r.expect_err("never ready");
     assert!(elapsed >= std::time::Duration::from_millis(5));
 }

@@ -239,7 +239,11 @@ pub unsafe extern "C" fn qemu_plugin_install(
     argv: *mut *mut c_char,
 ) -> c_int {
     let args = args(argc, argv);
-    let Some(path) = args.iter().find(|(k, _)| k == "shm").map(|(_, v)| v.clone()) else {
+    let Some(path) = args
+        .iter()
+        .find(|(k, _)| k == "shm")
+        .map(|(_, v)| v.clone())
+    else {
         out("missing argument shm=PATH (the rig passes the region of this node)");
         return -1;
     };

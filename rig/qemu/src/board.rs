@@ -62,27 +62,6 @@ pub struct BoardConfig {
     pub timing: Timing,
     /// The QEMU binary; `None` looks up `qemu-system-arm` on `PATH`.
     pub qemu: Option<PathBuf>,
-    /// Pin QEMU (all its threads) to this host CPU. Under `-icount` in real-time mode each
-    /// guest wake-up hands work between QEMU's vCPU and main-loop threads, and the time that
-    /// takes is lost to guest time; on one CPU the hand-off is a local context switch instead
-    /// of a cross-CPU wake-up. Measured on 2 CPUs with the servo-move-seed scenario: guest
-    /// drift -8.5 % unpinned, -4.5 % with one CPU per board; but a busy host thread that lands
-    /// on the board's CPU then stalls the board for 10-20 ms, as it cannot move elsewhere.
-    pub cpu: Option<usize>,
-}
-
-/// The CPUs this process may run on (for spreading boards with [`BoardConfig::cpu`]).
-pub fn available_cpus() -> Vec<usize> {
-    // SAFETY: `set` is a plain bit mask written by the kernel.
-    unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
-            return Vec::new();
-        }
-        (0..libc::CPU_SETSIZE as usize)
-            .filter(|&c| libc::CPU_ISSET(c, &set))
-            .collect()
-    }
 }
 
 impl BoardConfig {
@@ -93,7 +72,6 @@ impl BoardConfig {
             straps: Straps::default(),
             timing: Timing::default(),
             qemu: None,
-            cpu: None,
         }
     }
 }
@@ -253,19 +231,12 @@ impl QemuBoard {
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
-        // SAFETY: prctl and sched_setaffinity are async-signal-safe system calls; QEMU then dies
-        // with the rig, even on SIGKILL.
+        // SAFETY: prctl is an async-signal-safe system call; QEMU then dies with the rig, even
+        // on SIGKILL.
         unsafe {
-            let cpu = config.cpu;
             command.pre_exec(move || {
                 if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
                     return Err(std::io::Error::last_os_error());
-                }
-                if let Some(cpu) = cpu {
-                    // Best effort: a CPU outside the allowed set leaves QEMU unpinned.
-                    let mut set: libc::cpu_set_t = std::mem::zeroed();
-                    libc::CPU_SET(cpu, &mut set);
-                    libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
                 }
                 Ok(())
             });
@@ -295,9 +266,7 @@ impl QemuBoard {
             link_events: mpsc::channel().1,
             started,
             exit: None,
-            lockstep: region
-                .as_ref()
-                .map(|r| lockstep::RigPort::new(r.clone())),
+            lockstep: region.as_ref().map(|r| lockstep::RigPort::new(r.clone())),
             region,
             rundir,
         };

@@ -12,7 +12,7 @@ mod lockstep_io;
 mod plugin;
 mod rundir;
 
-pub use board::{available_cpus, BoardConfig, Exit, QemuBoard, QemuError, Timing, Uart};
+pub use board::{BoardConfig, Exit, QemuBoard, QemuError, Timing, Uart};
 pub use defmt_log::{Drift, LineSource, LogLevel, LogLine};
 pub use firmware::{Firmware, FirmwareError};
 pub use io_link::{BoardKind, FromBoard, Straps};

@@ -103,7 +103,8 @@ impl LockstepIo {
             let start = Instant::now();
             let mut spins = 0u32;
             loop {
-                let n = siocoutq(&self.uarts[uart]).map_err(|source| InjectError::Io { uart, source })?;
+                let n = siocoutq(&self.uarts[uart])
+                    .map_err(|source| InjectError::Io { uart, source })?;
                 if n == 0 {
                     break;
                 }

@@ -18,9 +18,7 @@ pub fn find_plugin() -> Result<PathBuf, QemuError> {
         return if p.is_file() {
             Ok(p)
         } else {
-            Err(QemuError::PluginMissing {
-                looked: vec![p],
-            })
+            Err(QemuError::PluginMissing { looked: vec![p] })
         };
     }
     let mut looked = Vec::new();

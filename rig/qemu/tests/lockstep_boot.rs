@@ -29,7 +29,11 @@ fn mf_boots_in_lockstep_and_keeps_the_instruction_clock() {
             .expect("the vCPU parks");
     };
     wait(&io);
-    assert_eq!(io.port.now_ns(), 0, "parked at time 0 before the first grant");
+    assert_eq!(
+        io.port.now_ns(),
+        0,
+        "parked at time 0 before the first grant"
+    );
     let mut tx = Vec::new();
     let mut decoder = io_link::Decoder::<io_link::FromBoard>::new();
     let mut hello_at = None;
@@ -80,5 +84,8 @@ fn mf_boots_in_lockstep_and_keeps_the_instruction_clock() {
     // The guest's own clock is the instruction clock: the boot line comes after the Hello
     // (in guest µs) and within the granted time.
     let t = boot.guest_us.expect("timestamped");
-    assert!(t * 1000 >= hello_at && t * 1000 <= horizon, "boot at {t} µs, hello at {hello_at} ns");
+    assert!(
+        t * 1000 >= hello_at && t * 1000 <= horizon,
+        "boot at {t} µs, hello at {hello_at} ns"
+    );
 }

@@ -199,10 +199,7 @@ pub fn run(
         } else {
             c.quantum_ns
         };
-        let next = world
-            .next_deadline()
-            .max(t + 1)
-            .min(t.saturating_add(step));
+        let next = world.next_deadline().max(t + 1).min(t.saturating_add(step));
         fig.longest_step_ns = fig.longest_step_ns.max(next - t);
         for (k, b) in boards.iter_mut().enumerate() {
             if b.fate.is_none() {

@@ -176,7 +176,11 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
                 started: t0.is_some(),
                 elapsed_ms: t0.map_or(0, |t0| t_ns.saturating_sub(t0) / 1_000_000),
                 duration_ms: scenario.duration_ms,
-                real_time_factor: if wall > 0.0 { t_ns as f64 / 1e9 / wall } else { 0.0 },
+                real_time_factor: if wall > 0.0 {
+                    t_ns as f64 / 1e9 / wall
+                } else {
+                    0.0
+                },
             });
         }
     };

@@ -36,7 +36,12 @@ pub(super) fn ia_state(record: &Mutex<IaRecord>) -> (Option<u64>, bool) {
     (r.t0_ns, r.finished)
 }
 
-fn wire(name: String, baud: u32, clock: &ManualClock, nodes: Vec<Box<dyn BusNode>>) -> Result<Wire, RunError> {
+fn wire(
+    name: String,
+    baud: u32,
+    clock: &ManualClock,
+    nodes: Vec<Box<dyn BusNode>>,
+) -> Result<Wire, RunError> {
     let mut hub = Hub::with_clock(HubConfig::new(baud), Box::new(clock.clone()))
         .map_err(|e| RunError::Hub(e.to_string()))?;
     let names = nodes.iter().map(|n| n.name().to_string()).collect();
@@ -145,7 +150,10 @@ pub(super) fn setup(
                 _ => None,
             })
             .expect("a booted board is in the spec");
-        let servos = plant.lock().unwrap_or_else(|e| e.into_inner()).ax12_bus(address);
+        let servos = plant
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .ax12_bus(address);
         world
             .lookahead
             .push(Box::new(servos.lookahead(char_ns(AUX_BAUD))));
