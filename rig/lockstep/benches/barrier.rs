@@ -1,7 +1,7 @@
 //! The cost of one barrier round trip (grant, the other side parks again) between two
 //! threads through the shared region: the floor of every quantum of a lockstep run.
 use criterion::{criterion_group, criterion_main, Criterion};
-use lockstep::{spin, PluginPort, Region, RigPort};
+use lockstep::{PluginPort, Region, RigPort};
 
 fn barrier(c: &mut Criterion) {
     let mut rig = RigPort::new(std::sync::Arc::new(
@@ -15,13 +15,13 @@ fn barrier(c: &mut Criterion) {
             now = g.horizon_ns;
         }
     });
-    spin::wait_until(|| rig.parked(), |_| true).expect("parks");
+    rig.wait_parked(|_| true).expect("parks");
     let mut horizon = 0;
     c.bench_function("barrier round trip", |b| {
         b.iter(|| {
             horizon += 10_000;
             rig.grant(horizon, 0);
-            spin::wait_until(|| rig.parked(), |_| true).expect("parks");
+            rig.wait_parked(|_| true).expect("parks");
         })
     });
     rig.release();

@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicU32, AtomicU64};
 /// Identifies a mapped region as ours ("RIGLOCK1").
 pub const MAGIC: u64 = u64::from_le_bytes(*b"RIGLOCK1");
 /// Layout version; the plugin refuses a region of another version.
-pub const LAYOUT_VERSION: u32 = 1;
+pub const LAYOUT_VERSION: u32 = 3;
 /// Entries of the transmit ring. One quantum (10 µs = 1250 instructions) cannot store more
 /// than 1250 bytes, and the rig empties the ring at every barrier.
 pub const TX_RING: usize = 4096;
@@ -57,6 +57,15 @@ pub struct RigSide {
     pub tx_tail: AtomicU64,
     /// Set to make the plugin stop waiting (the rig is shutting the node down).
     pub release: AtomicU32,
+    /// Futex word the plugin sleeps on: bumped after every grant and release.
+    pub grant_word: AtomicU32,
+    /// The rig sleeps on `PluginSide::park_word` (the plugin must wake it).
+    pub rig_sleeping: AtomicU32,
+    /// How long a waiter yields before it sleeps on the futex, ns; 0: never sleep (the rig
+    /// sets it when lockstep threads outnumber the CPUs, see [`crate::spin`]).
+    pub sleep_after_ns: AtomicU64,
+    /// UARTs whose flag register the plugin reads at every park ([`PluginSide::fr`]).
+    pub watch_mask: AtomicU32,
 }
 
 /// The plugin's half (written by the plugin, read by the rig).
@@ -79,6 +88,16 @@ pub struct PluginSide {
     pub wfi_count: AtomicU64,
     /// Barrier waits that had to yield the CPU (spinning did not suffice).
     pub yields: AtomicU64,
+    /// Futex word the rig sleeps on: bumped after every park.
+    pub park_word: AtomicU32,
+    /// The plugin sleeps on `RigSide::grant_word` (the rig must wake it).
+    pub plugin_sleeping: AtomicU32,
+    /// Barrier waits that ended in a futex sleep.
+    pub sleeps: AtomicU64,
+    /// Flag register (UARTFR) of each watched UART at the parked instruction: the rig
+    /// injects a byte only if the receive FIFO is not full (else it is an overrun, as on the
+    /// chip: the byte is lost).
+    pub fr: [AtomicU32; 3],
 }
 
 /// The whole region of one node.

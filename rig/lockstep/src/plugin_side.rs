@@ -35,6 +35,16 @@ impl PluginPort {
         }
     }
 
+    /// The UARTs whose flag register the rig wants at every park.
+    pub fn watched(&self) -> u32 {
+        self.region.shm().rig.watch_mask.load(Ordering::Relaxed)
+    }
+
+    /// Publishes UART `uart`'s flag register (call before [`park`](Self::park)).
+    pub fn publish_flags(&self, uart: usize, fr: u32) {
+        self.region.shm().plugin.fr[uart].store(fr, Ordering::Release);
+    }
+
     /// Parks at guest time `now_ns` and waits for the next grant. `None` once the rig has
     /// released the node (run freely from then on).
     pub fn park(&mut self, now_ns: u64) -> Option<Grant> {
@@ -47,17 +57,30 @@ impl PluginPort {
             .parked_seq
             .store(self.seen_seq, Ordering::Relaxed);
         shm.plugin.state.store(state::PARKED, Ordering::Release);
+        spin::Futex {
+            word: &shm.plugin.park_word,
+            sleeping: &shm.rig.rig_sleeping,
+        }
+        .wake();
         let seen = self.seen_seq;
-        let waited = spin::wait_until(
+        let waited = spin::wait_or_sleep(
             || {
                 shm.rig.grant_seq.load(Ordering::Acquire) != seen
                     || shm.rig.release.load(Ordering::Acquire) != 0
             },
             |_| true,
+            spin::Futex {
+                word: &shm.rig.grant_word,
+                sleeping: &shm.plugin.plugin_sleeping,
+            },
+            spin::sleep_after(&shm.rig.sleep_after_ns),
         );
-        if let Ok(yields) = waited {
+        if let Ok((yields, slept)) = waited {
             if yields > 0 {
                 shm.plugin.yields.fetch_add(1, Ordering::Relaxed);
+            }
+            if slept {
+                shm.plugin.sleeps.fetch_add(1, Ordering::Relaxed);
             }
         }
         shm.plugin.state.store(state::RUNNING, Ordering::Release);

@@ -134,6 +134,11 @@ impl Region {
     /// freely from then on, so QEMU can act on a signal (a parked vCPU blocks SIGTERM).
     pub fn release(&self) {
         self.shm().rig.release.store(1, Ordering::Release);
+        crate::spin::Futex {
+            word: &self.shm().rig.grant_word,
+            sleeping: &self.shm().plugin.plugin_sleeping,
+        }
+        .wake();
     }
 
     /// The mapped layout.

@@ -38,6 +38,58 @@ impl RigPort {
         rig.sync_mask.store(sync_mask, Ordering::Relaxed);
         self.seq += 1;
         rig.grant_seq.store(self.seq, Ordering::Release);
+        self.plugin_futex().wake();
+    }
+
+    fn plugin_futex(&self) -> crate::spin::Futex<'_> {
+        let shm = self.region.shm();
+        crate::spin::Futex {
+            word: &shm.rig.grant_word,
+            sleeping: &shm.plugin.plugin_sleeping,
+        }
+    }
+
+    /// Asks the plugin to read the flag register of the UARTs in `mask` at every park.
+    pub fn watch_uarts(&self, mask: u32) {
+        self.region
+            .shm()
+            .rig
+            .watch_mask
+            .store(mask, Ordering::Relaxed);
+    }
+
+    /// UART `uart`'s flag register at the parked instruction (when watched).
+    pub fn uart_flags(&self, uart: usize) -> u32 {
+        self.region.shm().plugin.fr[uart].load(Ordering::Acquire)
+    }
+
+    /// Lets both sides sleep on the futex after `after` of waiting (`None`: never sleep).
+    pub fn set_sleep_after(&self, after: Option<std::time::Duration>) {
+        let ns = after.map_or(0, |d| d.as_nanos().max(1) as u64);
+        self.region
+            .shm()
+            .rig
+            .sleep_after_ns
+            .store(ns, Ordering::Relaxed);
+    }
+
+    /// Waits until the vCPU parks after the last grant: spins, yields, then sleeps on the
+    /// region's futex. `check(elapsed)` (about every millisecond) returning `false` gives up.
+    pub fn wait_parked(
+        &self,
+        check: impl FnMut(std::time::Duration) -> bool,
+    ) -> Result<(), std::time::Duration> {
+        let shm = self.region.shm();
+        crate::spin::wait_or_sleep(
+            || self.parked(),
+            check,
+            crate::spin::Futex {
+                word: &shm.plugin.park_word,
+                sleeping: &shm.rig.rig_sleeping,
+            },
+            crate::spin::sleep_after(&shm.rig.sleep_after_ns),
+        )
+        .map(|_| ())
     }
 
     /// Whether the vCPU is parked after the last grant (always true before the first).
@@ -70,13 +122,14 @@ impl RigPort {
     }
 
     /// Counters the plugin keeps: (bytes dropped on a full ring, `wfi` executed, barrier
-    /// waits that yielded).
-    pub fn counters(&self) -> (u64, u64, u64) {
+    /// waits that yielded, barrier waits that slept).
+    pub fn counters(&self) -> (u64, u64, u64, u64) {
         let p = &self.region.shm().plugin;
         (
             p.tx_dropped.load(Ordering::Relaxed),
             p.wfi_count.load(Ordering::Relaxed),
             p.yields.load(Ordering::Relaxed),
+            p.sleeps.load(Ordering::Relaxed),
         )
     }
 

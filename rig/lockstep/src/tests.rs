@@ -25,7 +25,7 @@ fn fake_vcpu(path: String, overshoot_ns: u64) -> std::thread::JoinHandle<Vec<Gra
 fn grants_park_and_carry_stamped_bytes_in_order() {
     let mut rig = RigPort::new(std::sync::Arc::new(Region::create("test").expect("create")));
     let vcpu = fake_vcpu(rig.path(), 8);
-    let wait = |rig: &RigPort| spin::wait_until(|| rig.parked(), |_| true).expect("parks");
+    let wait = |rig: &RigPort| rig.wait_parked(|_| true).expect("parks");
     wait(&rig);
     assert!(rig.attached());
     assert_eq!(rig.now_ns(), 0);
@@ -61,10 +61,10 @@ fn grants_park_and_carry_stamped_bytes_in_order() {
 fn a_full_ring_counts_dropped_bytes_instead_of_blocking() {
     let mut rig = RigPort::new(std::sync::Arc::new(Region::create("full").expect("create")));
     let vcpu = fake_vcpu(rig.path(), 0);
-    spin::wait_until(|| rig.parked(), |_| true).expect("parks");
+    rig.wait_parked(|_| true).expect("parks");
     // 5000 µs of guest time = 5000 bytes into a 4096-entry ring that nobody drains.
     rig.grant(5_000_000, 0);
-    spin::wait_until(|| rig.parked(), |_| true).expect("parks");
+    rig.wait_parked(|_| true).expect("parks");
     assert_eq!(rig.counters().0, 5_000 - layout::TX_RING as u64);
     let mut bytes = Vec::new();
     rig.drain_tx(&mut bytes);
@@ -90,4 +90,28 @@ fn waiting_gives_up_when_the_check_says_so() {
     );
     let elapsed = r.expect_err("never ready");
     assert!(elapsed >= std::time::Duration::from_millis(5));
+}
+
+#[test]
+fn a_long_wait_sleeps_and_the_grant_wakes_it() {
+    let mut rig = RigPort::new(std::sync::Arc::new(
+        Region::create("sleep").expect("create"),
+    ));
+    rig.set_sleep_after(Some(spin::YIELD_WINDOW));
+    let vcpu = fake_vcpu(rig.path(), 0);
+    rig.wait_parked(|_| true).expect("parks");
+    // Leave the vCPU parked long enough to fall asleep, then grant: it must wake and park.
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    let before = std::time::Instant::now();
+    rig.grant(10_000, 0);
+    rig.wait_parked(|_| true).expect("parks again");
+    assert!(before.elapsed() < std::time::Duration::from_millis(500));
+    assert_eq!(rig.now_ns(), 10_000);
+    rig.release();
+    vcpu.join().expect("vcpu thread");
+    assert!(
+        rig.counters().3 >= 1,
+        "the wait slept: {:?}",
+        rig.counters()
+    );
 }

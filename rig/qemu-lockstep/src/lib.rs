@@ -75,17 +75,23 @@ fn icount(s: &State, vcpu: c_uint) -> u64 {
     unsafe { qemu_plugin_u64_get(s.icount, vcpu) }
 }
 
-/// Reads UART `u`'s flag register through QEMU (takes its big lock: see the crate docs).
-fn sync_uart(u: usize) {
+/// Reads UART `u`'s flag register through QEMU. The read takes QEMU's big lock, so it also
+/// waits for a chardev handler in progress (see the crate docs).
+fn read_flags(u: usize) -> u32 {
     extern "C" {
         fn g_byte_array_new() -> *mut GByteArray;
         fn g_byte_array_free(array: *mut GByteArray, free_segment: c_int) -> *mut u8;
     }
-    // SAFETY: glib is linked into QEMU; the array is freed below.
+    // SAFETY: glib is linked into QEMU; the array is freed below; `data` holds `len` bytes.
     unsafe {
         let buf = g_byte_array_new();
-        let _ = qemu_plugin_read_memory_vaddr(UART_DR[u] + UART_FR, buf, 4);
+        let ok = qemu_plugin_read_memory_vaddr(UART_DR[u] + UART_FR, buf, 4);
+        let mut fr = [0u8; 4];
+        if ok && (*buf).len >= 4 {
+            std::ptr::copy_nonoverlapping((*buf).data, fr.as_mut_ptr(), 4);
+        }
         g_byte_array_free(buf, 1);
+        u32::from_le_bytes(fr)
     }
 }
 
@@ -103,11 +109,17 @@ unsafe extern "C" fn on_gate(vcpu: c_uint, udata: *mut c_void) {
             return;
         }
         let mut port = s.port.lock().unwrap_or_else(|e| e.into_inner());
+        let watched = port.watched();
+        for u in 0..UART_DR.len() {
+            if watched & (1 << u) != 0 {
+                port.publish_flags(u, read_flags(u));
+            }
+        }
         match port.park(t) {
             Some(grant) => {
                 for u in 0..UART_DR.len() {
                     if grant.sync_mask & (1 << u) != 0 {
-                        sync_uart(u);
+                        read_flags(u);
                     }
                 }
                 horizon = grant.horizon_ns;

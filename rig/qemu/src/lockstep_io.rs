@@ -46,6 +46,10 @@ pub struct LockstepIo {
     pending: u32,
     /// Bytes QEMU's chardevs sent (each also stamped in the barrier's ring), per UART.
     socket_tx: [u64; 3],
+    /// Bytes lost because the UART's receive FIFO was full (the guest does not read it).
+    overruns: [u64; 3],
+    /// Bytes due that the FIFO had no room for yet (more than one at once: coarse steps).
+    backlog: [std::collections::VecDeque<u8>; 3],
     scratch: Vec<u8>,
 }
 
@@ -76,20 +80,70 @@ impl LockstepIo {
             uarts,
             pending: 0,
             socket_tx: [0; 3],
+            overruns: [0; 3],
+            backlog: Default::default(),
             scratch: vec![0; 4096],
         })
+        .inspect(|io| io.port.watch_uarts(0b111))
     }
 
     /// Writes `bytes` to UART `uart`'s receive side (call while the vCPU is parked; then
-    /// [`settle`](Self::settle) before the next grant).
+    /// [`settle`](Self::settle) before the next grant). If the UART's receive FIFO is full at
+    /// the parked instruction (the guest does not read it), the bytes are lost, as in a
+    /// receive overrun on the chip, and counted ([`overruns`](Self::overruns)).
     pub fn inject(&mut self, uart: usize, bytes: &[u8]) -> Result<(), InjectError> {
-        let s = &mut self.uarts[uart];
-        s.set_nonblocking(false)
-            .and_then(|()| s.write_all(bytes))
-            .and_then(|()| s.set_nonblocking(true))
-            .map_err(|source| InjectError::Io { uart, source })?;
+        const FR_RXFF: u32 = 1 << 6;
+        const FR_RXFE: u32 = 1 << 4;
+        let fr = self.port.uart_flags(uart);
+        // A full FIFO takes nothing; a non-empty one at least one more byte (QEMU reads one
+        // at a time while there is room); an empty one its whole depth (16).
+        let room = if fr & FR_RXFF != 0 {
+            0
+        } else if fr & FR_RXFE != 0 {
+            16
+        } else {
+            1
+        };
+        if room == 0 {
+            self.overruns[uart] += bytes.len() as u64;
+            return Ok(());
+        }
+        self.backlog[uart].extend(bytes);
+        self.flush_backlog(uart, room)
+    }
+
+    /// Writes what the FIFO has room for of UART `uart`'s backlog.
+    fn flush_backlog(&mut self, uart: usize, room: usize) -> Result<(), InjectError> {
+        let take = self.backlog[uart].len().min(room);
+        if take == 0 {
+            return Ok(());
+        }
+        let chunk: Vec<u8> = self.backlog[uart].iter().take(take).copied().collect();
+        match self.uarts[uart].write(&chunk) {
+            Ok(n) => {
+                self.backlog[uart].drain(..n);
+            }
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => {}
+            Err(source) => return Err(InjectError::Io { uart, source }),
+        }
         self.pending |= 1 << uart;
         Ok(())
+    }
+
+    /// Passes on backlogged bytes the FIFO now has room for (call at every barrier).
+    pub fn flush(&mut self) -> Result<(), InjectError> {
+        for uart in 0..3 {
+            if !self.backlog[uart].is_empty() {
+                let room = usize::from(self.port.uart_flags(uart) & (1 << 6) == 0);
+                self.flush_backlog(uart, room)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Bytes lost per UART because its receive FIFO was full.
+    pub fn overruns(&self) -> [u64; 3] {
+        self.overruns
     }
 
     /// Waits until QEMU has read every injected byte; returns the sync mask for the next

@@ -25,7 +25,8 @@ fn mf_boots_in_lockstep_and_keeps_the_instruction_clock() {
     let mut board = QemuBoard::spawn(mf(), &config).expect("QEMU starts with the plugin");
     let mut io = LockstepIo::take(&mut board).expect("lockstep I/O");
     let wait = |io: &LockstepIo| {
-        lockstep::spin::wait_until(|| io.port.parked(), |d| d < Duration::from_secs(10))
+        io.port
+            .wait_parked(|d| d < Duration::from_secs(10))
             .expect("the vCPU parks");
     };
     wait(&io);
@@ -67,7 +68,7 @@ fn mf_boots_in_lockstep_and_keeps_the_instruction_clock() {
     // Every stamped byte also went through the chardev.
     let stamped = [0u32, 1, 2].map(|u| tx.iter().filter(|e| e.uart == u).count() as u64);
     assert_eq!(stamped, io.socket_tx());
-    let (dropped, wfi, _) = io.port.counters();
+    let (dropped, wfi, _, _) = io.port.counters();
     assert_eq!(dropped, 0);
     assert_eq!(wfi, 0, "the QEMU board layer idles without wfi");
     drop(io);

@@ -47,6 +47,9 @@ pub(super) fn boot(scenario: &Scenario, opts: &RunOptions) -> Result<Vec<Board>,
         images.push((name.clone(), *address, *jumpers, path, Arc::new(fw)));
     }
     let mut boards = Vec::new();
+    // Waiting boards sleep only when the vCPUs and the coordinator outnumber the CPUs.
+    let sleep_after =
+        lockstep::spin::should_sleep(images.len() + 1).then_some(lockstep::spin::YIELD_WINDOW);
     for (name, address, jumpers, path, fw) in images {
         let config = BoardConfig {
             straps: Straps {
@@ -65,10 +68,10 @@ pub(super) fn boot(scenario: &Scenario, opts: &RunOptions) -> Result<Vec<Board>,
             source,
         })?;
         let io = LockstepIo::take(&mut qemu).expect("a Lockstep board has its barrier and UARTs");
-        let parked = lockstep::spin::wait_until(
-            || io.port.parked(),
-            |elapsed| elapsed < FIRST_BARRIER && qemu.try_exit().is_none(),
-        );
+        io.port.set_sleep_after(sleep_after);
+        let parked = io
+            .port
+            .wait_parked(|elapsed| elapsed < FIRST_BARRIER && qemu.try_exit().is_none());
         if parked.is_err() {
             let mut log = Vec::new();
             qemu.stop();

@@ -82,11 +82,16 @@ pub struct ClockFigures {
     pub real_time_factor: f64,
     /// Barrier waits in which a board had to yield the CPU.
     pub yields: u64,
+    /// Barrier waits in which a board slept (futex) while others ran a long step.
+    pub sleeps: u64,
     /// `wfi` instructions executed by the boards (each lets QEMU's clock jump ahead of the
     /// instruction clock; the QEMU board layer idles without it).
     pub wfi: u64,
     /// Bytes dropped on a full transmit ring (never expected).
     pub tx_dropped: u64,
+    /// Bytes lost because a board's UART receive FIFO was full (it does not read that UART:
+    /// the IA and power images do not listen to the bus yet).
+    pub rx_overruns: u64,
 }
 
 /// Why the loop stopped.
@@ -170,6 +175,9 @@ pub fn run(
                     failed = Some(e.to_string());
                 }
             }
+            if let Err(e) = b.io.flush() {
+                failed = Some(e.to_string());
+            }
             match b.io.settle() {
                 Ok(mask) => syncs[k] = mask,
                 Err(e) => failed = failed.or(Some(e.to_string())),
@@ -212,13 +220,10 @@ pub fn run(
             }
             let Board { qemu, io, .. } = b;
             let mut exit = None;
-            let waited = lockstep::spin::wait_until(
-                || io.port.parked(),
-                |elapsed| {
-                    exit = qemu.try_exit();
-                    exit.is_none() && elapsed < c.stuck_after
-                },
-            );
+            let waited = io.port.wait_parked(|elapsed| {
+                exit = qemu.try_exit();
+                exit.is_none() && elapsed < c.stuck_after
+            });
             if let Err(waited) = waited {
                 let at_ms = io.port.now_ns() as f64 / 1e6;
                 let fate = match exit {
@@ -244,10 +249,12 @@ pub fn run(
         fig.barriers += 1;
     };
     for b in boards.iter_mut() {
-        let (dropped, wfi, yields) = b.io.port.counters();
+        fig.rx_overruns += b.io.overruns().iter().sum::<u64>();
+        let (dropped, wfi, yields, sleeps) = b.io.port.counters();
         fig.tx_dropped += dropped;
         fig.wfi += wfi;
         fig.yields += yields;
+        fig.sleeps += sleeps;
         let _ = b.io.drain_sockets();
     }
     fig.virtual_s = t as f64 / 1e9;
