@@ -4,7 +4,8 @@ use core::fmt;
 
 use crate::address::Address;
 use crate::frame::{
-    seal, DecodeError, FrameDecoder, RawFrame, Span, Stats, HEADER_LEN, MAX_FRAME, SYNC0,
+    seal, BusFraming, DecodeError, FrameDecoder, RawFrame, RawFrameRef, RawHeader, Span, Stats,
+    HEADER_LEN, MAX_FRAME, SYNC0,
 };
 use crate::instructions::{Instruction, Message};
 use crate::wire::EncodeError;
@@ -45,25 +46,35 @@ impl Frame {
 
     /// Types a raw frame: validates addresses, instruction and payload.
     pub fn from_raw(raw: &RawFrame) -> Result<Frame, DecodeError> {
-        let dst = Address::new(raw.header.dst).map_err(|_| DecodeError::InvalidAddress {
+        Frame::from_parts(&raw.header, &raw.payload)
+    }
+
+    /// Types a borrowed raw frame (what [`FrameDecoder::push`] returns).
+    #[inline]
+    pub fn from_ref(raw: &RawFrameRef<'_>) -> Result<Frame, DecodeError> {
+        Frame::from_parts(&raw.header(), raw.payload())
+    }
+
+    /// Types a header and its payload.
+    pub fn from_parts(header: &RawHeader, payload: &[u8]) -> Result<Frame, DecodeError> {
+        let dst = Address::new(header.dst).map_err(|_| DecodeError::InvalidAddress {
             field: "destination",
-            value: raw.header.dst,
+            value: header.dst,
         })?;
-        let src = match Address::new(raw.header.src) {
+        let src = match Address::new(header.src) {
             Ok(a) if !a.is_broadcast() => a,
             _ => {
                 return Err(DecodeError::InvalidAddress {
                     field: "source",
-                    value: raw.header.src,
+                    value: header.src,
                 })
             }
         };
-        let instruction = Instruction::from_code(raw.header.instruction).ok_or(
-            DecodeError::UnknownInstruction {
-                code: raw.header.instruction,
-            },
-        )?;
-        let message = Message::decode_payload(instruction, &raw.payload)
+        let instruction =
+            Instruction::from_code(header.instruction).ok_or(DecodeError::UnknownInstruction {
+                code: header.instruction,
+            })?;
+        let message = Message::decode_payload(instruction, payload)
             .map_err(|error| DecodeError::Malformed { instruction, error })?;
         Ok(Frame { dst, src, message })
     }
@@ -203,8 +214,9 @@ impl Decoder {
         self.raw.stats()
     }
 
-    fn map(r: Option<Result<RawFrame, DecodeError>>) -> Option<Result<Frame, DecodeError>> {
-        r.map(|r| r.and_then(|raw| Frame::from_raw(&raw)))
+    #[inline(always)]
+    fn map(r: Option<Result<RawFrameRef<'_>, DecodeError>>) -> Option<Result<Frame, DecodeError>> {
+        r.map(|r| r.and_then(|raw| Frame::from_ref(&raw)))
     }
 
     /// Feeds one byte; see [`FrameDecoder::push`].
@@ -219,28 +231,44 @@ impl Decoder {
     }
 
     /// Further pending events; see [`FrameDecoder::poll`].
+    #[inline]
     pub fn poll(&mut self) -> Option<Result<Frame, DecodeError>> {
         Self::map(self.raw.poll())
+    }
+
+    /// Feeds a slice and calls `f` for every event.
+    #[inline]
+    pub fn feed(&mut self, bytes: &[u8], mut f: impl FnMut(Result<Frame, DecodeError>)) {
+        self.raw
+            .feed(bytes, |r| f(r.and_then(|raw| Frame::from_ref(&raw))))
+    }
+
+    /// [`feed`](Self::feed), then the line goes idle: every event of a complete burst.
+    pub fn feed_all(&mut self, bytes: &[u8], mut f: impl FnMut(Result<Frame, DecodeError>)) {
+        self.raw
+            .feed_all(bytes, |r| f(r.and_then(|raw| Frame::from_ref(&raw))))
     }
 
     /// Feeds a slice and iterates over every event.
     pub fn events<'a>(&'a mut self, bytes: &'a [u8]) -> Events<'a> {
         Events {
-            inner: self.raw.events(bytes),
+            inner: self
+                .raw
+                .core_mut()
+                .events(bytes, |f| Frame::from_ref(&RawFrameRef(f))),
         }
     }
 }
 
 /// Iterator returned by [`Decoder::events`].
 pub struct Events<'a> {
-    inner: crate::frame::RawEvents<'a>,
+    inner: stream_core::Events<'a, BusFraming, MAX_FRAME, Frame>,
 }
 
 impl Iterator for Events<'_> {
     type Item = Result<Frame, DecodeError>;
+    #[inline]
     fn next(&mut self) -> Option<Self::Item> {
-        self.inner
-            .next()
-            .map(|r| r.and_then(|raw| Frame::from_raw(&raw)))
+        self.inner.next()
     }
 }

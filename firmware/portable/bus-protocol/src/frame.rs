@@ -16,6 +16,7 @@ use core::fmt;
 
 use crc::{Crc, CRC_16_IBM_3740};
 use heapless::Vec;
+use stream_core::{Framing, FramingError, StreamDecoder, Sync};
 
 /// First sync byte.
 pub const SYNC0: u8 = 0xA5;
@@ -51,23 +52,7 @@ pub const fn sync1(version: u8) -> u8 {
     SYNC1_BASE | (version & 0x0F)
 }
 
-/// Byte range of a frame (or of the bytes an error is about) in the decoder's input stream,
-/// counted from the first byte ever pushed (offset 0).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-pub struct Span {
-    /// Stream offset of the first byte.
-    pub start: u64,
-    /// Number of bytes.
-    pub len: usize,
-}
-
-impl Span {
-    /// Stream offset one past the last byte.
-    pub const fn end(&self) -> u64 {
-        self.start + self.len as u64
-    }
-}
+pub use stream_core::{Span, Stats};
 
 /// The header of a frame, as received (addresses and instruction not validated).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -242,345 +227,250 @@ pub(crate) fn seal(out: &mut [u8], len: usize) -> Result<usize, crate::EncodeErr
     Ok(total)
 }
 
-/// Decoder statistics.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-pub struct Stats {
-    /// Frames with a valid CRC.
-    pub frames: u32,
-    /// Errors reported.
-    pub errors: u32,
-    /// Bytes skipped while hunting for a sync.
-    pub skipped: u64,
+/// The bus framing, as the shared resync core ([`stream_core`]) sees it.
+#[derive(Debug, Clone, Copy)]
+pub struct BusFraming;
+
+impl Framing for BusFraming {
+    type Check = u16;
+    type Error = DecodeError;
+    const SYNC0: u8 = SYNC0;
+    const HEADER_LEN: usize = HEADER_LEN;
+    const LEN_MIN: u8 = 0;
+    const LEN_MAX: u8 = MAX_PAYLOAD as u8;
+    const LEN_EXTRA: usize = OVERHEAD;
+
+    #[inline]
+    fn sync(data: &[u8]) -> Sync {
+        match data.get(1) {
+            None => Sync::Partial,
+            Some(&b1) if b1 & 0xF0 != SYNC1_BASE => Sync::Invalid,
+            Some(&b1) if SUPPORTED_VERSIONS.contains(&(b1 & 0x0F)) => Sync::Valid,
+            Some(&b1) => Sync::Version(b1 & 0x0F),
+        }
+    }
+
+    #[inline]
+    fn resync_point([b0, b1]: [u8; 2]) -> bool {
+        b0 == SYNC0 && SUPPORTED_VERSIONS.contains(&(b1 ^ SYNC1_BASE))
+    }
+
+    #[inline]
+    fn verify(frame: &[u8]) -> Result<(), (u16, u16)> {
+        let (content, crc_bytes) = frame.split_at(frame.len().saturating_sub(CRC_LEN));
+        let received = u16::from_be_bytes([
+            crc_bytes.first().copied().unwrap_or(0),
+            crc_bytes.get(1).copied().unwrap_or(0),
+        ]);
+        let computed = crc16(content);
+        if computed == received {
+            Ok(())
+        } else {
+            Err((computed, received))
+        }
+    }
+}
+
+impl From<FramingError<u16>> for DecodeError {
+    #[inline]
+    fn from(e: FramingError<u16>) -> Self {
+        match e {
+            FramingError::Checksum { computed, received } => {
+                DecodeError::BadCrc { computed, received }
+            }
+            FramingError::Length { len } => DecodeError::TooLong { len },
+            FramingError::Truncated { expected, got } => DecodeError::Truncated { expected, got },
+            FramingError::Version { version } => DecodeError::UnsupportedVersion { version },
+        }
+    }
+}
+
+/// A frame whose sync, length and CRC are valid, borrowed from the decoder's buffer (valid
+/// until the next call to the decoder): what [`FrameDecoder::push`] returns, without a copy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RawFrameRef<'a>(pub stream_core::Frame<'a, BusFraming>);
+
+impl<'a> RawFrameRef<'a> {
+    /// The header.
+    #[inline]
+    pub fn header(&self) -> RawHeader {
+        let f = &self.0;
+        RawHeader {
+            version: f.byte(1) & 0x0F,
+            dst: f.byte(2),
+            src: f.byte(3),
+            instruction: f.byte(4),
+            len: f.byte(5),
+        }
+    }
+
+    /// The payload bytes.
+    #[inline]
+    pub fn payload(&self) -> &'a [u8] {
+        let body = self.0.body();
+        body.get(..body.len().saturating_sub(CRC_LEN))
+            .unwrap_or(&[])
+    }
+
+    /// The received CRC.
+    #[inline]
+    pub fn crc(&self) -> u16 {
+        let n = self.0.bytes().len();
+        u16::from_be_bytes([self.0.byte(n - CRC_LEN), self.0.byte(n - 1)])
+    }
+
+    /// The whole frame on the wire.
+    #[inline]
+    pub fn bytes(&self) -> &'a [u8] {
+        self.0.bytes()
+    }
+
+    /// Where the frame was in the input stream.
+    #[inline]
+    pub fn span(&self) -> Span {
+        self.0.span()
+    }
+
+    /// An owned copy.
+    pub fn to_owned(&self) -> RawFrame {
+        RawFrame {
+            header: self.header(),
+            payload: Vec::from_slice(self.payload()).unwrap_or_default(),
+            crc: self.crc(),
+            span: self.span(),
+        }
+    }
+}
+
+impl From<RawFrameRef<'_>> for RawFrame {
+    fn from(r: RawFrameRef<'_>) -> RawFrame {
+        r.to_owned()
+    }
 }
 
 /// Streaming frame decoder: feed it one byte at a time (e.g. from the UART RX interrupt).
 ///
 /// It holds at most one frame (128 bytes). It hunts for `A5 5v`, reads the header, waits for
-/// `LEN` payload bytes and the CRC, then reports a [`RawFrame`] or a [`DecodeError`]. After an
-/// error it rescans from the byte after the failed sync, so a good frame that starts inside
-/// garbage (or inside a frame broken by a collision) is still found.
+/// `LEN` payload bytes and the CRC, then reports a [`RawFrameRef`] (borrowed from its buffer)
+/// or a [`DecodeError`]. After an error it rescans from the byte after the failed sync, so a
+/// good frame that starts inside garbage (or inside a frame broken by a collision) is still
+/// found. The resync logic is the shared [`stream_core::StreamDecoder`] over [`BusFraming`].
 ///
 /// Because of that rescan, one input byte can reveal more than one event: after any event,
-/// call [`poll`](Self::poll) until it returns `None` (or use [`events`](Self::events)).
-/// Nothing is lost if you don't, events are only delayed to the next `push`.
-#[derive(Clone)]
+/// call [`poll`](Self::poll) until it returns `None` (or use [`feed`](Self::feed) or
+/// [`events`](Self::events)). Nothing is lost if you don't, events are only delayed to the
+/// next `push`.
+#[derive(Clone, Default)]
 pub struct FrameDecoder {
-    buf: [u8; MAX_FRAME],
-    len: usize,
-    /// Stream offset of `buf[0]`.
-    base: u64,
-    /// `scan` can't decide anything before `len` reaches `need`; 0 = scan pending.
-    need: usize,
-    idle: bool,
-    last_span: Span,
-    stats: Stats,
-}
-
-impl Default for FrameDecoder {
-    fn default() -> Self {
-        Self::new()
-    }
+    core: StreamDecoder<BusFraming, MAX_FRAME>,
 }
 
 impl fmt::Debug for FrameDecoder {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("FrameDecoder")
             .field("buffered", &self.buffered())
-            .field("base", &self.base)
-            .field("stats", &self.stats)
+            .field("base", &self.core.stream_offset())
+            .field("stats", &self.stats())
             .finish()
     }
+}
+
+type RawEvent<'a> = Result<RawFrameRef<'a>, DecodeError>;
+
+#[inline(always)]
+fn wrap(e: stream_core::Event<'_, BusFraming>) -> RawEvent<'_> {
+    e.map(RawFrameRef)
 }
 
 impl FrameDecoder {
     /// A decoder at stream offset 0.
     pub const fn new() -> Self {
         FrameDecoder {
-            buf: [0; MAX_FRAME],
-            len: 0,
-            base: 0,
-            need: 1,
-            idle: false,
-            last_span: Span { start: 0, len: 0 },
-            stats: Stats {
-                frames: 0,
-                errors: 0,
-                skipped: 0,
-            },
+            core: StreamDecoder::new(),
         }
+    }
+
+    /// The shared core.
+    pub fn core(&self) -> &StreamDecoder<BusFraming, MAX_FRAME> {
+        &self.core
+    }
+
+    pub(crate) fn core_mut(&mut self) -> &mut StreamDecoder<BusFraming, MAX_FRAME> {
+        &mut self.core
     }
 
     /// Forgets any partial frame (the stream offset keeps counting).
     pub fn reset(&mut self) {
-        self.base += self.len as u64;
-        self.len = 0;
-        self.need = 1;
-        self.idle = false;
+        self.core.reset()
     }
 
     /// Bytes currently buffered (a partial frame, or bytes awaiting a rescan).
     pub fn buffered(&self) -> &[u8] {
-        self.buf.get(..self.len).unwrap_or(&[])
+        self.core.buffered()
     }
 
     /// Stream offset of the next byte to be pushed.
     pub fn stream_offset(&self) -> u64 {
-        self.base + self.len as u64
+        self.core.stream_offset()
     }
 
     /// Span of the last reported frame or error.
     pub fn last_span(&self) -> Span {
-        self.last_span
+        self.core.last_span()
     }
 
     /// Counters.
     pub fn stats(&self) -> Stats {
-        self.stats
+        self.core.stats()
     }
 
     /// Feeds one received byte.
     #[inline(always)]
-    pub fn push(&mut self, byte: u8) -> Option<Result<RawFrame, DecodeError>> {
-        // Fast paths (hunting for a sync, or inside a frame) stay inline and tiny.
-        if self.len == 0 {
-            if byte != SYNC0 {
-                self.base += 1;
-                self.stats.skipped += 1;
-                return None;
-            }
-        } else if self.len + 1 < self.need {
-            if let Some(slot) = self.buf.get_mut(self.len) {
-                *slot = byte;
-                self.len += 1;
-                return None;
-            }
-        }
-        self.push_slow(byte)
-    }
-
-    #[inline(never)]
-    fn push_slow(&mut self, byte: u8) -> Option<Result<RawFrame, DecodeError>> {
-        self.idle = false;
-        match self.buf.get_mut(self.len) {
-            Some(slot) => *slot = byte,
-            None => {
-                // Unreachable by construction (scan always leaves < MAX_FRAME bytes); recover
-                // anyway rather than panic.
-                self.drop_front(1);
-                return self.push_slow(byte);
-            }
-        }
-        self.len += 1;
-        if self.len < self.need {
-            return None;
-        }
-        self.scan()
+    pub fn push(&mut self, byte: u8) -> Option<RawEvent<'_>> {
+        self.core.push(byte).map(wrap)
     }
 
     /// Tells the decoder the line has been silent for the idle timeout: a partial frame is
     /// reported as [`DecodeError::Truncated`]. Call [`poll`](Self::poll) afterwards until `None`.
-    pub fn idle(&mut self) -> Option<Result<RawFrame, DecodeError>> {
-        self.idle = true;
-        self.scan()
+    pub fn idle(&mut self) -> Option<RawEvent<'_>> {
+        self.core.idle().map(wrap)
     }
 
     /// Reports further events revealed by the last input, if any.
-    pub fn poll(&mut self) -> Option<Result<RawFrame, DecodeError>> {
-        if self.idle || self.len >= self.need {
-            self.scan()
-        } else {
-            None
-        }
+    #[inline(always)]
+    pub fn poll(&mut self) -> Option<RawEvent<'_>> {
+        self.core.poll().map(wrap)
     }
 
-    /// Feeds a slice and iterates over every event (convenient for traces and tests).
+    /// Feeds a slice and calls `f` for every event (borrowed frames, no copy).
+    #[inline]
+    pub fn feed(&mut self, bytes: &[u8], mut f: impl FnMut(RawEvent<'_>)) {
+        self.core.feed(bytes, |e| f(wrap(e)))
+    }
+
+    /// [`feed`](Self::feed), then the line goes idle.
+    pub fn feed_all(&mut self, bytes: &[u8], mut f: impl FnMut(RawEvent<'_>)) {
+        self.core.feed_all(bytes, |e| f(wrap(e)))
+    }
+
+    /// Feeds a slice and iterates over every event, as owned [`RawFrame`]s (convenient for
+    /// traces and tests; [`feed`](Self::feed) does not copy).
     pub fn events<'a>(&'a mut self, bytes: &'a [u8]) -> RawEvents<'a> {
         RawEvents {
-            dec: self,
-            bytes,
-            pending: false,
-        }
-    }
-
-    fn drop_front(&mut self, n: usize) {
-        self.len = self.len.min(MAX_FRAME);
-        let n = n.min(self.len);
-        self.buf.copy_within(n..self.len, 0);
-        self.len -= n;
-        self.base += n as u64;
-        self.need = 0;
-    }
-
-    fn error(&mut self, e: DecodeError, span_len: usize) -> Option<Result<RawFrame, DecodeError>> {
-        self.last_span = Span {
-            start: self.base,
-            len: span_len,
-        };
-        self.stats.errors += 1;
-        // Rescan from the byte after the failed SYNC0.
-        self.drop_front(1);
-        Some(Err(e))
-    }
-
-    fn wait(&mut self, need: usize) -> Option<Result<RawFrame, DecodeError>> {
-        self.need = need;
-        None
-    }
-
-    fn scan(&mut self) -> Option<Result<RawFrame, DecodeError>> {
-        loop {
-            let data = match self.buf.get(..self.len) {
-                Some(d) => d,
-                None => {
-                    self.len = 0;
-                    return self.wait(1);
-                }
-            };
-            let (b0, b1) = match data {
-                [] => {
-                    self.idle = false;
-                    return self.wait(1);
-                }
-                [b0] => {
-                    if *b0 == SYNC0 {
-                        if self.idle {
-                            // A lone sync byte followed by silence is noise: drop it silently.
-                            self.drop_front(1);
-                            continue;
-                        }
-                        return self.wait(2);
-                    }
-                    (*b0, 0)
-                }
-                [b0, b1, ..] => (*b0, *b1),
-            };
-            if b0 != SYNC0 {
-                let skip = data
-                    .iter()
-                    .skip(1)
-                    .position(|&b| b == SYNC0)
-                    .map_or(data.len(), |p| p + 1);
-                self.stats.skipped += skip as u64;
-                self.drop_front(skip);
-                continue;
-            }
-            if b1 & 0xF0 != SYNC1_BASE {
-                self.stats.skipped += 1;
-                self.drop_front(1);
-                continue;
-            }
-            let version = b1 & 0x0F;
-            if !SUPPORTED_VERSIONS.contains(&version) {
-                return self.error(DecodeError::UnsupportedVersion { version }, 2);
-            }
-            let Some(&len_byte) = data.get(5) else {
-                if self.idle {
-                    let got = data.len();
-                    return self.error(
-                        DecodeError::Truncated {
-                            expected: None,
-                            got,
-                        },
-                        got,
-                    );
-                }
-                return self.wait(HEADER_LEN);
-            };
-            let plen = len_byte as usize;
-            if plen > MAX_PAYLOAD {
-                return self.error(DecodeError::TooLong { len: len_byte }, HEADER_LEN);
-            }
-            let total = OVERHEAD + plen;
-            let Some(frame) = data.get(..total) else {
-                if self.idle {
-                    let got = data.len();
-                    return self.error(
-                        DecodeError::Truncated {
-                            expected: Some(total),
-                            got,
-                        },
-                        got,
-                    );
-                }
-                return self.wait(total);
-            };
-            let (content, crc_bytes) = frame.split_at(HEADER_LEN + plen);
-            let received = u16::from_be_bytes([
-                crc_bytes.first().copied().unwrap_or(0),
-                crc_bytes.get(1).copied().unwrap_or(0),
-            ]);
-            let computed = crc16(content);
-            if computed != received {
-                // A valid sync inside the frame means another frame started before this one
-                // was complete (collision, or a sender that gave up mid-frame).
-                let inner = frame
-                    .windows(2)
-                    .skip(2)
-                    .position(|w| {
-                        w.first() == Some(&SYNC0)
-                            && w.get(1)
-                                .is_some_and(|&b| SUPPORTED_VERSIONS.contains(&(b ^ SYNC1_BASE)))
-                    })
-                    .map(|p| p + 2);
-                let e = match inner {
-                    Some(got) => DecodeError::Truncated {
-                        expected: Some(total),
-                        got,
-                    },
-                    None => DecodeError::BadCrc { computed, received },
-                };
-                return self.error(e, total);
-            }
-            let header = RawHeader {
-                version,
-                dst: content.get(2).copied().unwrap_or(0),
-                src: content.get(3).copied().unwrap_or(0),
-                instruction: content.get(4).copied().unwrap_or(0),
-                len: len_byte,
-            };
-            let payload =
-                Vec::from_slice(content.get(HEADER_LEN..).unwrap_or(&[])).unwrap_or_default();
-            let span = Span {
-                start: self.base,
-                len: total,
-            };
-            self.last_span = span;
-            self.stats.frames += 1;
-            self.drop_front(total);
-            return Some(Ok(RawFrame {
-                header,
-                payload,
-                crc: received,
-                span,
-            }));
+            inner: self.core.events(bytes, |f| Ok(RawFrameRef(f).to_owned())),
         }
     }
 }
 
 /// Iterator returned by [`FrameDecoder::events`].
 pub struct RawEvents<'a> {
-    dec: &'a mut FrameDecoder,
-    bytes: &'a [u8],
-    pending: bool,
+    inner: stream_core::Events<'a, BusFraming, MAX_FRAME, RawFrame>,
 }
 
 impl Iterator for RawEvents<'_> {
     type Item = Result<RawFrame, DecodeError>;
+    #[inline]
     fn next(&mut self) -> Option<Self::Item> {
-        if self.pending {
-            if let Some(e) = self.dec.poll() {
-                return Some(e);
-            }
-            self.pending = false;
-        }
-        while let Some((&b, rest)) = self.bytes.split_first() {
-            self.bytes = rest;
-            if let Some(e) = self.dec.push(b) {
-                self.pending = true;
-                return Some(e);
-            }
-        }
-        None
+        self.inner.next()
     }
 }

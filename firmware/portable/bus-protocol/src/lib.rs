@@ -35,8 +35,10 @@
 //! ## Layers
 //!
 //! - [`FrameDecoder`] (raw layer): byte-at-a-time, checks sync, length and CRC, yields
-//!   [`RawFrame`]s (header + payload + stream [`Span`]) even for instructions it does not
-//!   know. Resynchronises after garbage. This is what a trace recorder wants.
+//!   [`RawFrameRef`]s borrowed from its buffer (header + payload + stream [`Span`]) even for
+//!   instructions it does not know. Resynchronises after garbage. This is what a trace
+//!   recorder wants. Its resync logic is the shared core [`stream_core`], over
+//!   [`BusFraming`]; the Dynamixel codec uses the same core.
 //! - [`Decoder`] (typed layer): a `FrameDecoder` plus [`Frame::from_raw`], yields [`Frame`]s
 //!   (addresses + [`Message`]). This is what a board's RX interrupt wants.
 //! - [`encode`] / [`Frame::encode`] write a frame into a caller buffer; [`encode_raw`] writes
@@ -87,8 +89,8 @@ mod tests;
 pub use address::{Address, AddressError, GlobalServoId, LocalServo, NodeKind, Nodes};
 pub use codec::{encode, Decoder, Events, Frame};
 pub use frame::{
-    crc16, encode_raw, DecodeError, FrameDecoder, RawFrame, RawHeader, Span, Stats, CRC, MAX_FRAME,
-    MAX_PAYLOAD, OVERHEAD, VERSION,
+    crc16, encode_raw, BusFraming, DecodeError, FrameDecoder, RawFrame, RawFrameRef, RawHeader,
+    Span, Stats, CRC, MAX_FRAME, MAX_PAYLOAD, OVERHEAD, VERSION,
 };
 pub use instructions::*;
 pub use timing::{BusTiming, LineConfig};

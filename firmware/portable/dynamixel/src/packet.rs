@@ -3,6 +3,7 @@
 use core::fmt;
 
 use heapless::Vec;
+use stream_core::{Framing, FramingError, StreamDecoder, Sync};
 
 /// Packet header bytes.
 pub const HEADER: [u8; 2] = [0xFF, 0xFF];
@@ -446,9 +447,13 @@ impl InstructionPacket {
 
     /// Types a raw packet.
     pub fn from_raw(raw: &RawPacket) -> Result<Self, DecodeError> {
-        let instruction = InstructionCode::from_code(raw.code)
-            .ok_or(DecodeError::UnknownInstruction { code: raw.code })?;
-        let p = &raw.params[..];
+        Self::from_parts(raw.id, raw.code, &raw.params)
+    }
+
+    /// Types an ID, an instruction code and parameters.
+    pub fn from_parts(id: u8, code: u8, p: &[u8]) -> Result<Self, DecodeError> {
+        let instruction =
+            InstructionCode::from_code(code).ok_or(DecodeError::UnknownInstruction { code })?;
         let bad = DecodeError::InvalidParams {
             instruction,
             len: p.len(),
@@ -472,7 +477,7 @@ impl InstructionPacket {
                 }
             }
             (InstructionCode::SyncWrite, [address, length, data @ ..])
-                if raw.id == BROADCAST_ID
+                if id == BROADCAST_ID
                     && *length > 0
                     && !data.is_empty()
                     && data.len() % (*length as usize + 1) == 0 =>
@@ -485,10 +490,7 @@ impl InstructionPacket {
             }
             _ => return Err(bad),
         };
-        Ok(InstructionPacket {
-            id: raw.id,
-            command,
-        })
+        Ok(InstructionPacket { id, command })
     }
 }
 
@@ -686,13 +688,18 @@ impl StatusPacket {
 
     /// Types a raw packet.
     pub fn from_raw(raw: &RawPacket) -> Result<Self, DecodeError> {
-        if raw.id == BROADCAST_ID {
-            return Err(DecodeError::InvalidId { id: raw.id });
+        Self::from_parts(raw.id, raw.code, &raw.params)
+    }
+
+    /// Types an ID, an error byte and parameters.
+    pub fn from_parts(id: u8, code: u8, params: &[u8]) -> Result<Self, DecodeError> {
+        if id == BROADCAST_ID {
+            return Err(DecodeError::InvalidId { id });
         }
         Ok(StatusPacket {
-            id: raw.id,
-            error: ErrorFlags::from_bits_retain(raw.code),
-            params: raw.params.clone(),
+            id,
+            error: ErrorFlags::from_bits_retain(code),
+            params: Vec::from_slice(params).unwrap_or_default(),
         })
     }
 }
@@ -709,15 +716,7 @@ impl fmt::Display for StatusPacket {
     }
 }
 
-/// Byte range in the decoder's input stream (offset 0 = first byte pushed).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-pub struct Span {
-    /// Stream offset of the first byte.
-    pub start: u64,
-    /// Number of bytes.
-    pub len: usize,
-}
+pub use stream_core::{Span, Stats};
 
 /// A packet with a valid header, length and checksum (instruction or status, untyped).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -732,31 +731,145 @@ pub struct RawPacket {
     pub span: Span,
 }
 
-/// Streaming byte-at-a-time decoder of raw packets, shared by [`InstructionDecoder`] and
-/// [`StatusDecoder`]. Same rules as the bus decoder: resynchronises after garbage by rescanning
-/// from the byte after a failed header; after any event call [`poll`](Self::poll) until
-/// `None`; [`idle`](Self::idle) reports a partial packet as truncated.
-#[derive(Clone)]
-pub struct PacketDecoder {
-    buf: [u8; MAX_PACKET],
-    len: usize,
-    base: u64,
-    need: usize,
-    idle: bool,
-    last_span: Span,
+/// Dynamixel 1.0 framing, as the shared resync core ([`stream_core`]) sees it:
+/// `FF FF ID LEN`, then `LEN` bytes (instruction or error, parameters, checksum).
+#[derive(Debug, Clone, Copy)]
+pub struct DynamixelFraming;
+
+/// Header length: `FF FF ID LEN`.
+pub const HEADER_LEN: usize = 4;
+
+impl Framing for DynamixelFraming {
+    type Check = u8;
+    type Error = DecodeError;
+    const SYNC0: u8 = 0xFF;
+    const HEADER_LEN: usize = HEADER_LEN;
+    const LEN_MIN: u8 = 2;
+    const LEN_MAX: u8 = (MAX_PARAMS + 2) as u8;
+    const LEN_EXTRA: usize = HEADER_LEN;
+
+    #[inline]
+    fn sync(data: &[u8]) -> Sync {
+        match data {
+            [_] | [_, 0xFF] => Sync::Partial,
+            // FF FF then ID: an ID of 0xFF means the header starts one byte later.
+            [_, 0xFF, 0xFF, ..] => Sync::Invalid,
+            [_, 0xFF, ..] => Sync::Valid,
+            _ => Sync::Invalid,
+        }
+    }
+
+    #[inline]
+    fn resync_point(pair: [u8; 2]) -> bool {
+        pair == HEADER
+    }
+
+    #[inline]
+    fn verify(pkt: &[u8]) -> Result<(), (u8, u8)> {
+        let (content, chk) = pkt.split_at(pkt.len().saturating_sub(1));
+        let received = chk.first().copied().unwrap_or(0);
+        let mut sum = 0u8;
+        for &b in content.get(2..).unwrap_or(&[]) {
+            sum = sum.wrapping_add(b);
+        }
+        let computed = !sum;
+        if computed == received {
+            Ok(())
+        } else {
+            Err((computed, received))
+        }
+    }
 }
 
-impl Default for PacketDecoder {
-    fn default() -> Self {
-        Self::new()
+impl From<FramingError<u8>> for DecodeError {
+    #[inline]
+    fn from(e: FramingError<u8>) -> Self {
+        match e {
+            FramingError::Checksum { computed, received } => {
+                DecodeError::BadChecksum { computed, received }
+            }
+            FramingError::Length { len } => DecodeError::LengthInvalid { len },
+            FramingError::Truncated { expected, got } => DecodeError::Truncated { expected, got },
+            // Never produced: protocol 1.0 has no version in its header (`sync` never
+            // reports one). A sync-level rejection reads as a header cut short.
+            FramingError::Version { .. } => DecodeError::Truncated {
+                expected: None,
+                got: 2,
+            },
+        }
     }
+}
+
+/// A packet with a valid header, length and checksum, borrowed from the decoder's buffer
+/// (valid until the next call to the decoder): what [`PacketDecoder::push`] returns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RawPacketRef<'a>(pub stream_core::Frame<'a, DynamixelFraming>);
+
+impl<'a> RawPacketRef<'a> {
+    /// ID byte.
+    #[inline]
+    pub fn id(&self) -> u8 {
+        self.0.byte(2)
+    }
+
+    /// Instruction code (instruction packet) or error byte (status packet).
+    #[inline]
+    pub fn code(&self) -> u8 {
+        self.0.byte(4)
+    }
+
+    /// Parameters.
+    #[inline]
+    pub fn params(&self) -> &'a [u8] {
+        let b = self.0.bytes();
+        b.get(5..b.len().saturating_sub(1)).unwrap_or(&[])
+    }
+
+    /// The whole packet on the wire.
+    #[inline]
+    pub fn bytes(&self) -> &'a [u8] {
+        self.0.bytes()
+    }
+
+    /// Where the packet was in the input stream.
+    #[inline]
+    pub fn span(&self) -> Span {
+        self.0.span()
+    }
+
+    /// An owned copy.
+    pub fn to_owned(&self) -> RawPacket {
+        RawPacket {
+            id: self.id(),
+            code: self.code(),
+            params: Vec::from_slice(self.params()).unwrap_or_default(),
+            span: self.span(),
+        }
+    }
+}
+
+type RawEvent<'a> = Result<RawPacketRef<'a>, DecodeError>;
+
+#[inline(always)]
+fn wrap(e: stream_core::Event<'_, DynamixelFraming>) -> RawEvent<'_> {
+    e.map(RawPacketRef)
+}
+
+/// Streaming byte-at-a-time decoder of raw packets, shared by [`InstructionDecoder`] and
+/// [`StatusDecoder`]: the shared resync core ([`stream_core::StreamDecoder`]) over
+/// [`DynamixelFraming`], the same core as the bus decoder. Resynchronises after garbage by
+/// rescanning from the byte after a failed header; after any event call [`poll`](Self::poll)
+/// until `None`; [`idle`](Self::idle) reports a partial packet as truncated.
+#[derive(Clone, Default)]
+pub struct PacketDecoder {
+    core: StreamDecoder<DynamixelFraming, MAX_PACKET>,
 }
 
 impl fmt::Debug for PacketDecoder {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("PacketDecoder")
-            .field("buffered", &self.len)
-            .field("base", &self.base)
+            .field("buffered", &self.core.buffered().len())
+            .field("base", &self.core.stream_offset())
             .finish()
     }
 }
@@ -765,201 +878,78 @@ impl PacketDecoder {
     /// A decoder at stream offset 0.
     pub const fn new() -> Self {
         PacketDecoder {
-            buf: [0; MAX_PACKET],
-            len: 0,
-            base: 0,
-            need: 1,
-            idle: false,
-            last_span: Span { start: 0, len: 0 },
+            core: StreamDecoder::new(),
         }
+    }
+
+    /// The shared core.
+    pub fn core(&self) -> &StreamDecoder<DynamixelFraming, MAX_PACKET> {
+        &self.core
     }
 
     /// Forgets any partial packet.
     pub fn reset(&mut self) {
-        self.base += self.len as u64;
-        self.len = 0;
-        self.need = 1;
-        self.idle = false;
+        self.core.reset()
     }
 
     /// Span of the last event.
     pub fn last_span(&self) -> Span {
-        self.last_span
+        self.core.last_span()
     }
 
     /// Stream offset of the next byte.
     pub fn stream_offset(&self) -> u64 {
-        self.base + self.len as u64
+        self.core.stream_offset()
+    }
+
+    /// Bytes currently buffered.
+    pub fn buffered(&self) -> &[u8] {
+        self.core.buffered()
+    }
+
+    /// Counters.
+    pub fn stats(&self) -> Stats {
+        self.core.stats()
     }
 
     /// Feeds one byte.
-    #[inline]
-    pub fn push(&mut self, byte: u8) -> Option<Result<RawPacket, DecodeError>> {
-        if self.len == 0 && byte != 0xFF {
-            self.base += 1;
-            return None;
-        }
-        self.idle = false;
-        match self.buf.get_mut(self.len) {
-            Some(slot) => *slot = byte,
-            None => {
-                self.drop_front(1);
-                return self.push(byte);
-            }
-        }
-        self.len += 1;
-        if self.len < self.need {
-            return None;
-        }
-        self.scan()
+    #[inline(always)]
+    pub fn push(&mut self, byte: u8) -> Option<RawEvent<'_>> {
+        self.core.push(byte).map(wrap)
     }
 
     /// The line went idle: a partial packet is reported as truncated.
-    pub fn idle(&mut self) -> Option<Result<RawPacket, DecodeError>> {
-        self.idle = true;
-        self.scan()
+    pub fn idle(&mut self) -> Option<RawEvent<'_>> {
+        self.core.idle().map(wrap)
     }
 
     /// Further events revealed by the last input.
-    pub fn poll(&mut self) -> Option<Result<RawPacket, DecodeError>> {
-        if self.idle || self.len >= self.need {
-            self.scan()
-        } else {
-            None
-        }
+    #[inline(always)]
+    pub fn poll(&mut self) -> Option<RawEvent<'_>> {
+        self.core.poll().map(wrap)
     }
 
-    fn drop_front(&mut self, n: usize) {
-        let n = n.min(self.len);
-        self.buf.copy_within(n..self.len, 0);
-        self.len -= n;
-        self.base += n as u64;
-        self.need = 0;
+    /// Feeds a slice and calls `f` for every event (borrowed packets, no copy).
+    #[inline]
+    pub fn feed(&mut self, bytes: &[u8], mut f: impl FnMut(RawEvent<'_>)) {
+        self.core.feed(bytes, |e| f(wrap(e)))
     }
 
-    fn error(&mut self, e: DecodeError, span_len: usize) -> Option<Result<RawPacket, DecodeError>> {
-        self.last_span = Span {
-            start: self.base,
-            len: span_len,
-        };
-        self.drop_front(1);
-        Some(Err(e))
+    /// [`feed`](Self::feed), then the line goes idle.
+    pub fn feed_all(&mut self, bytes: &[u8], mut f: impl FnMut(RawEvent<'_>)) {
+        self.core.feed_all(bytes, |e| f(wrap(e)))
     }
 
-    fn scan(&mut self) -> Option<Result<RawPacket, DecodeError>> {
-        loop {
-            let data = self.buf.get(..self.len).unwrap_or(&[]);
-            match data {
-                [] => {
-                    self.idle = false;
-                    self.need = 1;
-                    return None;
-                }
-                [0xFF] => {
-                    if self.idle {
-                        self.drop_front(1);
-                        continue;
-                    }
-                    self.need = 2;
-                    return None;
-                }
-                [0xFF, 0xFF] => {
-                    if self.idle {
-                        self.drop_front(1);
-                        continue;
-                    }
-                    self.need = 3;
-                    return None;
-                }
-                _ => {}
-            }
-            let b0 = data.first().copied().unwrap_or(0);
-            let b1 = data.get(1).copied().unwrap_or(0);
-            if b0 != 0xFF {
-                let skip = data
-                    .iter()
-                    .skip(1)
-                    .position(|&b| b == 0xFF)
-                    .map_or(data.len(), |p| p + 1);
-                self.drop_front(skip);
-                continue;
-            }
-            if b1 != 0xFF {
-                self.drop_front(1);
-                continue;
-            }
-            // FF FF then ID: an ID of 0xFF means the header starts one byte later.
-            if data.get(2) == Some(&0xFF) {
-                self.drop_front(1);
-                continue;
-            }
-            let Some(&len_byte) = data.get(3) else {
-                if self.idle {
-                    let got = data.len();
-                    return self.error(
-                        DecodeError::Truncated {
-                            expected: None,
-                            got,
-                        },
-                        got,
-                    );
-                }
-                self.need = 4;
-                return None;
-            };
-            let lenv = len_byte as usize;
-            if !(2..=MAX_PARAMS + 2).contains(&lenv) {
-                return self.error(DecodeError::LengthInvalid { len: len_byte }, 4);
-            }
-            let total = 4 + lenv;
-            let Some(pkt) = data.get(..total) else {
-                if self.idle {
-                    let got = data.len();
-                    return self.error(
-                        DecodeError::Truncated {
-                            expected: Some(total),
-                            got,
-                        },
-                        got,
-                    );
-                }
-                self.need = total;
-                return None;
-            };
-            let id = pkt.get(2).copied().unwrap_or(0);
-            let code = pkt.get(4).copied().unwrap_or(0);
-            let params = pkt.get(5..total - 1).unwrap_or(&[]);
-            let received = pkt.get(total - 1).copied().unwrap_or(0);
-            let computed = checksum(id, len_byte, code, params);
-            if computed != received {
-                let inner = pkt
-                    .windows(2)
-                    .skip(2)
-                    .position(|w| w == [0xFF, 0xFF])
-                    .map(|p| p + 2);
-                let e = match inner {
-                    Some(got) => DecodeError::Truncated {
-                        expected: Some(total),
-                        got,
-                    },
-                    None => DecodeError::BadChecksum { computed, received },
-                };
-                return self.error(e, total);
-            }
-            let params = Vec::from_slice(params).unwrap_or_default();
-            let span = Span {
-                start: self.base,
-                len: total,
-            };
-            self.last_span = span;
-            self.drop_front(total);
-            return Some(Ok(RawPacket {
-                id,
-                code,
-                params,
-                span,
-            }));
-        }
+    /// Feeds a slice and iterates over every event as owned [`RawPacket`]s.
+    pub fn events<'a>(
+        &'a mut self,
+        bytes: &'a [u8],
+    ) -> stream_core::Events<'a, DynamixelFraming, MAX_PACKET, RawPacket> {
+        self.core.events(bytes, |f| Ok(RawPacketRef(f).to_owned()))
+    }
+
+    pub(crate) fn core_mut(&mut self) -> &mut StreamDecoder<DynamixelFraming, MAX_PACKET> {
+        &mut self.core
     }
 }
 
@@ -987,8 +977,14 @@ macro_rules! typed_decoder {
                 self.raw.reset()
             }
 
-            fn map(r: Option<Result<RawPacket, DecodeError>>) -> Option<Result<$out, DecodeError>> {
-                r.map(|r| r.and_then(|p| <$out>::from_raw(&p)))
+            #[inline(always)]
+            fn typed(p: RawPacketRef<'_>) -> Result<$out, DecodeError> {
+                <$out>::from_parts(p.id(), p.code(), p.params())
+            }
+
+            #[inline(always)]
+            fn map(r: Option<Result<RawPacketRef<'_>, DecodeError>>) -> Option<Result<$out, DecodeError>> {
+                r.map(|r| r.and_then(Self::typed))
             }
 
             /// Feeds one byte.
@@ -1003,26 +999,38 @@ macro_rules! typed_decoder {
             }
 
             /// Further events revealed by the last input.
+            #[inline]
             pub fn poll(&mut self) -> Option<Result<$out, DecodeError>> {
                 Self::map(self.raw.poll())
             }
 
+            /// Feeds a slice and calls `f` for every event.
+            #[inline]
+            pub fn feed(&mut self, bytes: &[u8], mut f: impl FnMut(Result<$out, DecodeError>)) {
+                self.raw.feed(bytes, |r| f(r.and_then(Self::typed)))
+            }
+
             /// Feeds a slice, then signals idle, and calls `f` for every event.
             pub fn feed_all(&mut self, bytes: &[u8], mut f: impl FnMut(Result<$out, DecodeError>)) {
-                for &b in bytes {
-                    if let Some(e) = self.push(b) {
-                        f(e);
-                        while let Some(e) = self.poll() {
-                            f(e);
-                        }
-                    }
-                }
-                while let Some(e) = self.idle() {
-                    f(e);
-                    while let Some(e) = self.poll() {
-                        f(e);
-                    }
-                }
+                self.raw.feed_all(bytes, |r| f(r.and_then(Self::typed)))
+            }
+
+            /// Feeds a slice and iterates over every event.
+            pub fn events<'a>(
+                &'a mut self,
+                bytes: &'a [u8],
+            ) -> stream_core::Events<'a, DynamixelFraming, MAX_PACKET, $out> {
+                self.raw.core_mut().events(bytes, |f| Self::typed(RawPacketRef(f)))
+            }
+
+            /// Counters of the raw layer.
+            pub fn stats(&self) -> Stats {
+                self.raw.stats()
+            }
+
+            /// Span of the last event.
+            pub fn last_span(&self) -> Span {
+                self.raw.last_span()
             }
         }
     };

@@ -1,0 +1,629 @@
+//! # The streaming resync core of the robot's wire codecs
+//!
+//! The bus protocol (`bus-protocol`) and Dynamixel 1.0 (`dynamixel`) frame their messages the
+//! same way: sync bytes, a fixed header whose last byte gives the frame length, a body and a
+//! checksum. Their decoders therefore share one skeleton, written once here:
+//!
+//! - hunt for the first sync byte (the fast path: one compare per garbage byte);
+//! - check the rest of the sync (and a version, if the framing has one);
+//! - read the header, validate the length byte, wait for the whole frame;
+//! - verify the checksum; on failure, tell a frame cut short by a new one (a valid sync
+//!   inside it) from a corrupted one;
+//! - after any error, **rescan from the byte after the failed sync**, so a good frame that
+//!   starts inside garbage, or inside a frame broken by a collision, is still found;
+//! - [`idle`](StreamDecoder::idle): the line went silent, report a partial frame as truncated;
+//! - [`poll`](StreamDecoder::poll): one input byte can reveal more than one event (the rescan),
+//!   so after any event call `poll` until it returns `None`. Nothing is lost if you don't:
+//!   events are only delayed to the next `push`.
+//!
+//! A codec describes its wire format with a small [`Framing`] implementation (the model is
+//! defmt's `decoder/src/stream/`: one small trait, one implementation per format) and keeps
+//! its own typed layer on top. Frames are returned **borrowed** from the decoder's buffer
+//! ([`Frame`]): nothing is copied per frame; the borrow ends at the next call.
+//!
+//! Everything is `no_std`, allocation-free and panic-free on any input.
+//!
+//! ```
+//! use stream_core::{Framing, FramingError, StreamDecoder, Sync};
+//!
+//! /// A toy format: `7E LEN body… SUM` with SUM = Σ body (wrapping).
+//! struct Toy;
+//! impl Framing for Toy {
+//!     type Check = u8;
+//!     type Error = FramingError<u8>;
+//!     const SYNC0: u8 = 0x7E;
+//!     const HEADER_LEN: usize = 2;
+//!     const LEN_MIN: u8 = 0;
+//!     const LEN_MAX: u8 = 8;
+//!     const LEN_EXTRA: usize = 3;
+//!     fn sync(_: &[u8]) -> Sync { Sync::Valid }
+//!     fn resync_point(pair: [u8; 2]) -> bool { pair[0] == 0x7E }
+//!     fn verify(frame: &[u8]) -> Result<(), (u8, u8)> {
+//!         let (body, sum) = frame.split_at(frame.len() - 1);
+//!         let computed = body[2..].iter().fold(0u8, |a, &b| a.wrapping_add(b));
+//!         if computed == sum[0] { Ok(()) } else { Err((computed, sum[0])) }
+//!     }
+//! }
+//!
+//! let mut dec = StreamDecoder::<Toy, 16>::new();
+//! let mut got = Vec::new();
+//! dec.feed(&[0x00, 0x7E, 2, 1, 2, 3, 0x55], |e| got.push(e.map(|f| f.body().to_vec())));
+//! assert_eq!(got, vec![Ok(vec![1, 2, 3])]); // the body: after the header, checksum included
+//! assert_eq!(dec.stats().skipped, 2);
+//! ```
+#![no_std]
+#![warn(missing_docs)]
+
+#[cfg(any(test, feature = "testkit"))]
+extern crate std;
+
+#[cfg(feature = "testkit")]
+pub mod testkit;
+
+use core::fmt;
+use core::marker::PhantomData;
+
+/// What the bytes at a candidate frame start say about the sync (see [`Framing::sync`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sync {
+    /// Too few bytes to decide; they are a prefix of a valid sync. On an idle line such a
+    /// prefix is noise and is dropped silently.
+    Partial,
+    /// Not a sync: skip one byte and hunt again (counted in [`Stats::skipped`]).
+    Invalid,
+    /// A sync of a version this decoder cannot decode: reported as
+    /// [`FramingError::Version`] (span: the two sync bytes), then the rescan goes on.
+    Version(u8),
+    /// A valid sync: read the header.
+    Valid,
+}
+
+/// A wire format, as the resync core sees it.
+///
+/// Layout: `HEADER_LEN` header bytes starting with the sync bytes and ending with the length
+/// byte, then the rest of the frame; the whole frame is `length byte + LEN_EXTRA` bytes.
+pub trait Framing {
+    /// Checksum value (`u16` CRC, `u8` sum, ...), carried by [`FramingError::Checksum`].
+    type Check: Copy + Eq + fmt::Debug;
+    /// The codec's decode error; framing errors convert into it.
+    type Error: From<FramingError<Self::Check>>;
+    /// The first sync byte: what the hunt looks for.
+    const SYNC0: u8;
+    /// Header length, sync included; its last byte is the length byte.
+    const HEADER_LEN: usize;
+    /// Smallest valid length byte.
+    const LEN_MIN: u8;
+    /// Largest valid length byte.
+    const LEN_MAX: u8;
+    /// Frame length = length byte + `LEN_EXTRA`.
+    const LEN_EXTRA: usize;
+    /// Largest frame: what the decoder's buffer must hold.
+    const MAX_FRAME: usize = Self::LEN_MAX as usize + Self::LEN_EXTRA;
+
+    /// Judges the sync at the start of `data` (`data[0] == SYNC0`, `data` may be short).
+    fn sync(data: &[u8]) -> Sync;
+    /// `true` if a frame may start at `pair` (two bytes inside a frame whose checksum
+    /// failed): the frame is then reported as truncated by a new one, not as corrupted.
+    fn resync_point(pair: [u8; 2]) -> bool;
+    /// Checks the checksum of a complete frame; `Err((computed, received))` if it fails.
+    fn verify(frame: &[u8]) -> Result<(), (Self::Check, Self::Check)>;
+}
+
+/// The errors the resync core finds; each codec converts them into its own error type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FramingError<C> {
+    /// The checksum does not match.
+    Checksum {
+        /// Checksum computed over the received bytes.
+        computed: C,
+        /// Checksum received.
+        received: C,
+    },
+    /// The length byte is outside `LEN_MIN..=LEN_MAX`.
+    Length {
+        /// The length byte.
+        len: u8,
+    },
+    /// The frame ended early: the line went idle, or a new frame started inside it.
+    Truncated {
+        /// Frame length announced by the header, if the header was complete.
+        expected: Option<usize>,
+        /// Bytes received before the cut.
+        got: usize,
+    },
+    /// The sync carries a version the framing cannot decode.
+    Version {
+        /// The version.
+        version: u8,
+    },
+}
+
+/// Byte range of a frame (or of the bytes an error is about) in the decoder's input stream,
+/// counted from the first byte ever pushed (offset 0).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Span {
+    /// Stream offset of the first byte.
+    pub start: u64,
+    /// Number of bytes.
+    pub len: usize,
+}
+
+impl Span {
+    /// Stream offset one past the last byte.
+    pub const fn end(&self) -> u64 {
+        self.start + self.len as u64
+    }
+}
+
+/// Decoder statistics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Stats {
+    /// Frames with a valid checksum.
+    pub frames: u32,
+    /// Errors reported.
+    pub errors: u32,
+    /// Bytes skipped while hunting for a sync.
+    pub skipped: u64,
+}
+
+/// A frame whose sync, length and checksum are valid, borrowed from the decoder's buffer.
+pub struct Frame<'a, F> {
+    bytes: &'a [u8],
+    span: Span,
+    _framing: PhantomData<fn() -> F>,
+}
+
+impl<F> Clone for Frame<'_, F> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<F> Copy for Frame<'_, F> {}
+
+impl<F> fmt::Debug for Frame<'_, F> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Frame")
+            .field("bytes", &self.bytes)
+            .field("span", &self.span)
+            .finish()
+    }
+}
+
+impl<F> PartialEq for Frame<'_, F> {
+    fn eq(&self, other: &Self) -> bool {
+        self.bytes == other.bytes && self.span == other.span
+    }
+}
+impl<F> Eq for Frame<'_, F> {}
+
+impl<'a, F: Framing> Frame<'a, F> {
+    /// The whole frame, sync to checksum.
+    #[inline(always)]
+    pub fn bytes(&self) -> &'a [u8] {
+        self.bytes
+    }
+
+    /// The header (sync to length byte).
+    #[inline(always)]
+    pub fn header(&self) -> &'a [u8] {
+        self.bytes.get(..F::HEADER_LEN).unwrap_or(&[])
+    }
+
+    /// Everything after the header, checksum included.
+    #[inline(always)]
+    pub fn body(&self) -> &'a [u8] {
+        self.bytes.get(F::HEADER_LEN..).unwrap_or(&[])
+    }
+
+    /// The byte at `i` (0 past the end, which a valid frame never reaches for header bytes).
+    #[inline(always)]
+    pub fn byte(&self, i: usize) -> u8 {
+        self.bytes.get(i).copied().unwrap_or(0)
+    }
+
+    /// Where the frame was in the input stream.
+    #[inline(always)]
+    pub fn span(&self) -> Span {
+        self.span
+    }
+}
+
+/// The streaming decoder: feed it one byte at a time (e.g. from a UART RX interrupt), or a
+/// slice with [`feed`](Self::feed). `N` is the buffer size, at least [`Framing::MAX_FRAME`].
+pub struct StreamDecoder<F, const N: usize> {
+    buf: [u8; N],
+    /// Live bytes are `buf[start..end]`; both are 0 when nothing is buffered.
+    start: usize,
+    end: usize,
+    /// `scan` cannot decide anything before `end` reaches `need` (an index into `buf`);
+    /// 0 = a scan is pending.
+    need: usize,
+    /// Stream offset of `buf[start]`.
+    base: u64,
+    idle: bool,
+    last_span: Span,
+    stats: Stats,
+    _framing: PhantomData<fn() -> F>,
+}
+
+impl<F, const N: usize> Clone for StreamDecoder<F, N> {
+    fn clone(&self) -> Self {
+        StreamDecoder {
+            buf: self.buf,
+            start: self.start,
+            end: self.end,
+            need: self.need,
+            base: self.base,
+            idle: self.idle,
+            last_span: self.last_span,
+            stats: self.stats,
+            _framing: PhantomData,
+        }
+    }
+}
+
+impl<F: Framing, const N: usize> Default for StreamDecoder<F, N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<F: Framing, const N: usize> fmt::Debug for StreamDecoder<F, N> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("StreamDecoder")
+            .field("buffered", &self.buffered())
+            .field("base", &self.base)
+            .field("stats", &self.stats)
+            .finish()
+    }
+}
+
+/// What the decoder reports for one event.
+pub type Event<'a, F> = Result<Frame<'a, F>, <F as Framing>::Error>;
+
+impl<F: Framing, const N: usize> StreamDecoder<F, N> {
+    const BUFFER_FITS: () = assert!(
+        N >= F::MAX_FRAME && F::HEADER_LEN >= 2 && F::MAX_FRAME >= F::HEADER_LEN,
+        "the buffer must hold the largest frame, and a header holds the sync"
+    );
+
+    /// A decoder at stream offset 0.
+    pub const fn new() -> Self {
+        #[allow(clippy::let_unit_value)]
+        let () = Self::BUFFER_FITS;
+        StreamDecoder {
+            buf: [0; N],
+            start: 0,
+            end: 0,
+            need: 1,
+            base: 0,
+            idle: false,
+            last_span: Span { start: 0, len: 0 },
+            stats: Stats {
+                frames: 0,
+                errors: 0,
+                skipped: 0,
+            },
+            _framing: PhantomData,
+        }
+    }
+
+    /// Forgets any partial frame (the stream offset keeps counting).
+    pub fn reset(&mut self) {
+        self.base = self.stream_offset();
+        self.start = 0;
+        self.end = 0;
+        self.need = 1;
+        self.idle = false;
+    }
+
+    /// Bytes currently buffered (a partial frame, or bytes awaiting a rescan).
+    pub fn buffered(&self) -> &[u8] {
+        self.buf.get(self.start..self.end).unwrap_or(&[])
+    }
+
+    /// Stream offset of the next byte to be pushed.
+    pub fn stream_offset(&self) -> u64 {
+        self.base + self.end.saturating_sub(self.start) as u64
+    }
+
+    /// Span of the last reported frame or error.
+    pub fn last_span(&self) -> Span {
+        self.last_span
+    }
+
+    /// Counters.
+    pub fn stats(&self) -> Stats {
+        self.stats
+    }
+
+    /// Feeds one received byte.
+    #[inline(always)]
+    pub fn push(&mut self, byte: u8) -> Option<Event<'_, F>> {
+        // The two fast paths (hunting for a sync, inside a frame) stay inline and tiny.
+        if self.end == 0 {
+            if byte != F::SYNC0 {
+                self.base += 1;
+                self.stats.skipped += 1;
+                return None;
+            }
+        } else if self.end + 1 < self.need {
+            if let Some(slot) = self.buf.get_mut(self.end) {
+                *slot = byte;
+                self.end += 1;
+                return None;
+            }
+        }
+        self.push_slow(byte)
+    }
+
+    #[inline(never)]
+    fn push_slow(&mut self, byte: u8) -> Option<Event<'_, F>> {
+        self.idle = false;
+        if self.end >= N {
+            self.compact();
+        }
+        match self.buf.get_mut(self.end) {
+            Some(slot) => *slot = byte,
+            None => {
+                // Unreachable by construction (a scan always leaves less than a frame
+                // buffered); recover anyway rather than panic: forget the oldest byte.
+                self.advance(1);
+                self.compact();
+                if let Some(slot) = self.buf.get_mut(self.end) {
+                    *slot = byte;
+                } else {
+                    self.reset();
+                    return None;
+                }
+            }
+        }
+        self.end += 1;
+        if self.end < self.need {
+            return None;
+        }
+        self.scan()
+    }
+
+    /// Tells the decoder the line has been silent for the idle timeout: a partial frame is
+    /// reported as [`FramingError::Truncated`]. Call [`poll`](Self::poll) afterwards until
+    /// `None`.
+    pub fn idle(&mut self) -> Option<Event<'_, F>> {
+        self.idle = true;
+        self.scan()
+    }
+
+    /// Reports further events revealed by the last input, if any.
+    #[inline]
+    pub fn poll(&mut self) -> Option<Event<'_, F>> {
+        if self.idle || self.end >= self.need {
+            self.scan()
+        } else {
+            None
+        }
+    }
+
+    /// Feeds a slice and calls `f` for every event.
+    #[inline]
+    pub fn feed(&mut self, bytes: &[u8], mut f: impl FnMut(Event<'_, F>)) {
+        for &b in bytes {
+            if let Some(e) = self.push(b) {
+                f(e);
+                while let Some(e) = self.poll() {
+                    f(e);
+                }
+            }
+        }
+    }
+
+    /// [`feed`](Self::feed), then the line goes idle: every event of a complete burst.
+    pub fn feed_all(&mut self, bytes: &[u8], mut f: impl FnMut(Event<'_, F>)) {
+        self.feed(bytes, &mut f);
+        while let Some(e) = self.idle() {
+            f(e);
+            while let Some(e) = self.poll() {
+                f(e);
+            }
+        }
+    }
+
+    /// Feeds a slice and iterates over every event, each turned into an owned value by `map`
+    /// (a lending iterator cannot hand out borrowed frames).
+    pub fn events<'a, T>(
+        &'a mut self,
+        bytes: &'a [u8],
+        map: fn(Frame<'_, F>) -> Result<T, F::Error>,
+    ) -> Events<'a, F, N, T> {
+        Events {
+            dec: self,
+            bytes,
+            pending: false,
+            map,
+        }
+    }
+
+    /// Moves the live bytes to the front of the buffer.
+    fn compact(&mut self) {
+        if self.start > 0 {
+            let end = self.end.min(N);
+            self.buf.copy_within(self.start.min(end)..end, 0);
+            self.end = end - self.start.min(end);
+            self.need = self.need.saturating_sub(self.start);
+            self.start = 0;
+        }
+    }
+
+    /// Drops `n` live bytes; a scan is pending afterwards.
+    #[inline]
+    fn advance(&mut self, n: usize) {
+        let live = self.end.saturating_sub(self.start);
+        let n = n.min(live);
+        self.base += n as u64;
+        if n == live {
+            self.start = 0;
+            self.end = 0;
+        } else {
+            self.start += n;
+        }
+        self.need = 0;
+    }
+
+    fn error(&mut self, e: FramingError<F::Check>, span_len: usize) -> Option<Event<'_, F>> {
+        self.last_span = Span {
+            start: self.base,
+            len: span_len,
+        };
+        self.stats.errors += 1;
+        // Rescan from the byte after the failed sync.
+        self.advance(1);
+        Some(Err(e.into()))
+    }
+
+    /// Nothing to decide before `rel` live bytes are there.
+    fn wait(&mut self, rel: usize) -> Option<Event<'_, F>> {
+        if self.start + rel > N {
+            self.compact();
+        }
+        self.need = self.start + rel;
+        None
+    }
+
+    fn scan(&mut self) -> Option<Event<'_, F>> {
+        loop {
+            let data = self.buf.get(self.start..self.end).unwrap_or(&[]);
+            let Some(&b0) = data.first() else {
+                self.start = 0;
+                self.end = 0;
+                self.idle = false;
+                return self.wait(1);
+            };
+            if b0 != F::SYNC0 {
+                let skip = data
+                    .iter()
+                    .skip(1)
+                    .position(|&b| b == F::SYNC0)
+                    .map_or(data.len(), |p| p + 1);
+                self.stats.skipped += skip as u64;
+                self.advance(skip);
+                continue;
+            }
+            match F::sync(data) {
+                Sync::Partial => {
+                    if self.idle {
+                        // A lone (partial) sync followed by silence is noise: drop it silently.
+                        self.advance(1);
+                        continue;
+                    }
+                    let got = data.len();
+                    return self.wait(got + 1);
+                }
+                Sync::Invalid => {
+                    self.stats.skipped += 1;
+                    self.advance(1);
+                    continue;
+                }
+                Sync::Version(version) => {
+                    return self.error(FramingError::Version { version }, 2);
+                }
+                Sync::Valid => {}
+            }
+            let got = data.len();
+            let Some(&len_byte) = data.get(F::HEADER_LEN - 1) else {
+                if self.idle {
+                    return self.error(
+                        FramingError::Truncated {
+                            expected: None,
+                            got,
+                        },
+                        got,
+                    );
+                }
+                return self.wait(F::HEADER_LEN);
+            };
+            if !(F::LEN_MIN..=F::LEN_MAX).contains(&len_byte) {
+                return self.error(FramingError::Length { len: len_byte }, F::HEADER_LEN);
+            }
+            let total = len_byte as usize + F::LEN_EXTRA;
+            let Some(frame) = data.get(..total) else {
+                if self.idle {
+                    return self.error(
+                        FramingError::Truncated {
+                            expected: Some(total),
+                            got,
+                        },
+                        got,
+                    );
+                }
+                return self.wait(total);
+            };
+            if let Err((computed, received)) = F::verify(frame) {
+                // A frame start inside the frame means another frame began before this one
+                // was complete (collision, or a sender that gave up mid-frame).
+                let inner = frame
+                    .windows(2)
+                    .skip(2)
+                    .position(|w| F::resync_point([w[0], w[1]]))
+                    .map(|p| p + 2);
+                let e = match inner {
+                    Some(got) => FramingError::Truncated {
+                        expected: Some(total),
+                        got,
+                    },
+                    None => FramingError::Checksum { computed, received },
+                };
+                return self.error(e, total);
+            }
+            let span = Span {
+                start: self.base,
+                len: total,
+            };
+            self.last_span = span;
+            self.stats.frames += 1;
+            let at = self.start;
+            // The frame stays in the buffer until the next call overwrites it.
+            self.advance(total);
+            let bytes = self.buf.get(at..at + total).unwrap_or(&[]);
+            return Some(Ok(Frame {
+                bytes,
+                span,
+                _framing: PhantomData,
+            }));
+        }
+    }
+}
+
+/// Iterator returned by [`StreamDecoder::events`].
+pub struct Events<'a, F: Framing, const N: usize, T> {
+    dec: &'a mut StreamDecoder<F, N>,
+    bytes: &'a [u8],
+    pending: bool,
+    map: fn(Frame<'_, F>) -> Result<T, F::Error>,
+}
+
+impl<F: Framing, const N: usize, T> Iterator for Events<'_, F, N, T> {
+    type Item = Result<T, F::Error>;
+
+    #[inline]
+    fn next(&mut self) -> Option<Self::Item> {
+        let map = self.map;
+        if self.pending {
+            if let Some(e) = self.dec.poll() {
+                return Some(e.and_then(map));
+            }
+            self.pending = false;
+        }
+        while let Some((&b, rest)) = self.bytes.split_first() {
+            self.bytes = rest;
+            if let Some(e) = self.dec.push(b) {
+                self.pending = true;
+                return Some(e.and_then(map));
+            }
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests;
