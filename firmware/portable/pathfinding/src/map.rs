@@ -1,0 +1,311 @@
+//! The table as the planner sees it: a grid of square cells over 3000 × 2000 mm, static
+//! obstacles (rectangles, inflated by the robot's radius, kept both as blocked cells and as
+//! contour segments) and moving obstacles (opponents: discs that block cells).
+use crate::geom::{Circle, Point, Rect, Segment};
+use crate::{MapError, MAX_OBSTACLES, MAX_OPPONENTS};
+use heapless::Vec;
+
+/// Table length along X, in mm.
+pub const TABLE_X_MM: i32 = 3000;
+/// Table width along Y, in mm.
+pub const TABLE_Y_MM: i32 = 2000;
+/// Cells of the finest grid (50 mm): 60 × 40.
+pub const MAX_CELLS: usize = 60 * 40;
+const WORDS: usize = MAX_CELLS.div_ceil(32);
+
+/// Cell size of the grid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Resolution {
+    /// 50 mm cells: 60 × 40 = 2400 cells.
+    Mm50,
+    /// 100 mm cells: 30 × 20 = 600 cells.
+    Mm100,
+}
+
+impl Resolution {
+    /// Cell side in mm.
+    pub const fn cell_mm(self) -> i32 {
+        match self {
+            Resolution::Mm50 => 50,
+            Resolution::Mm100 => 100,
+        }
+    }
+
+    /// Cells along X.
+    pub const fn width(self) -> u16 {
+        (TABLE_X_MM / self.cell_mm()) as u16
+    }
+
+    /// Cells along Y.
+    pub const fn height(self) -> u16 {
+        (TABLE_Y_MM / self.cell_mm()) as u16
+    }
+
+    /// Number of cells.
+    pub const fn cells(self) -> usize {
+        self.width() as usize * self.height() as usize
+    }
+
+    /// Cost of a straight step, in tenths of a millimetre.
+    pub const fn straight_cost(self) -> u32 {
+        self.cell_mm() as u32 * 10
+    }
+
+    /// Cost of a diagonal step, in tenths of a millimetre: `cell × √2`, rounded
+    /// (707.1 → 707 for 50 mm, 1414.2 → 1414 for 100 mm).
+    pub const fn diagonal_cost(self) -> u32 {
+        match self {
+            Resolution::Mm50 => 707,
+            Resolution::Mm100 => 1414,
+        }
+    }
+}
+
+/// A grid cell, `x + y × width` on its grid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Cell {
+    /// Column.
+    pub x: u16,
+    /// Row.
+    pub y: u16,
+}
+
+/// A fixed-size bit set over the cells.
+#[derive(Clone, PartialEq, Eq)]
+pub(crate) struct Bits([u32; WORDS]);
+
+impl Bits {
+    const EMPTY: Bits = Bits([0; WORDS]);
+    #[inline(always)]
+    pub(crate) fn get(&self, i: usize) -> bool {
+        self.0[i >> 5] & (1 << (i & 31)) != 0
+    }
+    #[inline(always)]
+    fn set(&mut self, i: usize) {
+        self.0[i >> 5] |= 1 << (i & 31);
+    }
+}
+
+/// Why a point is not a place the robot's centre may be.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Blocker {
+    /// Outside the table.
+    OffTable,
+    /// Within the robot's radius of static obstacle number `n` (index in the map).
+    Obstacle(u8),
+    /// Within reach of opponent number `n`.
+    Opponent(u8),
+}
+
+/// The planner's view of the table.
+#[derive(Clone)]
+pub struct Map {
+    resolution: Resolution,
+    robot_radius: i32,
+    /// Static obstacles, already inflated by the robot's radius (their contours).
+    obstacles: Vec<Rect, MAX_OBSTACLES>,
+    /// Opponents, radius already grown by the robot's radius.
+    opponents: Vec<Circle, MAX_OPPONENTS>,
+    static_blocked: Bits,
+    blocked: Bits,
+}
+
+impl Map {
+    /// An empty table for a robot of `robot_radius` mm: only the borders, which keep the
+    /// robot's centre `robot_radius` away from the table's edges.
+    pub fn new(resolution: Resolution, robot_radius: i32) -> Result<Map, MapError> {
+        if !(1..=500).contains(&robot_radius) {
+            return Err(MapError::BadRadius(robot_radius));
+        }
+        let mut map = Map {
+            resolution,
+            robot_radius,
+            obstacles: Vec::new(),
+            opponents: Vec::new(),
+            static_blocked: Bits::EMPTY,
+            blocked: Bits::EMPTY,
+        };
+        // The borders are obstacles just outside the table (100 mm thick, as the real walls'
+        // footprint does not matter: nothing goes beyond them).
+        let (w, h) = (TABLE_X_MM, TABLE_Y_MM);
+        for r in [
+            Rect::new(-100, -100, 0, h + 100),
+            Rect::new(w, -100, w + 100, h + 100),
+            Rect::new(-100, -100, w + 100, 0),
+            Rect::new(-100, h, w + 100, h + 100),
+        ] {
+            map.add_obstacle(r)?;
+        }
+        Ok(map)
+    }
+
+    /// Adds a static obstacle (its real footprint; the map inflates it by the robot's radius).
+    pub fn add_obstacle(&mut self, footprint: Rect) -> Result<(), MapError> {
+        let inflated = footprint.inflate(self.robot_radius);
+        self.obstacles
+            .push(inflated)
+            .map_err(|_| MapError::TooManyObstacles)?;
+        for i in 0..self.resolution.cells() {
+            if inflated.contains(self.centre_of_index(i)) {
+                self.static_blocked.set(i);
+            }
+        }
+        self.rebuild();
+        Ok(())
+    }
+
+    /// Replaces the moving obstacles: opponents of the given footprint (centre and radius).
+    /// Each blocks the cells whose centre is within its radius plus the robot's radius.
+    pub fn set_opponents(&mut self, opponents: &[Circle]) -> Result<(), MapError> {
+        if opponents.len() > MAX_OPPONENTS {
+            return Err(MapError::TooManyOpponents);
+        }
+        self.opponents.clear();
+        for o in opponents {
+            // Capacity checked above.
+            let _ = self
+                .opponents
+                .push(Circle::new(o.centre, o.radius.max(0) + self.robot_radius));
+        }
+        self.rebuild();
+        Ok(())
+    }
+
+    fn rebuild(&mut self) {
+        self.blocked = self.static_blocked.clone();
+        if self.opponents.is_empty() {
+            return;
+        }
+        let c = self.resolution.cell_mm();
+        let (w, h) = (
+            i32::from(self.resolution.width()),
+            i32::from(self.resolution.height()),
+        );
+        for o in &self.opponents {
+            // Only the cells of the disc's bounding box.
+            let x0 = ((o.centre.x - o.radius) / c).clamp(0, w - 1);
+            let x1 = ((o.centre.x + o.radius) / c).clamp(0, w - 1);
+            let y0 = ((o.centre.y - o.radius) / c).clamp(0, h - 1);
+            let y1 = ((o.centre.y + o.radius) / c).clamp(0, h - 1);
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    let i = (x + y * w) as usize;
+                    if o.contains(self.centre_of_index(i)) {
+                        self.blocked.set(i);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The grid's resolution.
+    pub fn resolution(&self) -> Resolution {
+        self.resolution
+    }
+
+    /// The robot radius the obstacles are inflated by.
+    pub fn robot_radius(&self) -> i32 {
+        self.robot_radius
+    }
+
+    /// The inflated static obstacles (borders first).
+    pub fn obstacles(&self) -> &[Rect] {
+        &self.obstacles
+    }
+
+    /// The opponents, radius grown by the robot's.
+    pub fn opponents(&self) -> &[Circle] {
+        &self.opponents
+    }
+
+    /// Every contour segment of the static obstacles (four per inflated rectangle).
+    pub fn contours(&self) -> impl Iterator<Item = Segment> + '_ {
+        self.obstacles.iter().flat_map(|r| r.edges())
+    }
+
+    /// The cell holding `p`, or `None` off the table (the far edges belong to the last cells).
+    pub fn cell_of(&self, p: Point) -> Option<Cell> {
+        if !(0..=TABLE_X_MM).contains(&p.x) || !(0..=TABLE_Y_MM).contains(&p.y) {
+            return None;
+        }
+        let c = self.resolution.cell_mm();
+        Some(Cell {
+            x: ((p.x / c) as u16).min(self.resolution.width() - 1),
+            y: ((p.y / c) as u16).min(self.resolution.height() - 1),
+        })
+    }
+
+    /// The centre of `cell`.
+    pub fn centre(&self, cell: Cell) -> Point {
+        let c = self.resolution.cell_mm();
+        Point::new(i32::from(cell.x) * c + c / 2, i32::from(cell.y) * c + c / 2)
+    }
+
+    pub(crate) fn centre_of_index(&self, i: usize) -> Point {
+        self.centre(self.cell(i))
+    }
+
+    pub(crate) fn cell(&self, i: usize) -> Cell {
+        let w = usize::from(self.resolution.width());
+        Cell {
+            x: (i % w) as u16,
+            y: (i / w) as u16,
+        }
+    }
+
+    pub(crate) fn index(&self, cell: Cell) -> usize {
+        usize::from(cell.x) + usize::from(cell.y) * usize::from(self.resolution.width())
+    }
+
+    /// Whether the cell is blocked (statically or by an opponent). Out of range cells are
+    /// blocked.
+    pub fn is_blocked(&self, cell: Cell) -> bool {
+        if cell.x >= self.resolution.width() || cell.y >= self.resolution.height() {
+            return true;
+        }
+        self.blocked.get(self.index(cell))
+    }
+
+    /// Whether the cell is blocked by a static obstacle (ignoring opponents).
+    pub fn is_statically_blocked(&self, cell: Cell) -> bool {
+        if cell.x >= self.resolution.width() || cell.y >= self.resolution.height() {
+            return true;
+        }
+        self.static_blocked.get(self.index(cell))
+    }
+
+    pub(crate) fn blocked_bits(&self) -> &Bits {
+        &self.blocked
+    }
+
+    /// What keeps the robot's centre from `p`, if anything.
+    pub fn blocker_at(&self, p: Point) -> Option<Blocker> {
+        if self.cell_of(p).is_none() {
+            return Some(Blocker::OffTable);
+        }
+        if let Some(i) = self.obstacles.iter().position(|r| r.contains(p)) {
+            return Some(Blocker::Obstacle(i as u8));
+        }
+        if let Some(i) = self.opponents.iter().position(|o| o.contains(p)) {
+            return Some(Blocker::Opponent(i as u8));
+        }
+        None
+    }
+
+    /// Whether the robot's centre can travel straight from `a` to `b`: the segment crosses
+    /// no static contour and comes within reach of no opponent.
+    pub fn segment_clear(&self, a: Point, b: Point) -> bool {
+        let s = Segment::new(a, b);
+        !self.obstacles.iter().any(|r| r.segment_hits_contour(&s))
+            && !self.opponents.iter().any(|o| o.hits(&s))
+    }
+
+    /// Whether the segment comes within reach of an opponent (static contours ignored).
+    pub fn segment_hits_opponent(&self, a: Point, b: Point) -> bool {
+        let s = Segment::new(a, b);
+        self.opponents.iter().any(|o| o.hits(&s))
+    }
+}

@@ -1,0 +1,60 @@
+//! The worst A* query on the 50 mm grid of the real table: the one the benches measure.
+use pathfinding::{table2015, Cell, PlanError, Planner50, Point, Resolution};
+
+fn free_cells(map: &pathfinding::Map) -> Vec<Point> {
+    (0..40u16)
+        .flat_map(|y| (0..60u16).map(move |x| Cell { x, y }))
+        .filter(|&c| !map.is_blocked(c))
+        .map(|c| map.centre(c))
+        .collect()
+}
+
+/// Tries free cell centres (stride 4) as starts against free cell centres (stride 5) as
+/// targets, without opponent, and returns the query that expands the most cells.
+fn worst_reachable() -> (u16, Point, Point) {
+    let map = table2015::map(Resolution::Mm50, 150).unwrap();
+    let mut planner: Box<Planner50> = Box::new(Planner50::new());
+    let free = free_cells(&map);
+    let mut best = (0, Point::default(), Point::default());
+    for (i, &from) in free.iter().enumerate().step_by(4) {
+        for &to in free.iter().skip(i % 5).step_by(5) {
+            let plan = planner
+                .plan(&map, from, to)
+                .expect("the free table is connected");
+            if plan.expanded > best.0 {
+                best = (plan.expanded, from, to);
+            }
+        }
+    }
+    best
+}
+
+#[test]
+fn the_benched_query_expands_every_reachable_cell() {
+    let q = table2015::WORST_50MM;
+    let mut map = table2015::map(Resolution::Mm50, 150).unwrap();
+    let free_without = free_cells(&map).len();
+    map.set_opponents(&[q.opponent]).unwrap();
+    let mut planner: Box<Planner50> = Box::new(Planner50::new());
+    let err = planner.plan(&map, q.from, q.to).unwrap_err();
+    assert_eq!(
+        err,
+        PlanError::NoPath {
+            from: q.from,
+            to: q.to
+        }
+    );
+    let expanded = usize::from(planner.expanded());
+    let free_with = free_cells(&map).len();
+    // Everything reachable is expanded: all free cells but the start zone's pocket.
+    assert!(
+        expanded * 100 >= free_with * 95,
+        "{expanded} of {free_with}"
+    );
+    let (reachable_worst, from, to) = worst_reachable();
+    eprintln!(
+        "free cells {free_without} ({free_with} with the opponent); unreachable query expands \
+         {expanded}; worst reachable sample {from:?} -> {to:?} expands {reachable_worst}"
+    );
+    assert!(expanded > usize::from(reachable_worst));
+}
