@@ -11,6 +11,7 @@
 #![warn(missing_docs)]
 
 pub mod ax12;
+pub mod chassis;
 pub mod pwm_servo;
 
 pub use ax12::{Ax12, Ax12Bus, Ax12State, Fault};
