@@ -1,0 +1,185 @@
+//! Cortex-M3 bench of the IA path finder, for QEMU's lm3s6965evb (64 KB RAM, as the IA's
+//! LPC1769 has). Run it with the instruction counter (`-icount shift=3`: one guest
+//! instruction = 8 ns of guest time):
+//!
+//! ```sh
+//! qemu-system-arm -machine lm3s6965evb -cpu cortex-m3 -nographic \
+//!   -icount shift=3,align=off,sleep=off -semihosting-config enable=on,target=native \
+//!   -kernel target/thumbv7m-none-eabi/release/astar-bench
+//! ```
+//!
+//! How it counts: SysTick runs free from the core clock, which QEMU derives from guest
+//! (virtual) time, so under `-icount` a SysTick interval is a count of guest instructions. The
+//! bench first times a loop of a known number of instructions (`subs; bne`, 2 a turn) to get
+//! instructions per SysTick count, then times each query and prints instructions and guest µs
+//! (instructions × 8 ns). RAM: the planner's size, and the stack's high-water mark (the stack
+//! is painted before the runs and scanned after).
+#![no_std]
+#![no_main]
+
+use bsp as _; // vector table, panic handler, defmt logger
+use core::ptr::{addr_of, addr_of_mut};
+use cortex_m::peripheral::{syst::SystClkSource, SYST};
+use cortex_m_rt::entry;
+use pathfinding::{table2015, Planner100, Planner50, Point, Resolution};
+use semihosting::println;
+
+static mut PLANNER50: Planner50 = Planner50::new();
+static mut PLANNER100: Planner100 = Planner100::new();
+
+const PAINT: u32 = 0xA5A5_A5A5;
+
+extern "C" {
+    static mut __ebss: u32;
+    static _stack_start: u32;
+}
+
+/// Elapsed SysTick counts (24-bit down-counter).
+fn ticks_between(start: u32, end: u32) -> u32 {
+    start.wrapping_sub(end) & 0x00FF_FFFF
+}
+
+fn time<R>(f: impl FnOnce() -> R) -> (u32, R) {
+    let start = SYST::get_current();
+    let r = f();
+    let end = SYST::get_current();
+    (ticks_between(start, end), r)
+}
+
+#[inline(never)]
+fn known_loop(turns: u32) {
+    // 2 instructions a turn (subs, bne): 2 × turns instructions.
+    unsafe {
+        core::arch::asm!(
+            "1:",
+            "subs {0}, {0}, #1",
+            "bne 1b",
+            inout(reg) turns => _,
+            options(nomem, nostack),
+        );
+    }
+}
+
+#[entry]
+fn main() -> ! {
+    // Paint the free RAM between .bss and the current stack pointer (less a margin).
+    let sp = cortex_m::register::msp::read();
+    let bottom = addr_of_mut!(__ebss) as usize;
+    let top = addr_of!(_stack_start) as usize;
+    let mut a = (bottom + 3) & !3;
+    while a + 64 < sp as usize {
+        unsafe { core::ptr::write_volatile(a as *mut u32, PAINT) };
+        a += 4;
+    }
+
+    let mut cp = cortex_m::Peripherals::take().unwrap();
+    // QEMU derives SysTick's clock from RCC only once RCC is written (see bsp::init).
+    const SYSCTL_RCC: *mut u32 = 0x400F_E060 as *mut u32;
+    unsafe { core::ptr::write_volatile(SYSCTL_RCC, core::ptr::read_volatile(SYSCTL_RCC)) };
+    cp.SYST.set_clock_source(SystClkSource::Core);
+    cp.SYST.set_reload(0x00FF_FFFF);
+    cp.SYST.clear_current();
+    cp.SYST.enable_counter();
+
+    // Calibration: instructions per SysTick count, in 1/1000.
+    const TURNS: u32 = 500_000;
+    let (cal, ()) = time(|| known_loop(TURNS));
+    let milli_insn_per_tick = (u64::from(2 * TURNS) * 1000 / u64::from(cal.max(1))) as u32;
+    println!(
+        "calibration: {} instructions in {} SysTick counts: {}.{:03} instructions/count",
+        2 * TURNS,
+        cal,
+        milli_insn_per_tick / 1000,
+        milli_insn_per_tick % 1000
+    );
+    let report = |name: &str, ticks: u32, detail: &dyn core::fmt::Display| {
+        let insn = u64::from(ticks) * u64::from(milli_insn_per_tick) / 1000;
+        let us = insn * 8 / 1000;
+        println!("{name}: {insn} instructions = {us} us guest ({detail})");
+    };
+
+    let planner50 = unsafe { &mut *addr_of_mut!(PLANNER50) };
+    let planner100 = unsafe { &mut *addr_of_mut!(PLANNER100) };
+    let q = table2015::WORST_50MM;
+    let mut ok = true;
+
+    let Ok(mut map50) = table2015::map(Resolution::Mm50, 150) else {
+        bsp::exit(false)
+    };
+    let (t, r) = time(|| map50.set_opponents(&[q.opponent]));
+    ok &= r.is_ok();
+    report("set_opponents_50mm (1 opponent)", t, &"blocked cells rebuilt");
+
+    let (t, r) = time(|| planner50.plan(&map50, q.from, q.to));
+    ok &= r.is_err();
+    report(
+        "astar_50mm_worst (unreachable target)",
+        t,
+        &Expanded(planner50.expanded(), r.is_err()),
+    );
+
+    let (t, r) = time(|| planner50.plan(&map50, Point::new(2800, 200), Point::new(700, 1750)));
+    ok &= r.is_ok();
+    report(
+        "astar_50mm_across_table (2800,200)->(700,1750) with the opponent",
+        t,
+        &Expanded(planner50.expanded(), r.is_err()),
+    );
+
+    let _ = map50.set_opponents(&[]);
+    let (t, r) = time(|| planner50.plan(&map50, Point::new(200, 1000), Point::new(1300, 600)));
+    ok &= r.is_ok();
+    report(
+        "astar_50mm_start_to_stand (200,1000)->(1300,600)",
+        t,
+        &Expanded(planner50.expanded(), r.is_err()),
+    );
+
+    let (t, r) = time(|| planner50.flood(&map50, Point::new(200, 1000)));
+    ok &= r.is_ok();
+    report(
+        "flood_50mm (costs to every cell, for action scoring)",
+        t,
+        &Expanded(planner50.expanded(), r.is_err()),
+    );
+
+    let Ok(map100) = table2015::map(Resolution::Mm100, 150) else {
+        bsp::exit(false)
+    };
+    let (t, r) = time(|| planner100.flood(&map100, Point::new(2800, 200)));
+    ok &= r.is_ok();
+    report(
+        "flood_100mm (every reachable cell: the 100 mm grid's upper bound)",
+        t,
+        &Expanded(planner100.expanded(), r.is_err()),
+    );
+
+    // RAM.
+    let mut low = (bottom + 3) & !3;
+    while low < sp as usize && unsafe { core::ptr::read_volatile(low as *const u32) } == PAINT {
+        low += 4;
+    }
+    println!(
+        "ram: Planner50 {} B, Planner100 {} B, Map {} B, stack high-water {} B, statics (.data+.bss) {} B of 64 KB",
+        core::mem::size_of::<Planner50>(),
+        core::mem::size_of::<Planner100>(),
+        core::mem::size_of::<pathfinding::Map>(),
+        top - low,
+        bottom - 0x2000_0000,
+    );
+    println!("astar-bench: {}", if ok { "ok" } else { "UNEXPECTED RESULT" });
+    bsp::exit(ok)
+}
+
+struct Expanded(u16, bool);
+
+impl core::fmt::Display for Expanded {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(
+            f,
+            "{} cells expanded, {}",
+            self.0,
+            if self.1 { "no path" } else { "path found" }
+        )
+    }
+}
