@@ -1,5 +1,5 @@
 //! Closed loop on the host: the motion controller (`motion`, the firmware's crate) driving the
-//! chassis model at the controller's period (1 kHz), on virtual time: the goto-square,
+//! chassis model at the controller's period (`Config::DEFAULT`, 500 Hz), on virtual time: the goto-square,
 //! goto-uturn and goto-wall with its numbers (final odometry distance to each target < 1 mm,
 //! overshoot < 5 mm, time within 10 % of the trapezoid's, ground truth against odometry
 //! bounded with slip off, blocked within 200 ms of contact), and the SVG of each run.
@@ -316,8 +316,9 @@ fn goto_uturn_rotates_in_place_first() {
         heading.abs() > 2.5,
         "turned {heading} rad in place before advancing"
     );
-    assert!(turning_steps > 500, "{turning_steps} ms turning");
-    println!("goto-uturn: turned in place for {turning_steps} ms, to {heading:.3} rad");
+    let turning_ms = turning_steps as f64 * rig.period_us as f64 / 1000.0;
+    assert!(turning_ms > 500.0, "{turning_ms} ms turning");
+    println!("goto-uturn: turned in place for {turning_ms} ms, to {heading:.3} rad");
     check_leg("goto-uturn", &leg, target, theory);
     let svg_text = write_svg(&rig, "goto-uturn", &[target]);
     assert_picture(&svg_text, &[target]);

@@ -67,11 +67,19 @@ pub struct Config {
 
 impl Config {
     /// A robot with the issue's encoder wheels (14 400 counts/rev, 55 mm, 290 mm apart), a
-    /// 1 kHz loop, 0.5 m/s cruise at 1 m/s², 3 rad/s turning at 10 rad/s², on the
+    /// 500 Hz loop (see below), 0.5 m/s cruise at 1 m/s², 3 rad/s turning at 10 rad/s², on the
     /// 3000 × 2000 mm table. The wheel gains suit the default chassis model of the
-    /// `emulators` crate (1.08 m/s no-load at full duty, ~45 ms mechanical time constant).
+    /// `emulators` crate (1.08 m/s no-load at full duty, ~55 ms mechanical time constant).
+    ///
+    /// **Loop rate: 500 Hz, both cascades.** One step costs 9 800 Cortex-M3 instructions on
+    /// average and 12 500 at worst (`firmware/motion-bench`): 5.2 % of a 120 MHz LPC1769 at
+    /// 500 Hz counting one cycle per instruction, against 10.4 % at 1 kHz, over the 10 % goal
+    /// before the bus slave and the AX-12 sequencer get their share. 500 Hz is still 30 times
+    /// the wheel loops' ~100 rad/s bandwidth and 25 samples per mechanical time constant, and at
+    /// 2 ms a count is 6 mm/s of speed resolution rather than 12; the host closed loop meets
+    /// every number of the issue at 500 Hz as at 1 kHz.
     pub const DEFAULT: Config = Config {
-        period_s: 0.001,
+        period_s: 0.002,
         counts_per_rev: 14_400,
         encoder_wheel_diameter_mm: 55.0,
         encoder_track_mm: 290.0,

@@ -130,15 +130,22 @@ pub struct Telemetry {
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Active {
-    /// Toward a point; `hold` = the direction of travel held once close to it.
+    /// Toward a point; `hold` = the direction of travel held once close to it (angle, its
+    /// sine and cosine).
     Point {
         x: f32,
         y: f32,
         reverse: bool,
-        hold: Option<f32>,
+        hold: Option<(f32, f32, f32)>,
     },
     Heading(f32),
     Stop,
+}
+
+/// A held direction of travel with its sine and cosine.
+fn held(angle: f32) -> (f32, f32, f32) {
+    let (s, c) = crate::trig::sin_cos(angle);
+    (angle, s, c)
 }
 
 /// Low-pass time constant of the wheel speeds used by arrival and blocked detection (s).
@@ -251,7 +258,7 @@ impl Controller {
                 if !distance_mm.is_finite() {
                     return Err(OrderError::NotFinite);
                 }
-                let (s, c) = (libm::sinf(pose.theta_rad), libm::cosf(pose.theta_rad));
+                let (s, c) = crate::trig::sin_cos(pose.theta_rad);
                 let reverse = distance_mm < 0.0;
                 let travel = if reverse {
                     wrap_angle(pose.theta_rad + core::f32::consts::PI)
@@ -262,7 +269,7 @@ impl Controller {
                     x: pose.x_mm + distance_mm * c,
                     y: pose.y_mm + distance_mm * s,
                     reverse,
-                    hold: Some(travel),
+                    hold: Some(held(travel)),
                 }
             }
             Order::Stop => Active::Stop,
@@ -365,20 +372,21 @@ impl Controller {
                 let dy = y - pose.y_mm;
                 let dist = libm::sqrtf(dx * dx + dy * dy);
                 if hold.is_none() && dist < c.heading_hold_radius_mm {
-                    *hold = Some(libm::atan2f(dy, dx));
+                    *hold = Some(held(libm::atan2f(dy, dx)));
                 }
                 let heading = if reverse {
                     wrap_angle(pose.theta_rad + core::f32::consts::PI)
                 } else {
                     pose.theta_rad
                 };
-                let travel = match *hold {
-                    Some(h) => h,
-                    None => libm::atan2f(dy, dx),
+                // Distance left along the direction of travel (negative once passed): the
+                // distance itself while steering toward the target, its projection on the
+                // held direction once holding.
+                let (travel, e_d) = match *hold {
+                    Some((h, sin_h, cos_h)) => (h, dx * cos_h + dy * sin_h),
+                    None => (libm::atan2f(dy, dx), dist),
                 };
                 let e_theta = wrap_angle(travel - heading);
-                // Distance left along the direction of travel (negative once passed).
-                let e_d = dx * libm::cosf(travel) + dy * libm::sinf(travel);
                 t.angle_error = e_theta;
                 t.distance_error = e_d;
                 let abs_e = libm::fabsf(e_theta);
@@ -470,7 +478,7 @@ impl Controller {
             Some(Active::Point { x, y, .. }) => {
                 let dx = x - pose.x_mm;
                 let dy = y - pose.y_mm;
-                libm::sqrtf(dx * dx + dy * dy) < c.arrive_distance_mm && still
+                dx * dx + dy * dy < c.arrive_distance_mm * c.arrive_distance_mm && still
             }
         };
         if arrived {

@@ -23,11 +23,14 @@
 //! ## Why `f32` on an FPU-less Cortex-M3 (decision)
 //!
 //! The arithmetic is single-precision floating point, in software on the Cortex-M3
-//! (`compiler-builtins`' `__aeabi_f*`), with the trigonometry of the pure-Rust `libm` crate.
+//! (`compiler-builtins`' `__aeabi_f*`), with `atan2f`/`sqrtf` from the pure-Rust `libm` crate
+//! and the odometry's sine and cosine from [`trig::sin_cos`] (all `f32`; `libm`'s `sinf`
+//! works in `f64`, twice the price in software).
 //!
-//! - **Cost.** One step is a few dozen float operations, one `sqrtf`, one `atan2f` and three
-//!   `sinf`/`cosf`: a few thousand instructions (the figure is measured in guest
-//!   instructions by `firmware/motion-bench`), a few percent of a 120 MHz core at a 1 kHz loop.
+//! - **Cost.** One step is about a hundred float operations (~55 instructions each in
+//!   software), two `sqrtf`, one `atan2f` and one [`trig::sin_cos`]: measured by
+//!   `firmware/motion-bench` in Cortex-M3 guest instructions (see its output; the crate's
+//!   README-level figure is in the issue note).
 //!   Fixed point would be cheaper per operation but needs its own trigonometry, square root
 //!   and, above all, a scale per quantity chosen against overflow (positions to 3 m at µm
 //!   resolution, gains from 10⁻³ to 10², speeds squared in the profile): a class of bugs
@@ -51,6 +54,7 @@ pub mod config;
 pub mod controller;
 pub mod loops;
 pub mod odometry;
+pub mod trig;
 
 pub use config::{Config, ConfigError, Problem};
 pub use controller::{BlockReason, Controller, Drive, MotionState, Order, OrderError, Telemetry};

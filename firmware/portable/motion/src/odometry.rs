@@ -96,8 +96,9 @@ impl Odometry {
         let ds = (d_r + d_l) / 2.0;
         // θ + dθ/2, dθ = (dR − dL)/E = θ_after − θ_before.
         let mid = theta_before + (theta_after - theta_before) / 2.0;
-        self.x += ds * libm::cosf(mid);
-        self.y += ds * libm::sinf(mid);
+        let (sin_mid, cos_mid) = crate::trig::sin_cos(mid);
+        self.x += ds * cos_mid;
+        self.y += ds * sin_mid;
         self.theta = theta_after;
         WheelStep {
             left_mm: d_l,

@@ -373,6 +373,10 @@ fn a_stuck_encoder_is_blocked_not_driven_forever() {
     assert_eq!(c.state(), MotionState::Blocked(BlockReason::Stalled));
     let t = steps as f32 * period;
     assert!(t < 0.5, "blocked after {t} s");
+    assert!(
+        t >= Config::DEFAULT.block_time_s,
+        "blocked after {t} s, before block_time_s"
+    );
     let d = c.step(0, 0);
     assert_eq!((d.left, d.right), (0.0, 0.0), "blocked: motors off");
     // A new order drives again.
@@ -385,11 +389,11 @@ fn being_pushed_is_blocked() {
     // Idle and holding zero speed; the encoders say the robot moves backward at 300 mm/s.
     let mut c = controller_at(1500.0, 1000.0, 0.0);
     c.command(Order::Stop).unwrap();
-    let per_ms = (300.0 * 0.001 / Config::DEFAULT.mm_per_count()) as i32;
+    let per_step = (300.0 * Config::DEFAULT.period_s / Config::DEFAULT.mm_per_count()) as i32;
     let mut n = 0;
     let mut steps = 0;
     while !matches!(c.state(), MotionState::Blocked(_)) {
-        n -= per_ms;
+        n -= per_step;
         c.step(n, n);
         steps += 1;
         assert!(steps < 1000);
@@ -416,4 +420,22 @@ fn rotate_and_straight_orders_set_the_expected_set_points() {
     assert!(t.v_target < 0.0, "backward: {t:?}");
     assert!(t.angle_error.abs() < 1e-5, "holds its heading: {t:?}");
     assert!((t.distance_error - 300.0).abs() < 1e-3, "{t:?}");
+}
+
+proptest! {
+    #[test]
+    fn sin_cos_is_f32_accurate(x in -1000.0f32..1000.0) {
+        let (s, c) = motion::trig::sin_cos(x);
+        let xd = f64::from(x);
+        prop_assert!((f64::from(s) - xd.sin()).abs() < 2e-7, "sin {x}: {s} vs {}", xd.sin());
+        prop_assert!((f64::from(c) - xd.cos()).abs() < 2e-7, "cos {x}: {c} vs {}", xd.cos());
+    }
+}
+
+#[test]
+fn sin_cos_of_special_values() {
+    assert_eq!(motion::trig::sin_cos(0.0), (0.0, 1.0));
+    let (s, c) = motion::trig::sin_cos(f32::NAN);
+    assert!(s.is_nan() && c.is_nan());
+    assert!(motion::trig::sin_cos(f32::INFINITY).0.is_nan());
 }
