@@ -38,10 +38,13 @@ test: firmware firmware-lpc
 sizes: firmware firmware-lpc
     cargo run --quiet -p rig -- size firmware/target/thumbv7m-none-eabi/release/{ia,mf,power}
     cargo run --quiet -p rig -- size {{lpc_target}}/thumbv7m-none-eabi/release/{ia,mf,power}
+    @# The wire codecs' flash: codec-full minus codec-base (firmware/codec-size), budget 6 KB.
+    cargo run --quiet -p rig -- size firmware/target/thumbv7m-none-eabi/release/codec-{base,full} | awk '{ print } $1 ~ /codec-base$/ { b = $2 } $1 ~ /codec-full$/ { f = $2 } END { d = f - b; printf "codec flash (codec-full - codec-base): %d bytes, budget 6144: %s\n", d, (d <= 6144 ? "ok" : "OVER BUDGET"); exit (d > 6144) }'
 
-# Regenerate golden files (insta snapshots, generated specs), then review with `git diff`.
+# Regenerate golden files (insta snapshots, generated specs, fuzz seed corpora), then review
+# with `git diff`.
 bless:
-    INSTA_UPDATE=always UPDATE_SPECS=1 cargo nextest run --workspace --no-fail-fast
+    INSTA_UPDATE=always UPDATE_SPECS=1 UPDATE_CORPUS=1 cargo nextest run --workspace --no-fail-fast
 
 # Format and lint both workspaces.
 lint:

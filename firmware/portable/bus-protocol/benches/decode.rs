@@ -1,7 +1,9 @@
-//! Decode throughput over a mix of valid frames and garbage.
+//! Decode throughput over a mix of valid frames and garbage (the stream and the loop are the
+//! shared ones of `stream_core::testkit`).
 //! Run: `cargo bench -p bus-protocol --bench decode -- --quick`
 
-use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use stream_core::testkit::{mixed_stream, Mix};
 
 use bus_protocol::*;
 
@@ -41,54 +43,28 @@ fn stream() -> Vec<u8> {
             },
         ),
     ];
-    let mut out = Vec::new();
-    let mut seed = 0x1234_5678u32;
-    for i in 0..2000 {
-        out.extend_from_slice(&frames[i % frames.len()].to_bytes().unwrap());
-        // ~25% garbage, including sync-like bytes.
-        for _ in 0..(i % 7) * 2 {
-            seed = seed.wrapping_mul(1_103_515_245).wrapping_add(12_345);
-            let b = (seed >> 16) as u8;
-            out.push(if b < 16 { 0xA5 } else { b });
-        }
-    }
-    out
+    let frames: Vec<Vec<u8>> = frames
+        .iter()
+        .map(|f| f.to_bytes().unwrap().to_vec())
+        .collect();
+    // ~25% garbage, including sync-like bytes.
+    mixed_stream(
+        &frames,
+        Mix {
+            frames: 2000,
+            seed: 0x1234_5678,
+            garbage: |i| (i % 7) * 2,
+            sync_like: Some(0xA5),
+        },
+    )
 }
 
 fn bench(c: &mut Criterion) {
     let data = stream();
     let mut g = c.benchmark_group("bus-protocol");
     g.throughput(Throughput::Bytes(data.len() as u64));
-    g.bench_function("typed_decoder_push", |b| {
-        b.iter(|| {
-            let mut d = Decoder::new();
-            let mut ok = 0usize;
-            for &byte in black_box(&data[..]) {
-                if let Some(Ok(_)) = d.push(byte) {
-                    ok += 1;
-                }
-                while let Some(r) = d.poll() {
-                    ok += r.is_ok() as usize;
-                }
-            }
-            black_box(ok)
-        })
-    });
-    g.bench_function("raw_decoder_push", |b| {
-        b.iter(|| {
-            let mut d = FrameDecoder::new();
-            let mut ok = 0usize;
-            for &byte in black_box(&data[..]) {
-                if let Some(Ok(_)) = d.push(byte) {
-                    ok += 1;
-                }
-                while let Some(r) = d.poll() {
-                    ok += r.is_ok() as usize;
-                }
-            }
-            black_box(ok)
-        })
-    });
+    stream_core::bench_push!(g, "typed_decoder_push", &data, Decoder::new());
+    stream_core::bench_push!(g, "raw_decoder_push", &data, FrameDecoder::new());
     g.finish();
 }
 

@@ -42,9 +42,54 @@ pub const MAX_PAYLOAD: usize = MAX_FRAME - OVERHEAD;
 /// reflection, no final XOR; check value 0x29B1).
 pub static CRC: Crc<u16> = Crc::<u16>::new(&CRC_16_IBM_3740);
 
-/// Computes the frame CRC over `bytes` (sync to end of payload).
+/// The same CRC, slice-by-16 (an 8 KB table): on 64-bit hosts only (the rig's trace decoder
+/// and tap), where it is several times faster than [`CRC`]'s 256-entry table.
+#[cfg(target_pointer_width = "64")]
+static CRC_HOST: Crc<u16, crc::Table<16>> = Crc::<u16, crc::Table<16>>::new(&CRC_16_IBM_3740);
+
+/// The CRC's polynomial.
+const CRC_POLY: u16 = 0x1021;
+
+/// One nibble's CRC step, for every nibble (32 bytes of flash).
+static CRC_NIBBLES: [u16; 16] = {
+    let mut t = [0u16; 16];
+    let mut i = 0;
+    while i < 16 {
+        let mut c = (i as u16) << 12;
+        let mut k = 0;
+        while k < 4 {
+            c = if c & 0x8000 != 0 {
+                (c << 1) ^ CRC_POLY
+            } else {
+                c << 1
+            };
+            k += 1;
+        }
+        t[i] = c;
+        i += 1;
+    }
+    t
+};
+
+/// The CRC with a 16-entry table: what the boards run (32 bytes of table instead of 512, two
+/// lookups per byte; a 128-byte frame is a few thousand cycles, under 1 % of its bus time).
+pub fn crc16_nibble(bytes: &[u8]) -> u16 {
+    let mut crc = 0xFFFFu16;
+    for &b in bytes {
+        crc = (crc << 4) ^ CRC_NIBBLES[usize::from((crc >> 12) ^ u16::from(b >> 4)) & 0xF];
+        crc = (crc << 4) ^ CRC_NIBBLES[usize::from((crc >> 12) ^ u16::from(b & 0xF)) & 0xF];
+    }
+    crc
+}
+
+/// Computes the frame CRC over `bytes` (sync to end of payload): slice-by-16 on 64-bit
+/// hosts, [`crc16_nibble`] on the boards.
+#[inline]
 pub fn crc16(bytes: &[u8]) -> u16 {
-    CRC.checksum(bytes)
+    #[cfg(target_pointer_width = "64")]
+    return CRC_HOST.checksum(bytes);
+    #[cfg(not(target_pointer_width = "64"))]
+    return crc16_nibble(bytes);
 }
 
 /// The second sync byte for `version`.
@@ -232,7 +277,6 @@ pub(crate) fn seal(out: &mut [u8], len: usize) -> Result<usize, crate::EncodeErr
 pub struct BusFraming;
 
 impl Framing for BusFraming {
-    type Check = u16;
     type Error = DecodeError;
     const SYNC0: u8 = SYNC0;
     const HEADER_LEN: usize = HEADER_LEN;
@@ -256,7 +300,7 @@ impl Framing for BusFraming {
     }
 
     #[inline]
-    fn verify(frame: &[u8]) -> Result<(), (u16, u16)> {
+    fn verify(frame: &[u8]) -> Result<(), (u32, u32)> {
         let (content, crc_bytes) = frame.split_at(frame.len().saturating_sub(CRC_LEN));
         let received = u16::from_be_bytes([
             crc_bytes.first().copied().unwrap_or(0),
@@ -266,18 +310,20 @@ impl Framing for BusFraming {
         if computed == received {
             Ok(())
         } else {
-            Err((computed, received))
+            Err((computed.into(), received.into()))
         }
     }
 }
 
-impl From<FramingError<u16>> for DecodeError {
+impl From<FramingError> for DecodeError {
     #[inline]
-    fn from(e: FramingError<u16>) -> Self {
+    fn from(e: FramingError) -> Self {
         match e {
-            FramingError::Checksum { computed, received } => {
-                DecodeError::BadCrc { computed, received }
-            }
+            // Both come from `BusFraming::verify`: 16-bit values.
+            FramingError::Checksum { computed, received } => DecodeError::BadCrc {
+                computed: computed as u16,
+                received: received as u16,
+            },
             FramingError::Length { len } => DecodeError::TooLong { len },
             FramingError::Truncated { expected, got } => DecodeError::Truncated { expected, got },
             FramingError::Version { version } => DecodeError::UnsupportedVersion { version },

@@ -466,3 +466,12 @@ fn move_servos_for_board() {
     assert_eq!(ids, std::vec![12, 17]);
     assert_eq!(m.servos[1].id.local(), LocalServo::Ax12(7));
 }
+
+proptest! {
+    /// The host's fast CRC, the boards' nibble CRC and the reference table agree.
+    #[test]
+    fn host_and_board_crcs_agree(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
+        prop_assert_eq!(crc16(&bytes), CRC.checksum(&bytes));
+        prop_assert_eq!(crate::frame::crc16_nibble(&bytes), CRC.checksum(&bytes));
+    }
+}

@@ -3,12 +3,11 @@
 //!
 //! Regenerate: `UPDATE_CORPUS=1 cargo test -p bus-protocol --test corpus write_fuzz_corpus`.
 
-use std::path::{Path, PathBuf};
-
 use bus_protocol::*;
+use stream_core::testkit::FuzzDir;
 
-fn fuzz_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz")
+fn fuzz_dir() -> FuzzDir {
+    FuzzDir::of_crate(env!("CARGO_MANIFEST_DIR"))
 }
 
 fn enc(f: &Frame) -> Vec<u8> {
@@ -76,13 +75,21 @@ fn seeds() -> Vec<(String, Vec<u8>)> {
 
 #[test]
 fn write_fuzz_corpus() {
-    if std::env::var_os("UPDATE_CORPUS").is_none() {
-        return;
+    fuzz_dir().write_seeds("decode", seeds());
+}
+
+/// The committed seeds are what `seeds()` writes today (regenerate with `UPDATE_CORPUS=1`).
+#[test]
+fn committed_seeds_are_current() {
+    if std::env::var_os(stream_core::testkit::UPDATE_CORPUS).is_some() {
+        return; // `write_fuzz_corpus` is writing them.
     }
-    let dir = fuzz_dir().join("corpus/decode");
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = fuzz_dir();
     for (name, bytes) in seeds() {
-        std::fs::write(dir.join(name), bytes).unwrap();
+        assert!(
+            dir.seed_is_current("decode", &name, &bytes),
+            "fuzz/corpus/decode/{name} is stale: UPDATE_CORPUS=1 cargo test -p bus-protocol --test corpus write_fuzz_corpus"
+        );
     }
 }
 
@@ -107,21 +114,7 @@ fn check(bytes: &[u8]) {
 
 #[test]
 fn replay_fuzz_corpus_and_regressions() {
-    let mut n = 0;
-    for sub in ["corpus/decode", "regressions"] {
-        let dir = fuzz_dir().join(sub);
-        let Ok(entries) = std::fs::read_dir(&dir) else {
-            continue;
-        };
-        for e in entries {
-            let path = e.unwrap().path();
-            if path.is_file() {
-                check(&std::fs::read(&path).unwrap());
-                n += 1;
-            }
-        }
-    }
-    assert!(n > 0, "no corpus files found; run UPDATE_CORPUS=1 cargo test -p bus-protocol --test corpus write_fuzz_corpus");
+    fuzz_dir().replay(&["decode"], |_, bytes| check(bytes));
 }
 
 #[test]

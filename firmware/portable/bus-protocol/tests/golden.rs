@@ -2,6 +2,7 @@
 //! `INSTA_UPDATE=always cargo test -p bus-protocol --test golden` (or `cargo insta accept`).
 
 use bus_protocol::{Address, Decoder, Frame, MoveServos, MAX_FRAME};
+use stream_core::testkit::hex;
 
 /// The seed's `Move_3_Servos(12, 12546, 0, 17, 512, 200, 38, 125, 300, 1000)` broadcast by the IA.
 fn seed_frame() -> Frame {
@@ -10,14 +11,6 @@ fn seed_frame() -> Frame {
         Address::BROADCAST,
         MoveServos::new(1000, &[(12, 12546, 0), (17, 512, 200), (38, 125, 300)]).unwrap(),
     )
-}
-
-fn hex(bytes: &[u8]) -> String {
-    bytes
-        .iter()
-        .map(|b| format!("{b:02X}"))
-        .collect::<Vec<_>>()
-        .join(" ")
 }
 
 #[test]

@@ -1,75 +1,56 @@
-//! Decode throughput over a mix of valid packets and garbage.
+//! Decode throughput over a mix of valid packets and garbage (the stream and the loop are the
+//! shared ones of `stream_core::testkit`).
 //! Run: `cargo bench -p dynamixel --bench decode -- --quick`
 
-use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use stream_core::testkit::{mixed_stream, Mix};
 
 use dynamixel::*;
 
-fn stream() -> (Vec<u8>, Vec<u8>) {
+const MIX: Mix = Mix {
+    frames: 4000,
+    seed: 0x9E37_79B9,
+    garbage: |i| i % 5,
+    sync_like: None,
+};
+
+fn streams() -> (Vec<u8>, Vec<u8>) {
     let mut buf = [0u8; MAX_PACKET];
-    let instr = [
+    let instr: Vec<Vec<u8>> = [
         InstructionPacket::ping(7),
         InstructionPacket::read(7, addr::PRESENT_POSITION, 2),
         InstructionPacket::write(7, addr::GOAL_POSITION, &[0, 2, 226, 0]).unwrap(),
         InstructionPacket::sync_write(30, 4, &[(6, &[0, 2, 10, 0]), (7, &[255, 3, 20, 0])])
             .unwrap(),
-    ];
-    let status = [
+    ]
+    .iter()
+    .map(|p| {
+        let n = p.encode(&mut buf).unwrap();
+        buf[..n].to_vec()
+    })
+    .collect();
+    let status: Vec<Vec<u8>> = [
         StatusPacket::new(7, ErrorFlags::NONE),
         StatusPacket::with_params(7, ErrorFlags::NONE, &[0, 2]).unwrap(),
-    ];
-    let (mut a, mut b) = (Vec::new(), Vec::new());
-    let mut seed = 0x9E37_79B9u32;
-    for i in 0..4000 {
-        let n = instr[i % instr.len()].encode(&mut buf).unwrap();
-        a.extend_from_slice(&buf[..n]);
-        let n = status[i % status.len()].encode(&mut buf).unwrap();
-        b.extend_from_slice(&buf[..n]);
-        for _ in 0..(i % 5) {
-            seed = seed.wrapping_mul(1_103_515_245).wrapping_add(12_345);
-            let x = (seed >> 16) as u8;
-            a.push(x);
-            b.push(x);
-        }
-    }
-    (a, b)
+    ]
+    .iter()
+    .map(|p| {
+        let n = p.encode(&mut buf).unwrap();
+        buf[..n].to_vec()
+    })
+    .collect();
+    (mixed_stream(&instr, MIX), mixed_stream(&status, MIX))
 }
 
 fn bench(c: &mut Criterion) {
-    let (instr, status) = stream();
+    let (instr, status) = streams();
     let mut g = c.benchmark_group("dynamixel");
     g.throughput(Throughput::Bytes(instr.len() as u64));
-    g.bench_function("instruction_decoder", |bch| {
-        bch.iter(|| {
-            let mut d = InstructionDecoder::new();
-            let mut ok = 0usize;
-            for &x in black_box(&instr[..]) {
-                if let Some(r) = d.push(x) {
-                    ok += r.is_ok() as usize;
-                    while let Some(r) = d.poll() {
-                        ok += r.is_ok() as usize;
-                    }
-                }
-            }
-            black_box(ok)
-        })
-    });
+    stream_core::bench_push!(g, "instruction_decoder", &instr, InstructionDecoder::new());
+    stream_core::bench_push!(g, "raw_decoder_instructions", &instr, PacketDecoder::new());
     g.throughput(Throughput::Bytes(status.len() as u64));
-    g.bench_function("status_decoder", |bch| {
-        bch.iter(|| {
-            let mut d = StatusDecoder::new();
-            let mut ok = 0usize;
-            for &x in black_box(&status[..]) {
-                if let Some(r) = d.push(x) {
-                    ok += r.is_ok() as usize;
-                    while let Some(r) = d.poll() {
-                        ok += r.is_ok() as usize;
-                    }
-                }
-            }
-            black_box(ok)
-        })
-    });
+    stream_core::bench_push!(g, "status_decoder", &status, StatusDecoder::new());
+    stream_core::bench_push!(g, "raw_decoder_status", &status, PacketDecoder::new());
     g.finish();
 }
 

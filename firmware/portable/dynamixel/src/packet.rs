@@ -740,7 +740,6 @@ pub struct DynamixelFraming;
 pub const HEADER_LEN: usize = 4;
 
 impl Framing for DynamixelFraming {
-    type Check = u8;
     type Error = DecodeError;
     const SYNC0: u8 = 0xFF;
     const HEADER_LEN: usize = HEADER_LEN;
@@ -765,7 +764,7 @@ impl Framing for DynamixelFraming {
     }
 
     #[inline]
-    fn verify(pkt: &[u8]) -> Result<(), (u8, u8)> {
+    fn verify(pkt: &[u8]) -> Result<(), (u32, u32)> {
         let (content, chk) = pkt.split_at(pkt.len().saturating_sub(1));
         let received = chk.first().copied().unwrap_or(0);
         let mut sum = 0u8;
@@ -776,18 +775,20 @@ impl Framing for DynamixelFraming {
         if computed == received {
             Ok(())
         } else {
-            Err((computed, received))
+            Err((computed.into(), received.into()))
         }
     }
 }
 
-impl From<FramingError<u8>> for DecodeError {
+impl From<FramingError> for DecodeError {
     #[inline]
-    fn from(e: FramingError<u8>) -> Self {
+    fn from(e: FramingError) -> Self {
         match e {
-            FramingError::Checksum { computed, received } => {
-                DecodeError::BadChecksum { computed, received }
-            }
+            // Both come from `DynamixelFraming::verify`: 8-bit values.
+            FramingError::Checksum { computed, received } => DecodeError::BadChecksum {
+                computed: computed as u8,
+                received: received as u8,
+            },
             FramingError::Length { len } => DecodeError::LengthInvalid { len },
             FramingError::Truncated { expected, got } => DecodeError::Truncated { expected, got },
             // Never produced: protocol 1.0 has no version in its header (`sync` never

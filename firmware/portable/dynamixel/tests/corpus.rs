@@ -1,12 +1,11 @@
 //! Fuzz seed corpus (generated from the encoders) and its replay as a regression test.
 //! Regenerate: `UPDATE_CORPUS=1 cargo test -p dynamixel --test corpus write_fuzz_corpus`.
 
-use std::path::{Path, PathBuf};
-
 use dynamixel::*;
+use stream_core::testkit::FuzzDir;
 
-fn fuzz_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz")
+fn fuzz_dir() -> FuzzDir {
+    FuzzDir::of_crate(env!("CARGO_MANIFEST_DIR"))
 }
 
 fn enc_i(p: &InstructionPacket) -> Vec<u8> {
@@ -102,17 +101,27 @@ fn status_seeds() -> Vec<(&'static str, Vec<u8>)> {
 
 #[test]
 fn write_fuzz_corpus() {
-    if std::env::var_os("UPDATE_CORPUS").is_none() {
-        return;
+    let dir = fuzz_dir();
+    dir.write_seeds("decode_instruction", instruction_seeds());
+    dir.write_seeds("decode_status", status_seeds());
+}
+
+/// The committed seeds are what the generators write today (regenerate with `UPDATE_CORPUS=1`).
+#[test]
+fn committed_seeds_are_current() {
+    if std::env::var_os(stream_core::testkit::UPDATE_CORPUS).is_some() {
+        return; // `write_fuzz_corpus` is writing them.
     }
+    let dir = fuzz_dir();
     for (target, seeds) in [
         ("decode_instruction", instruction_seeds()),
         ("decode_status", status_seeds()),
     ] {
-        let dir = fuzz_dir().join("corpus").join(target);
-        std::fs::create_dir_all(&dir).unwrap();
         for (name, bytes) in seeds {
-            std::fs::write(dir.join(name), bytes).unwrap();
+            assert!(
+                dir.seed_is_current(target, name, &bytes),
+                "fuzz/corpus/{target}/{name} is stale: UPDATE_CORPUS=1 cargo test -p dynamixel --test corpus write_fuzz_corpus"
+            );
         }
     }
 }
@@ -134,27 +143,9 @@ fn check(bytes: &[u8]) {
 
 #[test]
 fn replay_fuzz_corpus_and_regressions() {
-    let mut n = 0;
-    for sub in [
-        "corpus/decode_instruction",
-        "corpus/decode_status",
-        "regressions",
-    ] {
-        let Ok(entries) = std::fs::read_dir(fuzz_dir().join(sub)) else {
-            continue;
-        };
-        for e in entries {
-            let path = e.unwrap().path();
-            if path.is_file() {
-                check(&std::fs::read(&path).unwrap());
-                n += 1;
-            }
-        }
-    }
-    assert!(
-        n > 0,
-        "no corpus; run UPDATE_CORPUS=1 cargo test -p dynamixel --test corpus write_fuzz_corpus"
-    );
+    fuzz_dir().replay(&["decode_instruction", "decode_status"], |_, bytes| {
+        check(bytes)
+    });
 }
 
 #[test]

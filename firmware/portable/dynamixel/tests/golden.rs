@@ -1,13 +1,7 @@
 //! Golden packets (insta). Regenerate: `INSTA_UPDATE=always cargo test -p dynamixel --test golden`.
 
 use dynamixel::*;
-
-fn hex(b: &[u8]) -> String {
-    b.iter()
-        .map(|x| format!("{x:02X}"))
-        .collect::<Vec<_>>()
-        .join(" ")
-}
+use stream_core::testkit::hex;
 
 #[test]
 fn seed_servo_17_move_packets() {

@@ -29,8 +29,7 @@
 //! /// A toy format: `7E LEN body… SUM` with SUM = Σ body (wrapping).
 //! struct Toy;
 //! impl Framing for Toy {
-//!     type Check = u8;
-//!     type Error = FramingError<u8>;
+//!     type Error = FramingError;
 //!     const SYNC0: u8 = 0x7E;
 //!     const HEADER_LEN: usize = 2;
 //!     const LEN_MIN: u8 = 0;
@@ -38,10 +37,10 @@
 //!     const LEN_EXTRA: usize = 3;
 //!     fn sync(_: &[u8]) -> Sync { Sync::Valid }
 //!     fn resync_point(pair: [u8; 2]) -> bool { pair[0] == 0x7E }
-//!     fn verify(frame: &[u8]) -> Result<(), (u8, u8)> {
+//!     fn verify(frame: &[u8]) -> Result<(), (u32, u32)> {
 //!         let (body, sum) = frame.split_at(frame.len() - 1);
 //!         let computed = body[2..].iter().fold(0u8, |a, &b| a.wrapping_add(b));
-//!         if computed == sum[0] { Ok(()) } else { Err((computed, sum[0])) }
+//!         if computed == sum[0] { Ok(()) } else { Err((computed.into(), sum[0].into())) }
 //!     }
 //! }
 //!
@@ -83,10 +82,8 @@ pub enum Sync {
 /// Layout: `HEADER_LEN` header bytes starting with the sync bytes and ending with the length
 /// byte, then the rest of the frame; the whole frame is `length byte + LEN_EXTRA` bytes.
 pub trait Framing {
-    /// Checksum value (`u16` CRC, `u8` sum, ...), carried by [`FramingError::Checksum`].
-    type Check: Copy + Eq + fmt::Debug;
     /// The codec's decode error; framing errors convert into it.
-    type Error: From<FramingError<Self::Check>>;
+    type Error: From<FramingError>;
     /// The first sync byte: what the hunt looks for.
     const SYNC0: u8;
     /// Header length, sync included; its last byte is the length byte.
@@ -105,19 +102,20 @@ pub trait Framing {
     /// `true` if a frame may start at `pair` (two bytes inside a frame whose checksum
     /// failed): the frame is then reported as truncated by a new one, not as corrupted.
     fn resync_point(pair: [u8; 2]) -> bool;
-    /// Checks the checksum of a complete frame; `Err((computed, received))` if it fails.
-    fn verify(frame: &[u8]) -> Result<(), (Self::Check, Self::Check)>;
+    /// Checks the checksum of a complete frame; `Err((computed, received))` if it fails
+    /// (checksums of any width up to 32 bits).
+    fn verify(frame: &[u8]) -> Result<(), (u32, u32)>;
 }
 
 /// The errors the resync core finds; each codec converts them into its own error type.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum FramingError<C> {
+pub enum FramingError {
     /// The checksum does not match.
     Checksum {
         /// Checksum computed over the received bytes.
-        computed: C,
+        computed: u32,
         /// Checksum received.
-        received: C,
+        received: u32,
     },
     /// The length byte is outside `LEN_MIN..=LEN_MAX`.
     Length {
@@ -230,10 +228,28 @@ impl<'a, F: Framing> Frame<'a, F> {
     }
 }
 
-/// The streaming decoder: feed it one byte at a time (e.g. from a UART RX interrupt), or a
-/// slice with [`feed`](Self::feed). `N` is the buffer size, at least [`Framing::MAX_FRAME`].
-pub struct StreamDecoder<F, const N: usize> {
-    buf: [u8; N],
+/// A framing as one non-generic value: the slow path (scan, errors, compaction) is compiled
+/// once however many framings an image decodes (a board with both codecs carries one copy).
+struct Params {
+    sync0: u8,
+    header_len: usize,
+    len_min: u8,
+    len_max: u8,
+    len_extra: usize,
+    sync: fn(&[u8]) -> Sync,
+    resync_point: fn([u8; 2]) -> bool,
+    verify: Verify,
+}
+
+/// [`Framing::verify`].
+type Verify = fn(&[u8]) -> Result<(), (u32, u32)>;
+
+/// What the slow path reports: a frame at `buf[at..at + len]`, or an error.
+type RawEvent = Result<(usize, usize), FramingError>;
+
+/// The decoder's state apart from its buffer.
+#[derive(Clone, Copy)]
+struct State {
     /// Live bytes are `buf[start..end]`; both are 0 when nothing is buffered.
     start: usize,
     end: usize,
@@ -245,6 +261,13 @@ pub struct StreamDecoder<F, const N: usize> {
     idle: bool,
     last_span: Span,
     stats: Stats,
+}
+
+/// The streaming decoder: feed it one byte at a time (e.g. from a UART RX interrupt), or a
+/// slice with [`feed`](Self::feed). `N` is the buffer size, at least [`Framing::MAX_FRAME`].
+pub struct StreamDecoder<F, const N: usize> {
+    buf: [u8; N],
+    st: State,
     _framing: PhantomData<fn() -> F>,
 }
 
@@ -252,13 +275,7 @@ impl<F, const N: usize> Clone for StreamDecoder<F, N> {
     fn clone(&self) -> Self {
         StreamDecoder {
             buf: self.buf,
-            start: self.start,
-            end: self.end,
-            need: self.need,
-            base: self.base,
-            idle: self.idle,
-            last_span: self.last_span,
-            stats: self.stats,
+            st: self.st,
             _framing: PhantomData,
         }
     }
@@ -274,8 +291,8 @@ impl<F: Framing, const N: usize> fmt::Debug for StreamDecoder<F, N> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("StreamDecoder")
             .field("buffered", &self.buffered())
-            .field("base", &self.base)
-            .field("stats", &self.stats)
+            .field("base", &self.st.base)
+            .field("stats", &self.st.stats)
             .finish()
     }
 }
@@ -289,22 +306,35 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
         "the buffer must hold the largest frame, and a header holds the sync"
     );
 
+    const PARAMS: Params = Params {
+        sync0: F::SYNC0,
+        header_len: F::HEADER_LEN,
+        len_min: F::LEN_MIN,
+        len_max: F::LEN_MAX,
+        len_extra: F::LEN_EXTRA,
+        sync: F::sync,
+        resync_point: F::resync_point,
+        verify: F::verify,
+    };
+
     /// A decoder at stream offset 0.
     pub const fn new() -> Self {
         #[allow(clippy::let_unit_value)]
         let () = Self::BUFFER_FITS;
         StreamDecoder {
             buf: [0; N],
-            start: 0,
-            end: 0,
-            need: 1,
-            base: 0,
-            idle: false,
-            last_span: Span { start: 0, len: 0 },
-            stats: Stats {
-                frames: 0,
-                errors: 0,
-                skipped: 0,
+            st: State {
+                start: 0,
+                end: 0,
+                need: 1,
+                base: 0,
+                idle: false,
+                last_span: Span { start: 0, len: 0 },
+                stats: Stats {
+                    frames: 0,
+                    errors: 0,
+                    skipped: 0,
+                },
             },
             _framing: PhantomData,
         }
@@ -312,94 +342,78 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
 
     /// Forgets any partial frame (the stream offset keeps counting).
     pub fn reset(&mut self) {
-        self.base = self.stream_offset();
-        self.start = 0;
-        self.end = 0;
-        self.need = 1;
-        self.idle = false;
+        self.st.reset();
     }
 
     /// Bytes currently buffered (a partial frame, or bytes awaiting a rescan).
     pub fn buffered(&self) -> &[u8] {
-        self.buf.get(self.start..self.end).unwrap_or(&[])
+        self.buf.get(self.st.start..self.st.end).unwrap_or(&[])
     }
 
     /// Stream offset of the next byte to be pushed.
     pub fn stream_offset(&self) -> u64 {
-        self.base + self.end.saturating_sub(self.start) as u64
+        self.st.stream_offset()
     }
 
     /// Span of the last reported frame or error.
     pub fn last_span(&self) -> Span {
-        self.last_span
+        self.st.last_span
     }
 
     /// Counters.
     pub fn stats(&self) -> Stats {
-        self.stats
+        self.st.stats
+    }
+
+    #[inline(always)]
+    fn out(&self, r: Option<RawEvent>) -> Option<Event<'_, F>> {
+        match r? {
+            Ok((at, len)) => Some(Ok(Frame {
+                bytes: self.buf.get(at..at + len).unwrap_or(&[]),
+                span: self.st.last_span,
+                _framing: PhantomData,
+            })),
+            Err(e) => Some(Err(e.into())),
+        }
     }
 
     /// Feeds one received byte.
     #[inline(always)]
     pub fn push(&mut self, byte: u8) -> Option<Event<'_, F>> {
         // The two fast paths (hunting for a sync, inside a frame) stay inline and tiny.
-        if self.end == 0 {
+        let st = &mut self.st;
+        if st.end == 0 {
             if byte != F::SYNC0 {
-                self.base += 1;
-                self.stats.skipped += 1;
+                st.base += 1;
+                st.stats.skipped += 1;
                 return None;
             }
-        } else if self.end + 1 < self.need {
-            if let Some(slot) = self.buf.get_mut(self.end) {
+        } else if st.end + 1 < st.need {
+            if let Some(slot) = self.buf.get_mut(st.end) {
                 *slot = byte;
-                self.end += 1;
+                st.end += 1;
                 return None;
             }
         }
-        self.push_slow(byte)
-    }
-
-    #[inline(never)]
-    fn push_slow(&mut self, byte: u8) -> Option<Event<'_, F>> {
-        self.idle = false;
-        if self.end >= N {
-            self.compact();
-        }
-        match self.buf.get_mut(self.end) {
-            Some(slot) => *slot = byte,
-            None => {
-                // Unreachable by construction (a scan always leaves less than a frame
-                // buffered); recover anyway rather than panic: forget the oldest byte.
-                self.advance(1);
-                self.compact();
-                if let Some(slot) = self.buf.get_mut(self.end) {
-                    *slot = byte;
-                } else {
-                    self.reset();
-                    return None;
-                }
-            }
-        }
-        self.end += 1;
-        if self.end < self.need {
-            return None;
-        }
-        self.scan()
+        let r = self.st.push_slow(&mut self.buf, byte, &Self::PARAMS);
+        self.out(r)
     }
 
     /// Tells the decoder the line has been silent for the idle timeout: a partial frame is
     /// reported as [`FramingError::Truncated`]. Call [`poll`](Self::poll) afterwards until
     /// `None`.
     pub fn idle(&mut self) -> Option<Event<'_, F>> {
-        self.idle = true;
-        self.scan()
+        self.st.idle = true;
+        let r = self.st.scan(&mut self.buf, &Self::PARAMS);
+        self.out(r)
     }
 
     /// Reports further events revealed by the last input, if any.
     #[inline]
     pub fn poll(&mut self) -> Option<Event<'_, F>> {
-        if self.idle || self.end >= self.need {
-            self.scan()
+        if self.st.idle || self.st.end >= self.st.need {
+            let r = self.st.scan(&mut self.buf, &Self::PARAMS);
+            self.out(r)
         } else {
             None
         }
@@ -443,16 +457,73 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
             map,
         }
     }
+}
 
-    /// Moves the live bytes to the front of the buffer.
-    fn compact(&mut self) {
-        if self.start > 0 {
-            let end = self.end.min(N);
-            self.buf.copy_within(self.start.min(end)..end, 0);
-            self.end = end - self.start.min(end);
-            self.need = self.need.saturating_sub(self.start);
-            self.start = 0;
+impl State {
+    fn reset(&mut self) {
+        self.base = self.stream_offset();
+        self.start = 0;
+        self.end = 0;
+        self.need = 1;
+        self.idle = false;
+    }
+
+    fn stream_offset(&self) -> u64 {
+        self.base + self.end.saturating_sub(self.start) as u64
+    }
+
+    #[inline(never)]
+    fn push_slow(&mut self, buf: &mut [u8], byte: u8, p: &Params) -> Option<RawEvent> {
+        self.idle = false;
+        if self.end >= buf.len() {
+            self.compact(buf);
         }
+        match buf.get_mut(self.end) {
+            Some(slot) => *slot = byte,
+            None => {
+                // Unreachable by construction (a scan always leaves less than a frame
+                // buffered); recover anyway rather than panic: forget the oldest byte.
+                self.advance(1);
+                self.compact(buf);
+                match buf.get_mut(self.end) {
+                    Some(slot) => *slot = byte,
+                    None => {
+                        self.reset();
+                        return None;
+                    }
+                }
+            }
+        }
+        self.end += 1;
+        if self.end < self.need {
+            return None;
+        }
+        self.scan(buf, p)
+    }
+
+    /// Moves the live bytes to the front of the buffer (rare: only after a rescan found a
+    /// frame start deep in the buffer). Copies non-overlapping chunks, so a board links no
+    /// `memmove` for it.
+    fn compact(&mut self, buf: &mut [u8]) {
+        let end = self.end.min(buf.len());
+        let start = self.start.min(end);
+        if start == 0 {
+            return;
+        }
+        let live = end - start;
+        let mut done = 0;
+        while done < live {
+            let n = (live - done).min(start);
+            // buf[done + start..][..n] → buf[done..][..n]: n <= start, so they do not overlap.
+            let (dst, src) = buf.split_at_mut(done + start);
+            if let (Some(d), Some(s)) = (dst.get_mut(done..done + n), src.get(..n)) {
+                d.copy_from_slice(s);
+            }
+            done += n;
+        }
+        self.end = live;
+        self.need = self.need.saturating_sub(start);
+        self.start = 0;
     }
 
     /// Drops `n` live bytes; a scan is pending afterwards.
@@ -470,7 +541,7 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
         self.need = 0;
     }
 
-    fn error(&mut self, e: FramingError<F::Check>, span_len: usize) -> Option<Event<'_, F>> {
+    fn error(&mut self, e: FramingError, span_len: usize) -> Option<RawEvent> {
         self.last_span = Span {
             start: self.base,
             len: span_len,
@@ -478,38 +549,39 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
         self.stats.errors += 1;
         // Rescan from the byte after the failed sync.
         self.advance(1);
-        Some(Err(e.into()))
+        Some(Err(e))
     }
 
     /// Nothing to decide before `rel` live bytes are there.
-    fn wait(&mut self, rel: usize) -> Option<Event<'_, F>> {
-        if self.start + rel > N {
-            self.compact();
+    fn wait(&mut self, buf: &mut [u8], rel: usize) -> Option<RawEvent> {
+        if self.start + rel > buf.len() {
+            self.compact(buf);
         }
         self.need = self.start + rel;
         None
     }
 
-    fn scan(&mut self) -> Option<Event<'_, F>> {
+    #[inline(never)]
+    fn scan(&mut self, buf: &mut [u8], p: &Params) -> Option<RawEvent> {
         loop {
-            let data = self.buf.get(self.start..self.end).unwrap_or(&[]);
+            let data = buf.get(self.start..self.end).unwrap_or(&[]);
             let Some(&b0) = data.first() else {
                 self.start = 0;
                 self.end = 0;
                 self.idle = false;
-                return self.wait(1);
+                return self.wait(buf, 1);
             };
-            if b0 != F::SYNC0 {
+            if b0 != p.sync0 {
                 let skip = data
                     .iter()
                     .skip(1)
-                    .position(|&b| b == F::SYNC0)
-                    .map_or(data.len(), |p| p + 1);
+                    .position(|&b| b == p.sync0)
+                    .map_or(data.len(), |i| i + 1);
                 self.stats.skipped += skip as u64;
                 self.advance(skip);
                 continue;
             }
-            match F::sync(data) {
+            match (p.sync)(data) {
                 Sync::Partial => {
                     if self.idle {
                         // A lone (partial) sync followed by silence is noise: drop it silently.
@@ -517,7 +589,7 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
                         continue;
                     }
                     let got = data.len();
-                    return self.wait(got + 1);
+                    return self.wait(buf, got + 1);
                 }
                 Sync::Invalid => {
                     self.stats.skipped += 1;
@@ -530,7 +602,7 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
                 Sync::Valid => {}
             }
             let got = data.len();
-            let Some(&len_byte) = data.get(F::HEADER_LEN - 1) else {
+            let Some(&len_byte) = data.get(p.header_len - 1) else {
                 if self.idle {
                     return self.error(
                         FramingError::Truncated {
@@ -540,12 +612,12 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
                         got,
                     );
                 }
-                return self.wait(F::HEADER_LEN);
+                return self.wait(buf, p.header_len);
             };
-            if !(F::LEN_MIN..=F::LEN_MAX).contains(&len_byte) {
-                return self.error(FramingError::Length { len: len_byte }, F::HEADER_LEN);
+            if !(p.len_min..=p.len_max).contains(&len_byte) {
+                return self.error(FramingError::Length { len: len_byte }, p.header_len);
             }
-            let total = len_byte as usize + F::LEN_EXTRA;
+            let total = len_byte as usize + p.len_extra;
             let Some(frame) = data.get(..total) else {
                 if self.idle {
                     return self.error(
@@ -556,16 +628,16 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
                         got,
                     );
                 }
-                return self.wait(total);
+                return self.wait(buf, total);
             };
-            if let Err((computed, received)) = F::verify(frame) {
+            if let Err((computed, received)) = (p.verify)(frame) {
                 // A frame start inside the frame means another frame began before this one
                 // was complete (collision, or a sender that gave up mid-frame).
                 let inner = frame
                     .windows(2)
                     .skip(2)
-                    .position(|w| F::resync_point([w[0], w[1]]))
-                    .map(|p| p + 2);
+                    .position(|w| (p.resync_point)([w[0], w[1]]))
+                    .map(|i| i + 2);
                 let e = match inner {
                     Some(got) => FramingError::Truncated {
                         expected: Some(total),
@@ -575,21 +647,15 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
                 };
                 return self.error(e, total);
             }
-            let span = Span {
+            self.last_span = Span {
                 start: self.base,
                 len: total,
             };
-            self.last_span = span;
             self.stats.frames += 1;
             let at = self.start;
             // The frame stays in the buffer until the next call overwrites it.
             self.advance(total);
-            let bytes = self.buf.get(at..at + total).unwrap_or(&[]);
-            return Some(Ok(Frame {
-                bytes,
-                span,
-                _framing: PhantomData,
-            }));
+            return Some(Ok((at, total)));
         }
     }
 }

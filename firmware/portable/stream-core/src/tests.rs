@@ -7,8 +7,7 @@ use crate::*;
 struct Toy;
 
 impl Framing for Toy {
-    type Check = u8;
-    type Error = FramingError<u8>;
+    type Error = FramingError;
     const SYNC0: u8 = 0x7E;
     const HEADER_LEN: usize = 3;
     const LEN_MIN: u8 = 1;
@@ -25,13 +24,13 @@ impl Framing for Toy {
     fn resync_point(pair: [u8; 2]) -> bool {
         pair == [0x7E, 0x51]
     }
-    fn verify(frame: &[u8]) -> Result<(), (u8, u8)> {
+    fn verify(frame: &[u8]) -> Result<(), (u32, u32)> {
         let (content, sum) = frame.split_at(frame.len() - 1);
         let computed = content[3..].iter().fold(0u8, |a, &b| a.wrapping_add(b));
         if computed == sum[0] {
             Ok(())
         } else {
-            Err((computed, sum[0]))
+            Err((computed.into(), sum[0].into()))
         }
     }
 }
@@ -45,7 +44,7 @@ fn toy(body: &[u8]) -> Vec<u8> {
 
 type Dec = StreamDecoder<Toy, { Toy::MAX_FRAME }>;
 
-type Got = Result<(Vec<u8>, Span), FramingError<u8>>;
+type Got = Result<(Vec<u8>, Span), FramingError>;
 
 fn all(d: &mut Dec, bytes: &[u8]) -> Vec<Got> {
     let mut out = Vec::new();
