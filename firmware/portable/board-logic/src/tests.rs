@@ -1,6 +1,7 @@
-//! Host tests of the MF board state machine with fake PWM, fake AX-12 bus and a fake clock.
+//! Host tests of the MF board state machine with a fake PWM, the `emulators` AX-12 bus and a
+//! fake clock.
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::VecDeque;
 use std::vec::Vec;
 
 use bus_protocol::{
@@ -8,9 +9,9 @@ use bus_protocol::{
     ServoStatus, Stop, MAX_FRAME,
 };
 use dynamixel::{
-    addr, default_image, moving_speed_for, units::move_time_ms, Command, ErrorFlags,
-    InstructionDecoder, InstructionPacket, StatusPacket, CONTROL_TABLE_SIZE, MAX_PACKET,
+    addr, moving_speed_for, units::move_time_ms, Command, ErrorFlags, InstructionPacket,
 };
+use emulators::{Ax12, Ax12Bus};
 use proptest::prelude::*;
 
 use crate::mf::*;
@@ -83,39 +84,47 @@ impl ServoPwm for FakePwm {
     }
 }
 
-/// AX-12 bus with emulated servos that answer synchronously (the answer is readable right
-/// after `send`), with fault injection.
-#[derive(Default)]
-struct FakeAx12 {
-    servos: BTreeMap<u8, [u8; CONTROL_TABLE_SIZE]>,
+/// The AX-12 bus of the `emulators` crate (servos with their real control table, moving, and
+/// answering after their return delay) behind the board's [`Ax12Port`], on the tests' clock,
+/// with a record of what the board sent and when. Faults: `silent` and `corrupt` use the
+/// emulator's own injection (drop / corrupt the reply to that many next instructions);
+/// `wrong_id` (a reply carrying another servo's ID, which the emulator does not model) is
+/// applied here to the next reply, with its checksum recomputed.
+struct EmuAx12 {
+    bus: Ax12Bus,
     sent: Vec<(u64, InstructionPacket)>,
     rx: VecDeque<u8>,
     now: u64,
-    /// Ignore this many next instructions (no answer).
+    /// Drop the replies to this many next instructions.
     silent: u32,
-    /// Corrupt the checksum of this many next answers.
+    /// Corrupt the checksum of the replies to this many next instructions.
     corrupt: u32,
-    /// Error bits of the next answer (then cleared).
-    error_bits: u8,
     /// Answer with this ID instead of the right one, once.
     wrong_id: Option<u8>,
 }
 
-impl FakeAx12 {
+impl EmuAx12 {
     fn with(servos: &[(u8, u16)]) -> Self {
-        let mut f = FakeAx12::default();
+        let mut bus = Ax12Bus::new();
         for &(id, pos) in servos {
-            let mut img = default_image();
-            img[addr::ID as usize] = id;
-            img[addr::PRESENT_POSITION as usize..][..2].copy_from_slice(&pos.to_le_bytes());
-            f.servos.insert(id, img);
+            bus.add(Ax12::with_position(id, pos));
         }
-        f
+        EmuAx12 {
+            bus,
+            sent: Vec::new(),
+            rx: VecDeque::new(),
+            now: 0,
+            silent: 0,
+            corrupt: 0,
+            wrong_id: None,
+        }
     }
 
     fn reg16(&self, id: u8, address: u8) -> u16 {
-        let img = &self.servos[&id];
-        u16::from_le_bytes([img[address as usize], img[address as usize + 1]])
+        self.bus
+            .servo(id)
+            .and_then(|s| s.register(address))
+            .expect("servo and register exist")
     }
 
     fn packets_to(&self, id: u8) -> Vec<&InstructionPacket> {
@@ -127,50 +136,47 @@ impl FakeAx12 {
     }
 }
 
-impl Ax12Port for FakeAx12 {
+impl Ax12Port for EmuAx12 {
     fn send(&mut self, bytes: &[u8]) {
-        let mut dec = InstructionDecoder::new();
-        let mut got = Vec::new();
-        dec.feed_all(bytes, |r| got.push(r.expect("board sends valid packets")));
-        assert_eq!(got.len(), 1, "one whole packet per send");
-        let pkt = got.pop().unwrap();
-        self.sent.push((self.now, pkt.clone()));
+        let before = self.bus.instructions().len();
+        self.bus.step(self.now);
+        self.bus.on_bytes(bytes, self.now);
+        let got = &self.bus.instructions()[before..];
+        assert_eq!(got.len(), 1, "one whole valid packet per send");
+        assert!(
+            self.bus.decode_errors().is_empty(),
+            "board sends valid packets"
+        );
+        let pkt = got[0].clone();
         if self.silent > 0 {
             self.silent -= 1;
-            return;
-        }
-        let Some(img) = self.servos.get_mut(&pkt.id) else {
-            return; // no such servo: silence
-        };
-        let error = ErrorFlags::from_bits_retain(core::mem::take(&mut self.error_bits));
-        let id = self.wrong_id.take().unwrap_or(pkt.id);
-        let status = match &pkt.command {
-            Command::Read { address, length } => {
-                let a = *address as usize;
-                StatusPacket::with_params(id, error, &img[a..a + *length as usize]).unwrap()
-            }
-            Command::Write { address, data } => {
-                img[*address as usize..][..data.len()].copy_from_slice(data);
-                StatusPacket::new(id, error)
-            }
-            _ => StatusPacket::new(id, error),
-        };
-        let mut buf = [0u8; MAX_PACKET];
-        let n = status.encode(&mut buf).unwrap();
-        if self.corrupt > 0 {
+            self.bus.drop_next_reply(pkt.id);
+        } else if self.corrupt > 0 {
             self.corrupt -= 1;
-            buf[n - 1] ^= 0x5A;
+            self.bus.corrupt_next_reply(pkt.id);
         }
-        self.rx.extend(&buf[..n]);
+        self.sent.push((self.now, pkt));
     }
 
     fn recv(&mut self) -> Option<u8> {
+        if self.rx.is_empty() {
+            self.bus.step(self.now);
+            let mut reply = self.bus.poll(self.now);
+            if let (Some(id), true) = (self.wrong_id, reply.len() >= 6) {
+                self.wrong_id = None;
+                reply[2] = id;
+                let n = reply.len();
+                let sum: u8 = reply[2..n - 1].iter().fold(0u8, |a, &b| a.wrapping_add(b));
+                reply[n - 1] = !sum;
+            }
+            self.rx.extend(reply);
+        }
         self.rx.pop_front()
     }
 }
 
 /// Runs `poll` every `step` µs from `from` to `to` inclusive.
-fn run(board: &mut MfBoard, pwm: &mut FakePwm, ax: &mut FakeAx12, from: u64, to: u64, step: u64) {
+fn run(board: &mut MfBoard, pwm: &mut FakePwm, ax: &mut EmuAx12, from: u64, to: u64, step: u64) {
     let mut t = from;
     while t <= to {
         pwm.now = t;
@@ -207,7 +213,7 @@ fn board1_seed_move_pwm_ramp_and_ax12_id7() {
     let mut board = MfBoard::new(mf(1), MfConfig::default());
     let start = MfConfig::default().pwm_start_pulse[2];
     let mut pwm = FakePwm::default();
-    let mut ax = FakeAx12::with(&[(7, 100), (8, 900)]);
+    let mut ax = EmuAx12::with(&[(7, 100), (8, 900)]);
     let outs = feed(&mut board, &seed_frame(), T0);
     assert!(outs.is_empty(), "broadcast: no answer, not a question");
     run(
@@ -279,7 +285,7 @@ fn board1_seed_move_pwm_ramp_and_ax12_id7() {
 fn board3_seed_move_ax12_id8_torque_300() {
     let mut board = MfBoard::new(mf(3), MfConfig::default());
     let mut pwm = FakePwm::default();
-    let mut ax = FakeAx12::with(&[(7, 100), (8, 900)]);
+    let mut ax = EmuAx12::with(&[(7, 100), (8, 900)]);
     feed(&mut board, &seed_frame(), T0);
     run(&mut board, &mut pwm, &mut ax, T0 + 1000, T0 + 20_000, 1000);
     assert!(pwm.calls.is_empty(), "servo 12 is on board 1");
@@ -299,7 +305,7 @@ fn board3_seed_move_ax12_id8_torque_300() {
 #[test]
 fn torque_zero_leaves_torque_limit() {
     let mut board = MfBoard::new(mf(1), MfConfig::default());
-    let (mut pwm, mut ax) = (FakePwm::default(), FakeAx12::with(&[(7, 0), (9, 1000)]));
+    let (mut pwm, mut ax) = (FakePwm::default(), EmuAx12::with(&[(7, 0), (9, 1000)]));
     let before = ax.reg16(7, addr::TORQUE_LIMIT);
     let m = MoveServos::new(500, &[(17, 300, 0), (19, 10, 0)]).unwrap();
     feed(
@@ -332,7 +338,7 @@ fn torque_zero_leaves_torque_limit() {
 fn missing_status_retries_then_reports_on_next_poll() {
     let cfg = MfConfig::default();
     let mut board = MfBoard::new(mf(1), cfg);
-    let (mut pwm, mut ax) = (FakePwm::default(), FakeAx12::with(&[(7, 100)]));
+    let (mut pwm, mut ax) = (FakePwm::default(), EmuAx12::with(&[(7, 100)]));
     ax.silent = u32::MAX;
     let m = MoveServos::new(1000, &[(17, 512, 200)]).unwrap();
     feed(
@@ -395,7 +401,7 @@ fn missing_status_retries_then_reports_on_next_poll() {
 #[test]
 fn bad_checksum_status_is_retried() {
     let mut board = MfBoard::new(mf(1), MfConfig::default());
-    let (mut pwm, mut ax) = (FakePwm::default(), FakeAx12::with(&[(7, 100)]));
+    let (mut pwm, mut ax) = (FakePwm::default(), EmuAx12::with(&[(7, 100)]));
     ax.corrupt = 1;
     let m = MoveServos::new(1000, &[(17, 512, 200)]).unwrap();
     feed(
@@ -416,7 +422,7 @@ fn bad_checksum_status_is_retried() {
 #[test]
 fn persistent_bad_checksum_and_wrong_id_are_reported() {
     let mut board = MfBoard::new(mf(1), MfConfig::default());
-    let (mut pwm, mut ax) = (FakePwm::default(), FakeAx12::with(&[(7, 100)]));
+    let (mut pwm, mut ax) = (FakePwm::default(), EmuAx12::with(&[(7, 100)]));
     ax.corrupt = u32::MAX;
     let m = MoveServos::new(1000, &[(17, 512, 200)]).unwrap();
     feed(
@@ -432,7 +438,7 @@ fn persistent_bad_checksum_and_wrong_id_are_reported() {
     }
 
     let mut board = MfBoard::new(mf(1), MfConfig::default());
-    let (mut pwm, mut ax) = (FakePwm::default(), FakeAx12::with(&[(7, 100)]));
+    let (mut pwm, mut ax) = (FakePwm::default(), EmuAx12::with(&[(7, 100)]));
     ax.wrong_id = Some(6);
     let m = MoveServos::new(1000, &[(17, 512, 200)]).unwrap();
     feed(
@@ -448,8 +454,9 @@ fn persistent_bad_checksum_and_wrong_id_are_reported() {
 #[test]
 fn device_error_bits_reported_without_retry() {
     let mut board = MfBoard::new(mf(1), MfConfig::default());
-    let (mut pwm, mut ax) = (FakePwm::default(), FakeAx12::with(&[(7, 100)]));
-    ax.error_bits = ErrorFlags::OVERLOAD.bits();
+    let (mut pwm, mut ax) = (FakePwm::default(), EmuAx12::with(&[(7, 100)]));
+    // The emulated servo's own condition: too hot (above its temperature limit, 80 °C).
+    ax.bus.servo_mut(7).unwrap().set_temperature_c(90);
     let m = MoveServos::new(1000, &[(17, 512, 200)]).unwrap();
     feed(
         &mut board,
@@ -461,7 +468,7 @@ fn device_error_bits_reported_without_retry() {
     match poll_board(&mut board, 8, T0 + 20_000).as_slice() {
         [Message::ServoStatus(s), Message::NothingToSend(_)] => {
             assert_eq!(s.fault, ServoFault::DeviceError);
-            assert_eq!(s.device_error, ErrorFlags::OVERLOAD.bits());
+            assert_eq!(s.device_error, ErrorFlags::OVERHEATING.bits());
         }
         other => panic!("{other:?}"),
     }
@@ -494,7 +501,7 @@ fn poll_nothing_to_send_and_addressing() {
 #[test]
 fn moves_for_other_boards_are_ignored() {
     let mut board = MfBoard::new(mf(2), MfConfig::default());
-    let (mut pwm, mut ax) = (FakePwm::default(), FakeAx12::with(&[(7, 100), (8, 100)]));
+    let (mut pwm, mut ax) = (FakePwm::default(), EmuAx12::with(&[(7, 100), (8, 100)]));
     feed(&mut board, &seed_frame(), T0);
     // Unicast to board 1 (with board 2's servo): not for us.
     let m = MoveServos::new(1000, &[(22, 12000, 0)]).unwrap();
@@ -516,7 +523,7 @@ fn moves_for_other_boards_are_ignored() {
 fn unfitted_and_out_of_range_servos_are_refused() {
     // Board 1 without servo 12: the broadcast seed queues a Nack, servo 17 still moves.
     let mut board = MfBoard::new(mf(1), MfConfig::with_servos(&[0, 1, 7]));
-    let (mut pwm, mut ax) = (FakePwm::default(), FakeAx12::with(&[(7, 100)]));
+    let (mut pwm, mut ax) = (FakePwm::default(), EmuAx12::with(&[(7, 100)]));
     feed(&mut board, &seed_frame(), T0);
     run(&mut board, &mut pwm, &mut ax, T0 + 1000, T0 + 10_000, 1000);
     assert!(pwm.calls.is_empty());
@@ -582,7 +589,7 @@ fn new_move_replaces_from_interpolated_pulse() {
         ..MfConfig::default()
     };
     let mut board = MfBoard::new(mf(1), config);
-    let (mut pwm, mut ax) = (FakePwm::default(), FakeAx12::default());
+    let (mut pwm, mut ax) = (FakePwm::default(), EmuAx12::with(&[]));
     let m = MoveServos::new(1000, &[(12, 12546, 0), (13, 20000, 0)]).unwrap();
     feed(
         &mut board,
@@ -697,7 +704,7 @@ proptest! {
         idle_every in 1usize..200,
     ) {
         let mut board = MfBoard::new(mf(1), MfConfig::default());
-        let (mut pwm, mut ax) = (FakePwm::default(), FakeAx12::with(&[(7, 3)]));
+        let (mut pwm, mut ax) = (FakePwm::default(), EmuAx12::with(&[(7, 3)]));
         ax.rx.extend(&ax_garbage);
         let mut now = T0;
         for (i, b) in chunks.concat().into_iter().enumerate() {
