@@ -245,12 +245,18 @@ pub enum SpecError {
         /// What was wrong and what was expected.
         message: String,
     },
-    /// Well-formed but inconsistent (e.g. a servo on a board that is not in the topology).
-    #[error("{path}: {message}")]
+    /// Well-formed but breaking a rule of scenarios or of the bus protocol (a servo on a board
+    /// that is not in the topology, a `MoveServos` of more than 23 servos, ...): found when the
+    /// spec is loaded, before anything boots.
+    #[error("{path}:{line}:{column}: {message}")]
     Inconsistent {
         /// The file.
         path: PathBuf,
-        /// What is inconsistent.
+        /// 1-based line of the offending entry.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// What is wrong, and the rule it breaks.
         message: String,
     },
 }
@@ -279,45 +285,115 @@ impl Scenario {
                 message: e.message().trim().to_string(),
             }
         })?;
-        scenario
-            .check()
-            .map_err(|message| SpecError::Inconsistent {
+        // The text parsed into `Scenario`, so it parses into the lenient span view too; if it
+        // somehow did not, errors point at the file's start.
+        let spans: Spans = toml::from_str(text).unwrap_or_default();
+        scenario.check(&spans).map_err(|(at, message)| {
+            let (line, column) = line_col(text, at);
+            SpecError::Inconsistent {
                 path: path.to_path_buf(),
+                line,
+                column,
                 message,
-            })?;
+            }
+        })?;
         Ok(scenario)
     }
 
-    fn check(&self) -> Result<(), String> {
+    /// Every rule a parsed scenario must follow; the error carries the byte offset of the
+    /// offending entry in the text.
+    fn check(&self, spans: &Spans) -> Result<(), (usize, String)> {
+        use bus_protocol::instructions::{MoveServos, MAX_MOVE_SERVOS};
+        use bus_protocol::GlobalServoId;
+
         for (i, pair) in self.stimuli.windows(2).enumerate() {
             if pair[1].at_ms < pair[0].at_ms {
-                return Err(format!(
-                    "stimulus {} (at_ms = {}) comes before stimulus {i} (at_ms = {}): list stimuli in time order",
-                    i + 1,
-                    pair[1].at_ms,
-                    pair[0].at_ms
+                return Err((
+                    spans.stimulus_at_ms(i + 1),
+                    format!(
+                        "stimulus {} (at_ms = {}) comes before stimulus {i} (at_ms = {}): list stimuli in time order",
+                        i + 1,
+                        pair[1].at_ms,
+                        pair[0].at_ms
+                    ),
                 ));
             }
         }
         for (i, stim) in self.stimuli.iter().enumerate() {
             match (&stim.move_servos, &stim.raw) {
-                (Some(_), None) => {}
+                (Some(mv), None) => {
+                    if mv.servos.len() > MAX_MOVE_SERVOS {
+                        return Err((
+                            spans.move_entry(i, MAX_MOVE_SERVOS),
+                            format!(
+                                "stimulus {i}: move_servos lists {} servos, but a MoveServos holds at most {MAX_MOVE_SERVOS} servos (split the order)",
+                                mv.servos.len()
+                            ),
+                        ));
+                    }
+                    for (k, entry) in mv.servos.iter().enumerate() {
+                        let valid = u8::try_from(entry[0])
+                            .ok()
+                            .and_then(|id| GlobalServoId::new(id).ok());
+                        if valid.is_none() {
+                            return Err((
+                                spans.move_entry(i, k),
+                                format!(
+                                    "stimulus {i}: servo {} is not a global servo id (board × 10 + local, {} to {})",
+                                    entry[0],
+                                    GlobalServoId::MIN,
+                                    GlobalServoId::MAX
+                                ),
+                            ));
+                        }
+                        let servo = self.servos.iter().find(|s| u16::from(s.id) == entry[0]);
+                        if let Some(s) = servo.filter(|s| s.kind == ServoKind::Ax12) {
+                            if entry[1] > AX12_MAX_POSITION {
+                                return Err((
+                                    spans.move_entry(i, k),
+                                    format!(
+                                        "stimulus {i}: servo {} is an AX-12, whose positions are 0 to {AX12_MAX_POSITION}; destination {} cannot be reached",
+                                        s.id, entry[1]
+                                    ),
+                                ));
+                            }
+                        }
+                    }
+                    // Whatever else the protocol's encoder refuses, refused now.
+                    let entries: Vec<(u8, u16, u16)> =
+                        mv.servos.iter().map(|e| (e[0] as u8, e[1], e[2])).collect();
+                    if let Err(e) = MoveServos::new(mv.time_ms, &entries) {
+                        return Err((
+                            spans.stimulus(i),
+                            format!("stimulus {i}: the MoveServos cannot be built: {e}"),
+                        ));
+                    }
+                }
                 (None, Some(_)) => {
                     if let Some(Err(e)) = stim.raw_bytes() {
-                        return Err(format!("stimulus {i}: {e}"));
+                        return Err((spans.stimulus_raw(i), format!("stimulus {i}: {e}")));
                     }
                 }
                 _ => {
-                    return Err(format!(
-                    "stimulus {i}: give exactly one of `move_servos = {{ ... }}` or `raw = \"..\"`"
-                ))
+                    return Err((
+                        spans.stimulus(i),
+                        format!(
+                            "stimulus {i}: give exactly one of `move_servos = {{ ... }}` or `raw = \"..\"`"
+                        ),
+                    ))
                 }
             }
         }
         let mut names = std::collections::HashSet::new();
-        for node in &self.nodes {
+        for (i, node) in self.nodes.iter().enumerate() {
             if !names.insert(node.name()) {
-                return Err(format!("node name {:?} is used twice", node.name()));
+                return Err((
+                    spans.node_name(i),
+                    format!(
+                        "node name {:?} is used twice: each node needs its own name",
+                        node.name()
+                    ),
+                ));
             }
         }
         let boards: Vec<u8> = self
@@ -328,46 +404,180 @@ impl Scenario {
                 NodeSpec::EmulatedIa { .. } => None,
             })
             .collect();
-        for servo in &self.servos {
-            let id = bus_protocol::address::GlobalServoId::new(servo.id)
-                .map_err(|e| format!("servo {}: {e}", servo.id))?;
+        for (i, servo) in self.servos.iter().enumerate() {
+            if self.servos[..i].iter().any(|s| s.id == servo.id) {
+                return Err((
+                    spans.servo_id(i),
+                    format!("servo {} is listed twice in the plant", servo.id),
+                ));
+            }
+            let id = GlobalServoId::new(servo.id)
+                .map_err(|e| (spans.servo_id(i), format!("servo {}: {e}", servo.id)))?;
             if !boards.contains(&id.board().raw()) {
-                return Err(format!(
-                    "servo {} belongs to board {} which is not in the topology (nodes have addresses {boards:?})",
-                    servo.id,
-                    id.board().raw()
+                return Err((
+                    spans.servo_id(i),
+                    format!(
+                        "servo {} belongs to board {} which is not in the topology (nodes have addresses {boards:?})",
+                        servo.id,
+                        id.board().raw()
+                    ),
                 ));
             }
             let is_ax12 = servo.id % 10 >= 6;
             if is_ax12 != (servo.kind == ServoKind::Ax12) {
-                return Err(format!(
-                    "servo {}: local id {} is {}, but the spec says {:?}",
-                    servo.id,
-                    servo.id % 10,
-                    if is_ax12 {
-                        "an AX-12 (6-9)"
-                    } else {
-                        "a PWM servo (0-5)"
-                    },
-                    servo.kind
+                return Err((
+                    spans.servo(i),
+                    format!(
+                        "servo {}: local id {} is {}, but the spec says {:?}",
+                        servo.id,
+                        servo.id % 10,
+                        if is_ax12 {
+                            "an AX-12 (6-9)"
+                        } else {
+                            "a PWM servo (0-5)"
+                        },
+                        servo.kind
+                    ),
                 ));
             }
         }
         for (i, exp) in self.expectations.iter().enumerate() {
             match exp {
-                Expectation::Arrival { stimulus, .. } if *stimulus >= self.stimuli.len() => {
-                    return Err(format!(
-                        "expectation {i}: stimulus {stimulus} does not exist ({} stimuli)",
-                        self.stimuli.len()
-                    ))
+                Expectation::Arrival { stimulus, .. } => {
+                    let Some(stim) = self.stimuli.get(*stimulus) else {
+                        return Err((
+                            spans.expect_stimulus(i),
+                            format!(
+                                "expectation {i}: stimulus {stimulus} does not exist ({} stimuli, numbered from 0)",
+                                self.stimuli.len()
+                            ),
+                        ));
+                    };
+                    let Some(mv) = &stim.move_servos else {
+                        return Err((
+                            spans.expect_stimulus(i),
+                            format!(
+                                "expectation {i}: stimulus {stimulus} is `raw`; an arrival is checked on a `move_servos` stimulus"
+                            ),
+                        ));
+                    };
+                    if let Some(entry) = mv
+                        .servos
+                        .iter()
+                        .find(|e| !self.servos.iter().any(|s| u16::from(s.id) == e[0]))
+                    {
+                        return Err((
+                            spans.expect_stimulus(i),
+                            format!(
+                                "expectation {i}: stimulus {stimulus} moves servo {}, which is not in the plant (add a [[servo]] with id = {})",
+                                entry[0], entry[0]
+                            ),
+                        ));
+                    }
                 }
                 Expectation::Latency { node, .. } if !names.contains(node.as_str()) => {
-                    return Err(format!("expectation {i}: no node named {node:?}"))
+                    return Err((
+                        spans.expect_node(i),
+                        format!("expectation {i}: no node named {node:?}"),
+                    ))
                 }
                 _ => {}
             }
         }
         Ok(())
+    }
+}
+
+/// Largest AX-12 goal position (300°).
+const AX12_MAX_POSITION: u16 = 1023;
+
+/// Where the entries of a scenario are in its text: a second, lenient parse that keeps spans
+/// (only the fields errors point at; everything else ignored).
+#[derive(Debug, Default, Deserialize)]
+struct Spans {
+    #[serde(default, rename = "node")]
+    nodes: Vec<toml::Spanned<EntrySpans>>,
+    #[serde(default, rename = "servo")]
+    servos: Vec<toml::Spanned<EntrySpans>>,
+    #[serde(default, rename = "stimulus")]
+    stimuli: Vec<toml::Spanned<StimulusSpans>>,
+    #[serde(default, rename = "expect")]
+    expectations: Vec<toml::Spanned<EntrySpans>>,
+}
+
+type At = Option<toml::Spanned<serde::de::IgnoredAny>>;
+
+#[derive(Debug, Default, Deserialize)]
+struct EntrySpans {
+    name: At,
+    id: At,
+    stimulus: At,
+    node: At,
+}
+
+#[derive(Debug, Default, Deserialize)]
+struct StimulusSpans {
+    at_ms: At,
+    raw: At,
+    move_servos: Option<toml::Spanned<MoveSpans>>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+struct MoveSpans {
+    servos: Option<toml::Spanned<Vec<toml::Spanned<serde::de::IgnoredAny>>>>,
+}
+
+fn start_of<T>(s: Option<&toml::Spanned<T>>) -> Option<usize> {
+    s.map(|s| s.span().start)
+}
+
+impl Spans {
+    fn entry<'a>(
+        list: &'a [toml::Spanned<EntrySpans>],
+        i: usize,
+        field: impl Fn(&'a EntrySpans) -> &'a At,
+    ) -> usize {
+        let e = list.get(i);
+        start_of(e.and_then(|e| field(e.get_ref()).as_ref()))
+            .or(start_of(e))
+            .unwrap_or(0)
+    }
+    fn node_name(&self, i: usize) -> usize {
+        Spans::entry(&self.nodes, i, |e| &e.name)
+    }
+    fn servo(&self, i: usize) -> usize {
+        start_of(self.servos.get(i)).unwrap_or(0)
+    }
+    fn servo_id(&self, i: usize) -> usize {
+        Spans::entry(&self.servos, i, |e| &e.id)
+    }
+    fn expect_stimulus(&self, i: usize) -> usize {
+        Spans::entry(&self.expectations, i, |e| &e.stimulus)
+    }
+    fn expect_node(&self, i: usize) -> usize {
+        Spans::entry(&self.expectations, i, |e| &e.node)
+    }
+    fn stimulus(&self, i: usize) -> usize {
+        start_of(self.stimuli.get(i)).unwrap_or(0)
+    }
+    fn stimulus_at_ms(&self, i: usize) -> usize {
+        let s = self.stimuli.get(i);
+        start_of(s.and_then(|s| s.get_ref().at_ms.as_ref())).unwrap_or(self.stimulus(i))
+    }
+    fn stimulus_raw(&self, i: usize) -> usize {
+        let s = self.stimuli.get(i);
+        start_of(s.and_then(|s| s.get_ref().raw.as_ref())).unwrap_or(self.stimulus(i))
+    }
+    /// Entry `k` of stimulus `i`'s `move_servos.servos` (else the array, else the stimulus).
+    fn move_entry(&self, i: usize, k: usize) -> usize {
+        let servos = self
+            .stimuli
+            .get(i)
+            .and_then(|s| s.get_ref().move_servos.as_ref())
+            .and_then(|m| m.get_ref().servos.as_ref());
+        start_of(servos.and_then(|a| a.get_ref().get(k)))
+            .or(start_of(servos))
+            .unwrap_or(self.stimulus(i))
     }
 }
 
