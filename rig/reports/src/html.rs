@@ -1,20 +1,945 @@
-//! report.html
+//! `report.html`: one self-contained page (inline CSS, JS and SVG; nothing from the network)
+//! for people: the verdict and each expectation, a zoomable bus timeline, servo positions
+//! against their targets, per-node latency histograms and the firmware logs.
+//!
+//! Figures name their clock: times are run time on the world clock (the clock of the trace,
+//! the plant and the emulated boards, paced to the QEMU boards) in ms; latencies are in µs,
+//! on the firmware's own guest clock (its `latency` log lines, as `report.json` has them) or on
+//! the wire (question end to answer start, world clock).
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use serde::Serialize;
+
+use crate::junit::{show_f64, show_value};
+use crate::run_dir::{exchanges, guest_latencies, Exchange, Frame, OrderArrivals, ServoSample};
 use crate::{Error, RunDir};
 
-/// Renders.
+const CSS: &str = include_str!("html/report.css");
+const JS: &str = include_str!("html/report.js");
+
+/// Renders `run_dir/report.html`'s text from the run directory's files.
 pub fn render(run_dir: &Path) -> Result<String, Error> {
-    let run = RunDir::load(run_dir)?;
-    Ok(run.report.scenario)
+    Ok(render_run(&RunDir::load(run_dir)?))
 }
 
-/// Writes.
+/// Writes `run_dir/report.html`; returns its path.
 pub fn write(run_dir: &Path) -> Result<PathBuf, Error> {
+    let html = render(run_dir)?;
     let path = run_dir.join("report.html");
-    std::fs::write(&path, render(run_dir)?).map_err(|source| Error::Write {
+    std::fs::write(&path, html).map_err(|source| Error::Write {
         path: path.clone(),
         source,
     })?;
     Ok(path)
+}
+
+/// HTML-escapes `s` (text and attribute values).
+pub fn esc(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&#39;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// A `MoveServos` order as decoded on the bus.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Order {
+    /// Wire start of the order's frame, µs (world clock).
+    pub t_us: f64,
+    /// Move time, ms.
+    pub time_ms: f64,
+    /// `(servo id, destination)` per servo.
+    pub moves: Vec<(u8, u16)>,
+    /// Arrival after the order, ms, per servo of `moves` (from `report.json`).
+    pub arrived_ms: Vec<Option<f64>>,
+}
+
+/// Parses the protocol crate's `MoveServos 1000ms [12→12546 τ0, 17→512 τ200]`.
+pub fn parse_move_servos(text: &str) -> Option<(f64, Vec<(u8, u16)>)> {
+    let rest = &text[text.find("MoveServos ")? + "MoveServos ".len()..];
+    let (time, rest) = rest.split_once("ms")?;
+    let time_ms: f64 = time.trim().parse().ok()?;
+    let list = rest.trim().strip_prefix('[')?.split(']').next()?;
+    let moves = list
+        .split(',')
+        .filter(|e| !e.trim().is_empty())
+        .map(|e| {
+            let (id, rest) = e.trim().split_once('→')?;
+            let dest = rest.split_whitespace().next()?;
+            Some((id.trim().parse().ok()?, dest.parse().ok()?))
+        })
+        .collect::<Option<Vec<_>>>()?;
+    Some((time_ms, moves))
+}
+
+/// The orders of the run, with the report's arrivals matched to them (an arrivals group
+/// goes to the first order not yet matched that moves the same servos to the same places).
+pub fn orders(frames: &[Frame], arrivals: &[OrderArrivals]) -> Vec<Order> {
+    let mut orders: Vec<Order> = frames
+        .iter()
+        .filter(|f| !f.error)
+        .filter_map(|f| {
+            let (time_ms, moves) = parse_move_servos(&f.text)?;
+            Some(Order {
+                t_us: f.start_us,
+                time_ms,
+                arrived_ms: vec![None; moves.len()],
+                moves,
+            })
+        })
+        .collect();
+    let mut used = vec![false; orders.len()];
+    for group in arrivals {
+        let same = |o: &Order| {
+            group.servos.len() == o.moves.len()
+                && group
+                    .servos
+                    .iter()
+                    .all(|a| o.moves.contains(&(a.id, a.destination)))
+        };
+        if let Some(k) = (0..orders.len()).find(|&k| !used[k] && same(&orders[k])) {
+            used[k] = true;
+            let o = &mut orders[k];
+            for a in &group.servos {
+                if let Some(j) = o.moves.iter().position(|m| *m == (a.id, a.destination)) {
+                    o.arrived_ms[j] = a.after_ms;
+                }
+            }
+        }
+    }
+    orders
+}
+
+/// What the page's script draws: the timeline's lanes, frames and latency marks.
+#[derive(Debug, Serialize)]
+struct TimelineData {
+    /// `[wire, node]` per lane.
+    lanes: Vec<(String, String)>,
+    /// `[lane, start µs, end µs, error 0/1, text]`.
+    frames: Vec<(usize, f64, f64, u8, String)>,
+    /// `[lane, question end µs, answer start µs]`.
+    marks: Vec<(usize, f64, f64)>,
+    /// `[label, start µs, end µs]`: places to jump to (orders, decode errors).
+    marks_of_interest: Vec<(String, f64, f64)>,
+    /// Full range, µs.
+    t0: f64,
+    t1: f64,
+    /// The scenario's time zero (end of discovery), µs, if known.
+    zero_us: Option<f64>,
+}
+
+/// A burst of raw bytes: start µs, end µs, the line bytes.
+type Burst = (f64, f64, Vec<u8>);
+
+/// Timeline entries: decoded frames where the wire has them, else bursts of raw bytes
+/// (AX-12 bus, I/O link): bytes of one node less than two characters apart.
+fn timeline(run: &RunDir, exchanges: &[Exchange]) -> TimelineData {
+    let frames = run.frames.as_deref().unwrap_or(&[]);
+    let trace = run.trace.as_deref().unwrap_or(&[]);
+    let mut lanes: Vec<(String, String)> = Vec::new();
+    let mut lane = |wire: &str, node: &str| -> usize {
+        match lanes.iter().position(|(w, n)| w == wire && n == node) {
+            Some(k) => k,
+            None => {
+                lanes.push((wire.to_string(), node.to_string()));
+                lanes.len() - 1
+            }
+        }
+    };
+    let mut out = Vec::new();
+    let framed: Vec<&str> = frames.iter().map(|f| f.wire.as_str()).collect();
+    for f in frames {
+        let text = match (f.src, f.dst) {
+            (Some(s), Some(d)) if !f.error => format!("{s:#04x}→{d:#04x} {}", f.text),
+            _ => f.text.clone(),
+        };
+        out.push((
+            lane(&f.wire, &f.node),
+            f.start_us,
+            f.end_us,
+            u8::from(f.error),
+            text,
+        ));
+    }
+    // Bursts of the wires without decoded frames.
+    let mut bursts: BTreeMap<(String, String), Vec<Burst>> = BTreeMap::new();
+    for b in trace.iter().filter(|b| !framed.contains(&b.wire.as_str())) {
+        let list = bursts.entry((b.wire.clone(), b.node.clone())).or_default();
+        let char_us = (b.end_us - b.start_us).max(0.0);
+        match list.last_mut() {
+            Some(last) if b.start_us - last.1 < 2.0 * char_us => {
+                last.1 = b.end_us;
+                last.2.push(b.line);
+            }
+            _ => list.push((b.start_us, b.end_us, vec![b.line])),
+        }
+    }
+    let mut burst_rows: Vec<(String, String, f64, f64, Vec<u8>)> = bursts
+        .into_iter()
+        .flat_map(|((w, n), l)| {
+            l.into_iter()
+                .map(move |(s, e, b)| (w.clone(), n.clone(), s, e, b))
+        })
+        .collect();
+    burst_rows.sort_by(|a, b| a.0.cmp(&b.0).then(a.2.total_cmp(&b.2)));
+    for (wire, node, s, e, bytes) in burst_rows {
+        let hex: Vec<String> = bytes.iter().take(32).map(|b| format!("{b:02X}")).collect();
+        let more = if bytes.len() > 32 { " …" } else { "" };
+        let text = format!("{} bytes: {}{more}", bytes.len(), hex.join(" "));
+        out.push((lane(&wire, &node), s, e, 0, text));
+    }
+    let marks: Vec<(usize, f64, f64)> = exchanges
+        .iter()
+        .map(|x| (lane(&x.wire, &x.node), x.q_end_us, x.a_start_us))
+        .collect();
+    // Lanes: the bus first, then the other wires; within a wire, first appearance.
+    let mut order: Vec<usize> = (0..lanes.len()).collect();
+    order.sort_by_key(|&k| {
+        (
+            lanes[k].0 != crate::run_dir::BUS_WIRE,
+            lanes[k].0.clone(),
+            k,
+        )
+    });
+    let remap: Vec<usize> = {
+        let mut r = vec![0; lanes.len()];
+        for (new, &old) in order.iter().enumerate() {
+            r[old] = new;
+        }
+        r
+    };
+    let lanes_sorted = order.iter().map(|&k| lanes[k].clone()).collect();
+    let frames_out: Vec<(usize, f64, f64, u8, String)> = out
+        .into_iter()
+        .map(|(l, s, e, x, t)| (remap[l], s, e, x, t))
+        .collect();
+    let marks: Vec<(usize, f64, f64)> = marks
+        .into_iter()
+        .map(|(l, q, a)| (remap[l], q, a))
+        .collect();
+    let mut interest = Vec::new();
+    for f in frames
+        .iter()
+        .filter(|f| f.text.contains("MoveServos ") && !f.error)
+    {
+        interest.push((
+            format!("order at {} ms", show_f64(f.start_us / 1e3)),
+            f.start_us,
+            f.end_us,
+        ));
+    }
+    for f in frames.iter().filter(|f| f.error).take(50) {
+        interest.push((
+            format!("decode error at {} ms", show_f64(f.start_us / 1e3)),
+            f.start_us,
+            f.end_us,
+        ));
+    }
+    interest.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let (mut t0, mut t1) = (f64::INFINITY, f64::NEG_INFINITY);
+    for f in &frames_out {
+        t0 = t0.min(f.1);
+        t1 = t1.max(f.2);
+    }
+    if !t0.is_finite() {
+        (t0, t1) = (0.0, 1_000.0);
+    }
+    let pad = ((t1 - t0) * 0.01).max(5.0);
+    TimelineData {
+        lanes: lanes_sorted,
+        frames: frames_out,
+        marks,
+        marks_of_interest: interest,
+        t0: (t0 - pad).max(0.0),
+        t1: t1 + pad,
+        zero_us: run.report.bus.discovery_ms.map(|ms| ms * 1e3),
+    }
+}
+
+/// The page for `run`.
+pub fn render_run(run: &RunDir) -> String {
+    let r = &run.report;
+    let frames = run.frames.as_deref().unwrap_or(&[]);
+    let exchanges = exchanges(frames);
+    let verdict = if r.interrupted {
+        "interrupted"
+    } else if r.passed {
+        "passed"
+    } else {
+        "failed"
+    };
+    let failed = r.assertions.iter().filter(|a| !a.passed).count();
+    let mut h = String::with_capacity(64 * 1024);
+    let _ = write!(
+        h,
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
+         <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n\
+         <title>{} — {} — rig report</title>\n<style>\n{CSS}</style>\n\
+         <script>window.__reportErrors=[];window.addEventListener('error',function(e){{window.__reportErrors.push(String(e.message));document.documentElement.setAttribute('data-report-errors',window.__reportErrors.join(' | '));}});</script>\n\
+         </head>\n<body>\n",
+        esc(&r.scenario),
+        verdict.to_uppercase()
+    );
+
+    // Header: verdict and figures.
+    let _ = write!(
+        h,
+        "<header class=\"top {verdict}\">\n<div class=\"title\"><span class=\"verdict\" id=\"verdict\">{}</span>\
+         <h1>{}</h1></div>\n<div class=\"cards\">\n",
+        verdict.to_uppercase(),
+        esc(&r.scenario)
+    );
+    let span_ms = run
+        .trace
+        .as_deref()
+        .and_then(|t| t.iter().map(|b| b.end_us).reduce(f64::max))
+        .map(|us| us / 1e3);
+    let b = &r.bus;
+    let cards: Vec<(String, String, bool)> = vec![
+        (
+            "expectations".into(),
+            format!(
+                "{} / {} held",
+                r.assertions.len() - failed,
+                r.assertions.len()
+            ),
+            failed > 0,
+        ),
+        ("frames".into(), b.frames.to_string(), false),
+        ("polls".into(), b.polls.to_string(), false),
+        (
+            "answer timeouts".into(),
+            b.timeouts.to_string(),
+            b.timeouts > 0,
+        ),
+        (
+            "decode errors".into(),
+            b.decode_errors.to_string(),
+            b.decode_errors > 0,
+        ),
+        (
+            "collisions".into(),
+            b.collisions.to_string(),
+            b.collisions > 0,
+        ),
+        (
+            "run length".into(),
+            span_ms.map_or("–".into(), |ms| format!("{} ms", show_f64(ms.round()))),
+            false,
+        ),
+    ];
+    for (label, value, bad) in cards {
+        let _ = writeln!(
+            h,
+            "<div class=\"card{}\"><div class=\"value\">{}</div><div class=\"label\">{}</div></div>",
+            if bad { " bad" } else { "" },
+            esc(&value),
+            esc(&label)
+        );
+    }
+    h.push_str("</div>\n");
+    if !b.absent.is_empty() {
+        let _ = writeln!(
+            h,
+            "<p class=\"warn\">Boards that never answered discovery: {}</p>",
+            esc(&format!("{:?}", b.absent))
+        );
+    }
+    if r.interrupted {
+        h.push_str(
+            "<p class=\"warn\">The run was interrupted: its figures cover only what ran.</p>\n",
+        );
+    }
+    h.push_str(
+        "<p class=\"clocks\">Times: run time on the world clock (paced to the QEMU boards), ms. \
+         Latencies: µs, on the firmware's own <b>guest</b> clock or on the <b>wire</b> \
+         (question end to answer start, world clock).</p>\n</header>\n",
+    );
+    h.push_str(
+        "<nav><a href=\"#expectations\">Expectations</a><a href=\"#timeline\">Bus timeline</a>\
+         <a href=\"#servos\">Servos</a><a href=\"#latency\">Latency</a><a href=\"#logs\">Logs</a></nav>\n<main>\n",
+    );
+
+    expectations_section(&mut h, run);
+    timeline_section(&mut h);
+    let orders = orders(frames, &r.arrivals());
+    servos_section(&mut h, run, &orders);
+    latency_section(&mut h, run, &exchanges);
+    logs_section(&mut h, run);
+
+    let _ = write!(
+        h,
+        "</main>\n<footer>rig-reports {} · from <code>{}</code> · rebuild with <code>rig report DIR</code></footer>\n",
+        env!("CARGO_PKG_VERSION"),
+        esc(&run.dir.display().to_string())
+    );
+    let data = timeline(run, &exchanges);
+    let json = serde_json::to_string(&data)
+        .expect("timeline data serialises")
+        .replace("</", "<\\/");
+    let _ = write!(
+        h,
+        "<script type=\"application/json\" id=\"run-data\">{json}</script>\n<script>\n{JS}</script>\n</body>\n</html>\n"
+    );
+    h
+}
+
+fn expectations_section(h: &mut String, run: &RunDir) {
+    let r = &run.report;
+    h.push_str("<section id=\"expectations\">\n<h2>Expectations</h2>\n");
+    if r.assertions.is_empty() {
+        h.push_str("<p class=\"empty\">The scenario checks no expectation.</p>\n</section>\n");
+        return;
+    }
+    h.push_str(
+        "<table class=\"assertions\">\n<thead><tr><th></th><th>expectation</th><th>measured</th><th>limit</th></tr></thead>\n<tbody>\n",
+    );
+    for a in &r.assertions {
+        let (class, mark) = if a.passed {
+            ("pass", "✔ held")
+        } else {
+            ("fail", "✘ failed")
+        };
+        let _ = writeln!(
+            h,
+            "<tr class=\"assertion {class}\"><td class=\"status\"><span class=\"pill {class}\">{mark}</span></td>\
+             <td>{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td></tr>",
+            esc(&a.name),
+            esc(&show_value(&a.measured)),
+            esc(&show_value(&a.limit))
+        );
+    }
+    h.push_str("</tbody>\n</table>\n</section>\n");
+}
+
+fn timeline_section(h: &mut String) {
+    h.push_str(
+        "<section id=\"timeline\">\n<h2>Bus timeline</h2>\n\
+         <div class=\"toolbar\"><button type=\"button\" id=\"tl-fit\">Fit</button>\
+         <button type=\"button\" id=\"tl-in\">Zoom in</button><button type=\"button\" id=\"tl-out\">Zoom out</button>\
+         <select id=\"tl-jump\"><option value=\"\">Go to…</option></select>\
+         <span id=\"tl-range\" class=\"range\"></span>\
+         <span class=\"hint\">wheel: zoom · drag: pan · hover: decoded text</span></div>\n\
+         <div id=\"tl-overview\" class=\"overview\"><div id=\"tl-window\"></div></div>\n\
+         <div class=\"timeline-box\"><svg id=\"timeline-svg\" xmlns=\"http://www.w3.org/2000/svg\" role=\"img\" aria-label=\"bus timeline\"></svg>\
+         <div id=\"tl-tip\" class=\"tip\" hidden></div></div>\n\
+         <p class=\"legend\"><span class=\"sw frame\"></span> frame (colour per node) \
+         <span class=\"sw error\"></span> decode error <span class=\"sw mark\"></span> answer latency (wire, world clock)</p>\n\
+         <noscript><p class=\"empty\">The timeline needs JavaScript.</p></noscript>\n</section>\n",
+    );
+}
+
+/// A linear scale from `[d0, d1]` to `[r0, r1]`.
+#[derive(Clone, Copy)]
+struct Scale {
+    d0: f64,
+    d1: f64,
+    r0: f64,
+    r1: f64,
+}
+
+impl Scale {
+    fn at(&self, v: f64) -> f64 {
+        let span = if self.d1 == self.d0 {
+            1.0
+        } else {
+            self.d1 - self.d0
+        };
+        self.r0 + (v - self.d0) / span * (self.r1 - self.r0)
+    }
+}
+
+/// About `n` round tick values covering `[lo, hi]`.
+fn ticks(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    if hi <= lo || n == 0 {
+        return vec![lo];
+    }
+    let raw = (hi - lo) / n as f64;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * mag)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * mag);
+    let mut t = (lo / step).ceil() * step;
+    let mut out = Vec::new();
+    while t <= hi + step * 1e-9 {
+        out.push(t);
+        t += step;
+    }
+    out
+}
+
+const PLOT_W: f64 = 560.0;
+const PLOT_H: f64 = 190.0;
+const M_LEFT: f64 = 58.0;
+const M_RIGHT: f64 = 12.0;
+const M_TOP: f64 = 12.0;
+const M_BOTTOM: f64 = 30.0;
+
+/// Axes, grid and tick labels of a plot.
+fn axes(h: &mut String, x: Scale, y: Scale, x_label: &str, y_label: &str) {
+    for t in ticks(y.d0, y.d1, 4) {
+        let py = y.at(t);
+        let _ = write!(
+            h,
+            "<line class=\"grid\" x1=\"{:.1}\" x2=\"{:.1}\" y1=\"{py:.1}\" y2=\"{py:.1}\"/>\
+             <text class=\"tick\" x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>",
+            x.r0,
+            x.r1,
+            x.r0 - 5.0,
+            py + 3.5,
+            show_f64(t)
+        );
+    }
+    for t in ticks(x.d0, x.d1, 6) {
+        let px = x.at(t);
+        let _ = write!(
+            h,
+            "<line class=\"grid\" x1=\"{px:.1}\" x2=\"{px:.1}\" y1=\"{:.1}\" y2=\"{:.1}\"/>\
+             <text class=\"tick\" x=\"{px:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{}</text>",
+            y.r1,
+            y.r0,
+            y.r0 + 14.0,
+            show_f64(t)
+        );
+    }
+    let _ = write!(
+        h,
+        "<line class=\"axis\" x1=\"{0:.1}\" x2=\"{1:.1}\" y1=\"{2:.1}\" y2=\"{2:.1}\"/>\
+         <text class=\"axis-label\" x=\"{1:.1}\" y=\"{3:.1}\" text-anchor=\"end\">{4}</text>\
+         <text class=\"axis-label\" x=\"10\" y=\"{5:.1}\" transform=\"rotate(-90 10 {5:.1})\" text-anchor=\"middle\">{6}</text>",
+        x.r0,
+        x.r1,
+        y.r0,
+        y.r0 + 27.0,
+        esc(x_label),
+        (y.r0 + y.r1) / 2.0,
+        esc(y_label)
+    );
+}
+
+fn servos_section(h: &mut String, run: &RunDir, orders: &[Order]) {
+    h.push_str("<section id=\"servos\">\n<h2>Servos</h2>\n");
+    let Some(samples) = run.servos.as_deref().filter(|s| !s.is_empty()) else {
+        h.push_str("<p class=\"empty\">No servo positions were recorded (<code>servos.csv</code>).</p>\n</section>\n");
+        return;
+    };
+    h.push_str(
+        "<p class=\"legend\"><span class=\"sw pos\"></span> position (world clock) \
+         <span class=\"sw target\"></span> target of an order <span class=\"sw due\"></span> due (order + move time) \
+         <span class=\"sw arrived\"></span> arrived (report)</p>\n<div class=\"plots\">\n",
+    );
+    let mut by_id: BTreeMap<u8, Vec<ServoSample>> = BTreeMap::new();
+    for s in samples {
+        by_id.entry(s.id).or_default().push(*s);
+    }
+    let t_end_us = samples
+        .iter()
+        .map(|s| s.t_us as f64)
+        .chain(run.trace.iter().flatten().map(|b| b.end_us))
+        .chain(orders.iter().map(|o| o.t_us + o.time_ms * 1e3 * 1.2))
+        .fold(0.0, f64::max);
+    let x_max_ms = (t_end_us / 1e3).max(1.0);
+    let x = Scale {
+        d0: 0.0,
+        d1: x_max_ms,
+        r0: M_LEFT,
+        r1: PLOT_W - M_RIGHT,
+    };
+    let report_targets: Vec<(u8, u16)> = run
+        .report
+        .arrivals()
+        .iter()
+        .flat_map(|o| o.servos.iter().map(|a| (a.id, a.destination)))
+        .collect();
+    for (id, mut list) in by_id {
+        list.sort_by_key(|s| s.t_us);
+        let mine: Vec<(&Order, usize)> = orders
+            .iter()
+            .filter_map(|o| o.moves.iter().position(|m| m.0 == id).map(|j| (o, j)))
+            .collect();
+        let mut lo = list
+            .iter()
+            .map(|s| f64::from(s.position))
+            .fold(f64::INFINITY, f64::min);
+        let mut hi = list
+            .iter()
+            .map(|s| f64::from(s.position))
+            .fold(f64::NEG_INFINITY, f64::max);
+        for (o, j) in &mine {
+            lo = lo.min(f64::from(o.moves[*j].1));
+            hi = hi.max(f64::from(o.moves[*j].1));
+        }
+        let loose: Vec<u16> = if mine.is_empty() {
+            report_targets
+                .iter()
+                .filter(|t| t.0 == id)
+                .map(|t| t.1)
+                .collect()
+        } else {
+            Vec::new()
+        };
+        for d in &loose {
+            lo = lo.min(f64::from(*d));
+            hi = hi.max(f64::from(*d));
+        }
+        let pad = ((hi - lo) * 0.08).max(5.0);
+        let y = Scale {
+            d0: lo - pad,
+            d1: hi + pad,
+            r0: PLOT_H - M_BOTTOM,
+            r1: M_TOP,
+        };
+        let moved = list.iter().any(|s| s.position != list[0].position);
+        let _ = write!(
+            h,
+            "<figure class=\"plot servo\" id=\"servo-{id}\"><figcaption>servo {id} <span class=\"sub\">board {}, local {} · {}</span></figcaption>\n\
+             <svg viewBox=\"0 0 {PLOT_W} {PLOT_H}\" xmlns=\"http://www.w3.org/2000/svg\" role=\"img\" aria-label=\"servo {id} position\">",
+            id / 10,
+            id % 10,
+            if moved { "moved" } else { "still" }
+        );
+        axes(h, x, y, "ms (world clock)", "position");
+        // Targets: from each order to the next order moving this servo.
+        for (k, (o, j)) in mine.iter().enumerate() {
+            let dest = f64::from(o.moves[*j].1);
+            let until = mine.get(k + 1).map_or(x_max_ms, |(n, _)| n.t_us / 1e3);
+            let (x0, x1, py) = (x.at(o.t_us / 1e3), x.at(until), y.at(dest));
+            let due = x.at((o.t_us / 1e3) + o.time_ms);
+            let _ = write!(
+                h,
+                "<line class=\"target\" x1=\"{x0:.1}\" x2=\"{x1:.1}\" y1=\"{py:.1}\" y2=\"{py:.1}\"><title>target {} from the order at {} ms</title></line>\
+                 <line class=\"due\" x1=\"{due:.1}\" x2=\"{due:.1}\" y1=\"{:.1}\" y2=\"{:.1}\"><title>due {} ms after the order ({} ms)</title></line>",
+                o.moves[*j].1,
+                show_f64(o.t_us / 1e3),
+                y.r0,
+                y.r1,
+                show_f64(o.time_ms),
+                show_f64(o.t_us / 1e3 + o.time_ms)
+            );
+            if let Some(after) = o.arrived_ms[*j] {
+                let ax = x.at(o.t_us / 1e3 + after);
+                let _ = write!(
+                    h,
+                    "<circle class=\"arrived\" cx=\"{ax:.1}\" cy=\"{py:.1}\" r=\"4.5\"><title>arrived {} ms after the order</title></circle>",
+                    show_f64(after)
+                );
+            }
+        }
+        for d in loose {
+            let py = y.at(f64::from(d));
+            let _ = write!(
+                h,
+                "<line class=\"target\" x1=\"{:.1}\" x2=\"{:.1}\" y1=\"{py:.1}\" y2=\"{py:.1}\"><title>target {d}</title></line>",
+                x.r0, x.r1
+            );
+        }
+        // The position, a step line (recorded on change).
+        let mut pts = String::new();
+        let mut last: Option<f64> = None;
+        for s in &list {
+            let (px, py) = (x.at(s.t_us as f64 / 1e3), y.at(f64::from(s.position)));
+            if let Some(ly) = last {
+                let _ = write!(pts, "{px:.1},{ly:.1} ");
+            }
+            let _ = write!(pts, "{px:.1},{py:.1} ");
+            last = Some(py);
+        }
+        if let Some(ly) = last {
+            let _ = write!(pts, "{:.1},{ly:.1}", x.r1);
+        }
+        let first = list[0];
+        let final_ = list[list.len() - 1];
+        let _ = writeln!(
+            h,
+            "<polyline class=\"pos\" points=\"{pts}\"><title>servo {id}: {} → {} ({} samples)</title></polyline></svg></figure>",
+            first.position,
+            final_.position,
+            list.len()
+        );
+    }
+    h.push_str("</div>\n</section>\n");
+}
+
+/// A histogram of `samples` (µs), with an optional budget line.
+fn histogram(h: &mut String, title: &str, class: &str, samples: &[f64], budget: Option<f64>) {
+    let _ = write!(
+        h,
+        "<figure class=\"plot hist {class}\"><figcaption>{}</figcaption>",
+        esc(title)
+    );
+    if samples.is_empty() {
+        h.push_str("<p class=\"empty\">no samples</p></figure>\n");
+        return;
+    }
+    let mut lo = samples.iter().copied().fold(f64::INFINITY, f64::min);
+    let mut hi = samples.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if let Some(b) = budget {
+        // Show the budget when it is near the samples (else the bars would be one pixel).
+        if b <= hi * 3.0 {
+            hi = hi.max(b);
+        }
+    }
+    if hi - lo < 1.0 {
+        lo -= 0.5;
+        hi += 0.5;
+    }
+    let bins = 24usize;
+    let width = (hi - lo) / bins as f64;
+    let mut counts = vec![0usize; bins];
+    for &s in samples {
+        let k = (((s - lo) / width) as usize).min(bins - 1);
+        counts[k] += 1;
+    }
+    let top = *counts.iter().max().unwrap_or(&1) as f64;
+    let x = Scale {
+        d0: lo,
+        d1: hi,
+        r0: M_LEFT,
+        r1: PLOT_W - M_RIGHT,
+    };
+    let y = Scale {
+        d0: 0.0,
+        d1: top * 1.1,
+        r0: PLOT_H - M_BOTTOM,
+        r1: M_TOP,
+    };
+    let _ = write!(
+        h,
+        "<svg viewBox=\"0 0 {PLOT_W} {PLOT_H}\" xmlns=\"http://www.w3.org/2000/svg\" role=\"img\" aria-label=\"{}\">",
+        esc(title)
+    );
+    axes(h, x, y, "µs", "answers");
+    for (k, &c) in counts.iter().enumerate() {
+        if c == 0 {
+            continue;
+        }
+        let (b0, b1) = (lo + k as f64 * width, lo + (k + 1) as f64 * width);
+        let (x0, x1) = (x.at(b0), x.at(b1));
+        let (y0, y1) = (y.at(c as f64), y.at(0.0));
+        let _ = write!(
+            h,
+            "<rect class=\"bar\" x=\"{:.1}\" y=\"{y0:.1}\" width=\"{:.1}\" height=\"{:.1}\"><title>{c} answers in {}–{} µs</title></rect>",
+            x0 + 0.5,
+            (x1 - x0 - 1.0).max(1.0),
+            y1 - y0,
+            show_f64(b0),
+            show_f64(b1)
+        );
+    }
+    if let Some(b) = budget.filter(|b| *b <= hi) {
+        let bx = x.at(b);
+        let _ = write!(
+            h,
+            "<line class=\"budget\" x1=\"{bx:.1}\" x2=\"{bx:.1}\" y1=\"{:.1}\" y2=\"{:.1}\"><title>budget {} µs</title></line>\
+             <text class=\"budget-label\" x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">budget {} µs</text>",
+            y.r0,
+            y.r1,
+            show_f64(b),
+            bx - 4.0,
+            y.r1 + 10.0,
+            show_f64(b)
+        );
+    }
+    h.push_str("</svg></figure>\n");
+}
+
+fn stats(samples: &[f64]) -> Option<(usize, f64, f64, f64)> {
+    if samples.is_empty() {
+        return None;
+    }
+    let mut s = samples.to_vec();
+    s.sort_by(f64::total_cmp);
+    Some((s.len(), s[0], s[s.len() / 2], s[s.len() - 1]))
+}
+
+fn latency_section(h: &mut String, run: &RunDir, exchanges: &[Exchange]) {
+    let r = &run.report;
+    h.push_str("<section id=\"latency\">\n<h2>Answer latency</h2>\n");
+    let mut nodes: Vec<String> = r.latency.keys().cloned().collect();
+    for x in exchanges {
+        if !nodes.contains(&x.node) {
+            nodes.push(x.node.clone());
+        }
+    }
+    for (node, log) in &run.logs {
+        if !nodes.contains(node) && !guest_latencies(log).is_empty() {
+            nodes.push(node.clone());
+        }
+    }
+    if nodes.is_empty() {
+        h.push_str("<p class=\"empty\">No node answered a question.</p>\n</section>\n");
+        return;
+    }
+    h.push_str(
+        "<table class=\"latency\">\n<thead><tr><th>node</th><th>clock</th><th>answers</th><th>min µs</th>\
+         <th>median µs</th><th>p99 µs</th><th>max µs</th></tr></thead>\n<tbody>\n",
+    );
+    let mut per_node = Vec::new();
+    for node in &nodes {
+        let guest = run
+            .logs
+            .get(node)
+            .map(|l| guest_latencies(l))
+            .unwrap_or_default();
+        let wire: Vec<f64> = exchanges
+            .iter()
+            .filter(|x| &x.node == node)
+            .map(|x| x.a_start_us - x.q_end_us)
+            .collect();
+        if let Some(l) = r.latency.get(node) {
+            let _ = writeln!(
+                h,
+                "<tr><td>{}</td><td>{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>\
+                 <td class=\"num\">{}</td><td class=\"num\">{}</td></tr>",
+                esc(node),
+                esc(&l.clock),
+                l.count,
+                show_f64(l.min_us),
+                show_f64(l.median_us),
+                l.p99_us.map_or("–".into(), show_f64),
+                show_f64(l.max_us)
+            );
+        }
+        if let Some((n, min, med, max)) = stats(&wire) {
+            let _ = writeln!(
+                h,
+                "<tr class=\"wire\"><td>{}</td><td>wire (world)</td><td class=\"num\">{n}</td><td class=\"num\">{}</td>\
+                 <td class=\"num\">{}</td><td class=\"num\">–</td><td class=\"num\">{}</td></tr>",
+                esc(node),
+                show_f64(min),
+                show_f64(med),
+                show_f64(max)
+            );
+        }
+        per_node.push((node.clone(), guest, wire));
+    }
+    h.push_str("</tbody>\n</table>\n<div class=\"plots\">\n");
+    for (node, guest, wire) in per_node {
+        // The budget of a latency expectation on this node, if any.
+        let budget = r
+            .assertions
+            .iter()
+            .find(|a| a.name.starts_with(&format!("{node}: answer latency")))
+            .and_then(|a| a.limit.as_f64());
+        let clock = r.latency.get(&node).map_or("guest", |l| l.clock.as_str());
+        if !guest.is_empty() || r.latency.contains_key(&node) {
+            histogram(
+                h,
+                &format!("{node}: {} answers, {clock} clock (its log)", guest.len()),
+                "guest",
+                &guest,
+                budget,
+            );
+        }
+        if !wire.is_empty() {
+            histogram(
+                h,
+                &format!("{node}: {} answers on the wire (world clock)", wire.len()),
+                "wire",
+                &wire,
+                None,
+            );
+        }
+    }
+    h.push_str("</div>\n</section>\n");
+}
+
+fn logs_section(h: &mut String, run: &RunDir) {
+    const MAX_LINES: usize = 20_000;
+    h.push_str("<section id=\"logs\">\n<h2>Firmware logs</h2>\n");
+    if run.logs.is_empty() {
+        h.push_str("<p class=\"empty\">No firmware logs (<code>logs/</code>).</p>\n</section>\n");
+        return;
+    }
+    h.push_str("<div class=\"toolbar\"><input type=\"search\" id=\"log-filter\" placeholder=\"filter log lines\"></div>\n");
+    for (node, lines) in &run.logs {
+        let warn = lines.iter().filter(|l| level_of(l) == Some("warn")).count();
+        let err = lines
+            .iter()
+            .filter(|l| level_of(l) == Some("error"))
+            .count();
+        let _ = write!(
+            h,
+            "<details class=\"log\" open><summary>{} <span class=\"sub\">{} lines{}{}</span></summary><pre>",
+            esc(node),
+            lines.len(),
+            if warn > 0 { format!(", {warn} warnings") } else { String::new() },
+            if err > 0 { format!(", {err} errors") } else { String::new() },
+        );
+        for l in lines.iter().take(MAX_LINES) {
+            let class = level_of(l).unwrap_or("none");
+            let _ = write!(h, "<span class=\"ln lv-{class}\">{}</span>", esc(l));
+        }
+        if lines.len() > MAX_LINES {
+            let _ = write!(
+                h,
+                "<span class=\"ln more\">… {} more lines in logs/{}.log</span>",
+                lines.len() - MAX_LINES,
+                esc(node)
+            );
+        }
+        h.push_str("</pre></details>\n");
+    }
+    h.push_str("</section>\n");
+}
+
+/// The level word of a decoded defmt log line (`   1.000123 INFO  boot`), lower case.
+fn level_of(line: &str) -> Option<&'static str> {
+    let mut words = line.split_whitespace();
+    words.next()?;
+    match words.next()? {
+        "TRACE" => Some("trace"),
+        "DEBUG" => Some("debug"),
+        "INFO" => Some("info"),
+        "WARN" => Some("warn"),
+        "ERROR" => Some("error"),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn move_servos_text_parses() {
+        assert_eq!(
+            parse_move_servos("MoveServos 1000ms [12→12546 τ0, 17→512 τ200, 38→125 τ300]"),
+            Some((1000.0, vec![(12, 12546), (17, 512), (38, 125)]))
+        );
+        assert_eq!(parse_move_servos("GetStatus"), None);
+        assert_eq!(parse_move_servos("MoveServos 5ms [x→1 τ0]"), None);
+    }
+
+    #[test]
+    fn ticks_are_round() {
+        assert_eq!(ticks(0.0, 10.0, 5), vec![0.0, 2.0, 4.0, 6.0, 8.0, 10.0]);
+        assert_eq!(ticks(3.0, 3.0, 5), vec![3.0]);
+    }
+
+    #[test]
+    fn escaping() {
+        assert_eq!(
+            esc("<a href=\"x\">&'"),
+            "&lt;a href=&quot;x&quot;&gt;&amp;&#39;"
+        );
+    }
+
+    #[test]
+    fn log_levels() {
+        assert_eq!(level_of("   0.000100 WARN  slow"), Some("warn"));
+        assert_eq!(level_of("       qemu something"), None);
+    }
 }

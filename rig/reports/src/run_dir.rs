@@ -450,8 +450,8 @@ pub struct Exchange {
     pub a_start_us: f64,
 }
 
-/// Question/answer pairs on the wire: a frame to a single address, answered by a frame from
-/// that address back to the asker before the asker sends anything else on that wire.
+/// Question/answer pairs on the wire: a frame to a single address whose next frame on that
+/// wire from another node is the answer, from that address back to the asker.
 pub fn exchanges(frames: &[Frame]) -> Vec<Exchange> {
     let mut out = Vec::new();
     for (i, q) in frames.iter().enumerate() {
@@ -461,10 +461,10 @@ pub fn exchanges(frames: &[Frame]) -> Vec<Exchange> {
         if q.error || dst == 0xFF {
             continue;
         }
-        for a in frames[i + 1..].iter().filter(|f| f.wire == q.wire) {
-            if a.node == q.node {
-                break;
-            }
+        let next = frames[i + 1..]
+            .iter()
+            .find(|f| f.wire == q.wire && f.node != q.node);
+        if let Some(a) = next {
             if !a.error && a.src == Some(dst) && a.dst == Some(src) && a.start_us >= q.end_us {
                 out.push(Exchange {
                     wire: q.wire.clone(),
@@ -472,7 +472,6 @@ pub fn exchanges(frames: &[Frame]) -> Vec<Exchange> {
                     q_end_us: q.end_us,
                     a_start_us: a.start_us,
                 });
-                break;
             }
         }
     }

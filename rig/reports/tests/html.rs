@@ -1,0 +1,262 @@
+//! report.html: one self-contained page. Checked as text here, and rendered in headless
+//! Chromium (Debian's `chromium`) where it is installed: no console errors, the expected
+//! elements in the DOM after the scripts ran, and a screenshot.
+mod support;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use rig_reports::html;
+use support::seed_dir;
+
+#[test]
+fn the_page_holds_every_section() {
+    let (dir, _) = seed_dir();
+    let path = html::write(dir.path()).unwrap();
+    assert_eq!(path, dir.path().join("report.html"));
+    let page = std::fs::read_to_string(&path).unwrap();
+    assert!(page.starts_with("<!DOCTYPE html>"));
+    assert!(page.contains("<span class=\"verdict\" id=\"verdict\">FAILED</span>"));
+    // One row per expectation, failed ones marked, measured value and limit shown.
+    assert_eq!(page.matches("<tr class=\"assertion pass\">").count(), 5);
+    assert_eq!(page.matches("<tr class=\"assertion fail\">").count(), 2);
+    assert!(page.contains("servo 17 reaches 512 in 5 ms ± 5 %</td><td class=\"num\">5.61</td><td class=\"num\">[4.75, 5.25]</td>"), "{page}");
+    assert!(
+        page.contains("servo &lt;x&gt; &amp; &quot;quotes&quot;"),
+        "names are escaped"
+    );
+    // Servo plots: one per servo of servos.csv, targets of the order and the arrival.
+    for id in [10, 12, 17] {
+        assert!(page.contains(&format!("id=\"servo-{id}\"")), "servo {id}");
+    }
+    assert!(
+        page.contains("<title>target 12546 from the order at"),
+        "{page}"
+    );
+    assert!(page.contains("<title>arrived 5.61 ms after the order</title>"));
+    // Latency: the report's figures with their clock, histograms per node, budget line.
+    assert!(
+        page.contains("<td>mf1</td><td>guest</td><td class=\"num\">6</td>"),
+        "{page}"
+    );
+    assert!(page.contains("mf3: 6 answers, guest clock (its log)"));
+    assert!(page.contains("mf1: 6 answers on the wire (world clock)"));
+    // Logs, with levels.
+    assert!(page
+        .contains("<span class=\"ln lv-warn\">   0.002600 WARN  servo 12: slow PWM frame</span>"));
+    // The timeline's data: frames of the bus, bursts of the AX-12 bus and the I/O link.
+    let data = embedded_data(&page);
+    let lanes: Vec<(String, String)> = serde_json::from_value(data["lanes"].clone()).unwrap();
+    assert_eq!(lanes[0], ("bus".into(), "ia".into()));
+    assert!(
+        lanes.contains(&("ax12:mf1".into(), "ax12".into())),
+        "{lanes:?}"
+    );
+    assert!(
+        lanes.contains(&("link:mf1".into(), "mf1".into())),
+        "{lanes:?}"
+    );
+    assert_eq!(
+        data["frames"].as_array().unwrap().len(),
+        26 + 3,
+        "26 frames, 3 bursts"
+    );
+    assert_eq!(
+        data["marks"].as_array().unwrap().len(),
+        12,
+        "12 answered polls"
+    );
+}
+
+#[test]
+fn the_page_is_self_contained() {
+    let (dir, _) = seed_dir();
+    let page = html::render(dir.path()).unwrap();
+    // The only URL is the SVG namespace, which is a name, not a fetch.
+    let without_ns = page.replace("http://www.w3.org/2000/svg", "");
+    for needle in ["http://", "https://", "<link", " src=", "@import", "url("] {
+        assert!(!without_ns.contains(needle), "{needle} in the page");
+    }
+}
+
+#[test]
+fn a_run_directory_with_only_a_report_still_renders() {
+    let (dir, _) = seed_dir();
+    for f in ["trace.jsonl", "frames.jsonl", "servos.csv"] {
+        std::fs::remove_file(dir.path().join(f)).unwrap();
+    }
+    std::fs::remove_dir_all(dir.path().join("logs")).unwrap();
+    let page = html::render(dir.path()).unwrap();
+    assert!(page.contains("No servo positions were recorded"));
+    assert!(page.contains("No firmware logs"));
+}
+
+#[test]
+fn a_missing_report_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let e = html::render(dir.path()).unwrap_err().to_string();
+    assert!(
+        e.starts_with(&format!(
+            "cannot read {}",
+            dir.path().join("report.json").display()
+        )),
+        "{e}"
+    );
+}
+
+fn embedded_data(page: &str) -> serde_json::Value {
+    let start = page
+        .find("<script type=\"application/json\" id=\"run-data\">")
+        .unwrap();
+    let rest = &page[start..];
+    let json = &rest[rest.find('>').unwrap() + 1..rest.find("</script>").unwrap()];
+    serde_json::from_str(&json.replace("<\\/", "</")).unwrap()
+}
+
+// --- Headless Chromium -----------------------------------------------------------------
+
+fn chromium() -> Option<&'static str> {
+    ["chromium", "chromium-browser"].into_iter().find(|c| {
+        Command::new(c)
+            .arg("--version")
+            .output()
+            .is_ok_and(|o| o.status.success())
+    })
+}
+
+/// Runs headless Chromium on `page` with `extra` arguments; returns (stdout, stderr).
+fn run_chromium(bin: &str, page: &Path, extra: &[String]) -> (String, String) {
+    let profile = tempfile::tempdir().unwrap();
+    let out = Command::new("timeout")
+        .arg("120")
+        .arg(bin)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--disable-dev-shm-usage",
+            "--host-resolver-rules=MAP * ~NOTFOUND",
+            "--enable-logging=stderr",
+            "--v=0",
+        ])
+        .arg(format!("--user-data-dir={}", profile.path().display()))
+        .args(extra)
+        .arg(format!("file://{}", page.display()))
+        .output()
+        .expect("chromium runs");
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(
+        out.status.success(),
+        "chromium failed ({:?}): {stderr}",
+        out.status
+    );
+    (stdout, stderr)
+}
+
+/// Console errors and script errors of a rendered page: what the page's error hook recorded
+/// in the DOM and what Chromium logged from the console.
+fn page_errors(dom: &str, stderr: &str) -> Vec<String> {
+    let mut errors: Vec<String> = stderr
+        .lines()
+        .filter(|l| l.contains("CONSOLE") || l.contains("Uncaught"))
+        .map(str::to_string)
+        .collect();
+    if let Some(at) = dom.find("data-report-errors=\"") {
+        errors.push(dom[at..].split('>').next().unwrap_or("").to_string());
+    }
+    if !dom.contains("data-rendered=\"ok\"") {
+        errors.push("the report's script did not finish".into());
+    }
+    errors
+}
+
+fn skip_without_chromium() -> Option<&'static str> {
+    let bin = chromium();
+    if bin.is_none() {
+        eprintln!("SKIPPED: chromium is not installed (Debian package `chromium`)");
+    }
+    bin
+}
+
+#[test]
+fn chromium_renders_the_page_without_errors_and_takes_a_screenshot() {
+    let Some(bin) = skip_without_chromium() else {
+        return;
+    };
+    let (dir, _) = seed_dir();
+    let page = html::write(dir.path()).unwrap();
+    let (dom, stderr) = run_chromium(
+        bin,
+        &page,
+        &["--dump-dom".into(), "--virtual-time-budget=3000".into()],
+    );
+    let errors = page_errors(&dom, &stderr);
+    assert!(errors.is_empty(), "{errors:#?}");
+    // The scripts drew the timeline: frame bars with their decoded text, latency marks.
+    assert!(dom.matches("class=\"frame\"").count() >= 20, "frame bars");
+    assert!(
+        dom.matches("class=\"frame error\"").count() == 1,
+        "the decode error"
+    );
+    assert!(
+        dom.contains("Status ok uptime=3"),
+        "decoded text in the timeline"
+    );
+    assert!(dom.matches("class=\"mark\"").count() >= 12, "latency marks");
+    assert!(dom.contains("<option value=\"0\">order at"), "jump list");
+    assert!(dom.contains("ms (world clock), 29 frames"), "range display");
+
+    let shot = dir.path().join("report.png");
+    run_chromium(
+        bin,
+        &page,
+        &[
+            format!("--screenshot={}", shot.display()),
+            "--window-size=1400,2400".into(),
+            "--hide-scrollbars".into(),
+            "--virtual-time-budget=3000".into(),
+        ],
+    );
+    let png = std::fs::read(&shot).expect("a screenshot");
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    assert!(
+        png.len() > 20_000,
+        "a page, not a blank: {} bytes",
+        png.len()
+    );
+    eprintln!("screenshot: {}", shot.display());
+    if let Some(keep) = std::env::var_os("RIG_REPORTS_KEEP") {
+        let keep = PathBuf::from(keep);
+        std::fs::create_dir_all(&keep).unwrap();
+        std::fs::copy(&shot, keep.join("report.png")).unwrap();
+        std::fs::copy(&page, keep.join("report.html")).unwrap();
+    }
+}
+
+#[test]
+fn the_console_check_catches_a_broken_page() {
+    let Some(bin) = skip_without_chromium() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let page = dir.path().join("broken.html");
+    std::fs::write(
+        &page,
+        "<!DOCTYPE html><html><body><p>x</p><script>console.error('boom'); noSuchFunction();</script></body></html>",
+    )
+    .unwrap();
+    let (dom, stderr) = run_chromium(bin, &page, &["--dump-dom".into()]);
+    let errors = page_errors(&dom, &stderr);
+    assert!(
+        errors
+            .iter()
+            .any(|e| e.contains("boom") || e.contains("noSuchFunction")),
+        "{errors:#?}\n{stderr}"
+    );
+}
