@@ -4,7 +4,7 @@
 //!
 //! - [`Map`]: the 3000 × 2000 mm table as a grid of 50 mm or 100 mm cells
 //!   ([`Resolution`]). Static obstacles are rectangles inflated by the robot's radius and kept
-//!   **both** as blocked cells (a cell is blocked when its centre lies in an inflated
+//!   **both** as blocked cells (a cell is blocked when its square overlaps an inflated
 //!   rectangle) and as **contour segments** (the inflated rectangles' edges). Opponents are
 //!   discs that block cells ([`Map::set_opponents`]).
 //! - [`Planner`]: A* on that grid, 8-connected, straight step = cell, diagonal = cell × √2

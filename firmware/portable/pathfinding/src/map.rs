@@ -1,6 +1,11 @@
 //! The table as the planner sees it: a grid of square cells over 3000 × 2000 mm, static
 //! obstacles (rectangles, inflated by the robot's radius, kept both as blocked cells and as
 //! contour segments) and moving obstacles (opponents: discs that block cells).
+//!
+//! Blocking is conservative: a cell is blocked when its square overlaps an inflated rectangle's
+//! interior, or comes closer to an opponent's centre than the opponent's reach. So a grid step
+//! between two free cells (straight, or diagonal with both straight neighbours free) never
+//! enters an inflated obstacle, however thin the obstacle.
 use crate::geom::{Circle, Point, Rect, Segment};
 use crate::{MapError, MAX_OBSTACLES, MAX_OPPONENTS};
 use heapless::Vec;
@@ -149,7 +154,9 @@ impl Map {
             .push(inflated)
             .map_err(|_| MapError::TooManyObstacles)?;
         for i in 0..self.resolution.cells() {
-            if inflated.contains(self.centre_of_index(i)) {
+            let (x0, y0, x1, y1) = self.square(i);
+            // The cell's open square meets the rectangle's open interior.
+            if x0 < inflated.x1 && inflated.x0 < x1 && y0 < inflated.y1 && inflated.y0 < y1 {
                 self.static_blocked.set(i);
             }
         }
@@ -186,14 +193,19 @@ impl Map {
         );
         for o in &self.opponents {
             // Only the cells of the disc's bounding box.
-            let x0 = ((o.centre.x - o.radius) / c).clamp(0, w - 1);
-            let x1 = ((o.centre.x + o.radius) / c).clamp(0, w - 1);
-            let y0 = ((o.centre.y - o.radius) / c).clamp(0, h - 1);
-            let y1 = ((o.centre.y + o.radius) / c).clamp(0, h - 1);
+            let x0 = (o.centre.x - o.radius).div_euclid(c).clamp(0, w - 1);
+            let x1 = (o.centre.x + o.radius).div_euclid(c).clamp(0, w - 1);
+            let y0 = (o.centre.y - o.radius).div_euclid(c).clamp(0, h - 1);
+            let y1 = (o.centre.y + o.radius).div_euclid(c).clamp(0, h - 1);
             for y in y0..=y1 {
                 for x in x0..=x1 {
                     let i = (x + y * w) as usize;
-                    if o.contains(self.centre_of_index(i)) {
+                    // The cell's square comes closer than the radius: then a step between
+                    // two free cells never enters the disc.
+                    let (x0, y0, x1, y1) = self.square(i);
+                    let q = Point::new(o.centre.x.clamp(x0, x1), o.centre.y.clamp(y0, y1));
+                    let r = i64::from(o.radius);
+                    if q.dist2(o.centre) < r * r {
                         self.blocked.set(i);
                     }
                 }
@@ -244,8 +256,12 @@ impl Map {
         Point::new(i32::from(cell.x) * c + c / 2, i32::from(cell.y) * c + c / 2)
     }
 
-    pub(crate) fn centre_of_index(&self, i: usize) -> Point {
-        self.centre(self.cell(i))
+    /// The cell's square, `(x0, y0, x1, y1)` in mm.
+    fn square(&self, i: usize) -> (i32, i32, i32, i32) {
+        let c = self.resolution.cell_mm();
+        let cell = self.cell(i);
+        let (x0, y0) = (i32::from(cell.x) * c, i32::from(cell.y) * c);
+        (x0, y0, x0 + c, y0 + c)
     }
 
     pub(crate) fn cell(&self, i: usize) -> Cell {
@@ -296,16 +312,29 @@ impl Map {
     }
 
     /// Whether the robot's centre can travel straight from `a` to `b`: the segment crosses
-    /// no static contour and comes within reach of no opponent.
+    /// no static contour and does not close in on an opponent (see
+    /// [`segment_hits_opponent`](Self::segment_hits_opponent)).
     pub fn segment_clear(&self, a: Point, b: Point) -> bool {
         let s = Segment::new(a, b);
         !self.obstacles.iter().any(|r| r.segment_hits_contour(&s))
-            && !self.opponents.iter().any(|o| o.hits(&s))
+            && !self.segment_hits_opponent(a, b)
     }
 
-    /// Whether the segment comes within reach of an opponent (static contours ignored).
+    /// Whether the segment comes within reach of an opponent (static contours ignored). When
+    /// `a` is already within reach (the opponent came close), the segment is blocked only if
+    /// it heads toward the opponent: moving away is how the robot gets out, and the distance
+    /// then only grows along the segment.
     pub fn segment_hits_opponent(&self, a: Point, b: Point) -> bool {
         let s = Segment::new(a, b);
-        self.opponents.iter().any(|o| o.hits(&s))
+        self.opponents.iter().any(|o| {
+            if o.contains(a) {
+                let dot = (i64::from(b.x) - i64::from(a.x))
+                    * (i64::from(o.centre.x) - i64::from(a.x))
+                    + (i64::from(b.y) - i64::from(a.y)) * (i64::from(o.centre.y) - i64::from(a.y));
+                dot > 0
+            } else {
+                o.hits(&s)
+            }
+        })
     }
 }

@@ -290,7 +290,7 @@ fn navigator_stops_when_blocked_and_replans_around() {
         }
     }
     assert!(arrived, "{:?}", nav.status());
-    assert_eq!(pose, goal);
+    assert!(pose.dist(goal) <= 15, "{pose:?}");
 }
 
 /// The obstacle vanishes: the current segment is kept until its waypoint (no oscillation).

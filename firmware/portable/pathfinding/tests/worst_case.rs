@@ -9,6 +9,39 @@ fn free_cells(map: &pathfinding::Map) -> Vec<Point> {
         .collect()
 }
 
+/// Cells reachable from `start` by the planner's moves (breadth first, independent code).
+fn reachable_from(map: &pathfinding::Map, start: Cell) -> usize {
+    let free = |x: i32, y: i32| {
+        (0..60).contains(&x)
+            && (0..40).contains(&y)
+            && !map.is_blocked(Cell {
+                x: x as u16,
+                y: y as u16,
+            })
+    };
+    let mut seen = vec![false; 2400];
+    let mut queue = std::collections::VecDeque::from([(i32::from(start.x), i32::from(start.y))]);
+    seen[usize::from(start.x) + 60 * usize::from(start.y)] = true;
+    let mut n = 0;
+    while let Some((x, y)) = queue.pop_front() {
+        n += 1;
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                let (nx, ny) = (x + dx, y + dy);
+                if !free(nx, ny) || (dx != 0 && dy != 0 && (!free(x + dx, y) || !free(x, y + dy))) {
+                    continue;
+                }
+                let i = (nx + 60 * ny) as usize;
+                if !seen[i] {
+                    seen[i] = true;
+                    queue.push_back((nx, ny));
+                }
+            }
+        }
+    }
+    n
+}
+
 /// Tries free cell centres (stride 4) as starts against free cell centres (stride 5) as
 /// targets, without opponent, and returns the query that expands the most cells.
 fn worst_reachable() -> (u16, Point, Point) {
@@ -47,9 +80,11 @@ fn the_benched_query_expands_every_reachable_cell() {
     let expanded = usize::from(planner.expanded());
     let free_with = free_cells(&map).len();
     // Everything reachable is expanded: all free cells but the start zone's pocket.
+    let reachable = reachable_from(&map, map.cell_of(q.from).unwrap());
+    assert_eq!(expanded, reachable);
     assert!(
-        expanded * 100 >= free_with * 95,
-        "{expanded} of {free_with}"
+        reachable * 10 >= free_with * 8,
+        "{reachable} of {free_with}"
     );
     let (reachable_worst, from, to) = worst_reachable();
     eprintln!(

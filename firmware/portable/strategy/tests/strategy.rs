@@ -230,8 +230,8 @@ fn time_windows_and_robots() {
     assert_eq!(pick(&mut s, &mut p, 20_000), Some(1), "late is closed");
 }
 
-/// An opponent blocks the only way to the action: it goes back to waiting for 5 s and
-/// resumes at its step once the way is clear.
+/// An opponent sits where the action drives: it goes back to waiting for 5 s and resumes at
+/// its step once the opponent has gone.
 #[test]
 fn a_failed_move_waits_5_s_and_resumes_at_its_step() {
     static TWO_LEGS: [ActionDef; 1] = [ActionDef {
@@ -261,9 +261,9 @@ fn a_failed_move_waits_5_s_and_resumes_at_its_step() {
     let mut events = Vec::new();
     let mut servo_orders = 0;
     for t in (0..20_000).step_by(100) {
-        // The opponent closes the start zone's mouth from 1.5 s to 8 s.
-        let opp = (1_500..8_000).contains(&t);
-        let mouth = [Circle::new(Point::new(560, 1000), 150)];
+        // The opponent sits in the start zone, on the way home, from 1.3 s to 8 s.
+        let opp = (1_300..8_000).contains(&t);
+        let mouth = [Circle::new(Point::new(250, 1000), 150)];
         m.set_opponents(if opp { &mouth[..] } else { &[] }).unwrap();
         let out = s.tick(t, robot.pose, &m, &mut p);
         servo_orders += out

@@ -1,0 +1,430 @@
+//! # Match simulation
+//!
+//! Plays one robot's strategy through a whole 90 s match on the host, with the IA's own
+//! portable crates (`strategy`, `pathfinding`) ticked every 100 ms as on the board:
+//!
+//! - **our robot** is kinematic: `Goto` turns it in place (3 rad/s) toward the target, then
+//!   drives it straight with a trapezoidal profile (600 mm/s, 1000 mm/s²) to stop on the
+//!   target; `Stop` brakes it at 2000 mm/s². Physics steps 10 ms;
+//! - **the opponent** is scripted: from its start zone it drives legs between points of the
+//!   table, each leg's end, speed and pause drawn from the seed (SplitMix64), ignoring us.
+//!   The brain sees its position every tick (a perfect beacon);
+//! - **outputs**, in the output directory: `actions.log` (every selection, step, order and
+//!   interruption, with match time) and `match.svg` (the table, its obstacles inflated and
+//!   not, the game elements, our track, the waypoints we were sent to, the opponent's track).
+//!
+//! Same seed, same files, byte for byte: nothing depends on host time or hash order.
+use pathfinding::{table2015, Circle, Map, Planner50, Point, Resolution};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use strategy::{game2015, Colour, Config, Event, Order, Robot, Strategy, MATCH_MS};
+
+mod svg;
+
+/// Our robot's radius (the big robot), mm.
+pub const ROBOT_RADIUS: i32 = 150;
+/// The opponent's radius, mm.
+pub const OPPONENT_RADIUS: i32 = 150;
+/// Brain period, ms (the seed's 100 ms re-planning).
+pub const TICK_MS: u32 = 100;
+/// Physics step, ms.
+pub const PHYSICS_MS: u32 = 10;
+
+/// What to simulate.
+#[derive(Debug, Clone)]
+pub struct SimConfig {
+    /// Seed of the opponent's script.
+    pub seed: u64,
+    /// Our colour.
+    pub colour: Colour,
+    /// Whether there is an opponent at all.
+    pub opponent: bool,
+    /// Where to write `actions.log` and `match.svg` (created if missing).
+    pub out_dir: PathBuf,
+}
+
+/// A simulation that could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// The output directory could not be created or written.
+    #[error("cannot write {path}: {source}")]
+    Output {
+        /// The file or directory.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The strategy's table was refused.
+    #[error("the action table is malformed: {0}")]
+    Table(#[from] strategy::TableError),
+    /// The map could not be built.
+    #[error("the map cannot be built: {0}")]
+    Map(#[from] pathfinding::MapError),
+}
+
+/// What a match gave.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MatchResult {
+    /// Points scored.
+    pub score: u16,
+    /// Actions done, in order.
+    pub done: Vec<&'static str>,
+    /// Interruptions (failed moves).
+    pub interruptions: usize,
+    /// `Stop` orders sent.
+    pub stops: usize,
+    /// Closest distance between the two robots' centres, mm.
+    pub closest_mm: i32,
+    /// 100 ms ticks during which the robots overlapped (centres closer than the radii).
+    pub contact_ticks: usize,
+    /// The log written to `actions.log`.
+    pub log: String,
+    /// Our robot's position at every tick.
+    pub track: Vec<Point>,
+    /// The opponent's position at every tick (empty without opponent).
+    pub opponent_track: Vec<Point>,
+    /// The files written.
+    pub files: Vec<PathBuf>,
+}
+
+/// SplitMix64: a tiny, well-known, seedable generator (deterministic across platforms).
+#[derive(Debug, Clone)]
+pub struct SplitMix64(u64);
+
+impl SplitMix64 {
+    /// A generator from `seed`.
+    pub fn new(seed: u64) -> SplitMix64 {
+        SplitMix64(seed)
+    }
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in `lo..hi` (`hi > lo`).
+    pub fn range(&mut self, lo: u32, hi: u32) -> u32 {
+        lo + (self.next_u64() % u64::from(hi - lo)) as u32
+    }
+}
+
+/// Our kinematic robot.
+#[derive(Debug, Clone)]
+struct Kinematic {
+    x: f64,
+    y: f64,
+    theta: f64,
+    v: f64,
+    target: Option<(f64, f64)>,
+    braking: bool,
+}
+
+const V_MAX: f64 = 600.0; // mm/s
+const ACCEL: f64 = 1000.0; // mm/s²
+const BRAKE: f64 = 2000.0; // mm/s²
+const OMEGA: f64 = 3.0; // rad/s
+
+impl Kinematic {
+    fn pose(&self) -> Point {
+        Point::new(self.x.round() as i32, self.y.round() as i32)
+    }
+
+    fn order(&mut self, o: &Order) {
+        match o {
+            Order::Goto(p) => {
+                self.target = Some((f64::from(p.x), f64::from(p.y)));
+                self.braking = false;
+            }
+            Order::Stop => {
+                self.target = None;
+                self.braking = true;
+            }
+            Order::Servos(_) => {}
+        }
+    }
+
+    fn step(&mut self, dt: f64) {
+        if self.braking || self.target.is_none() {
+            self.v = (self.v - BRAKE * dt).max(0.0);
+            self.x += self.v * dt * self.theta.cos();
+            self.y += self.v * dt * self.theta.sin();
+            if self.v == 0.0 {
+                self.braking = false;
+            }
+            return;
+        }
+        let Some((tx, ty)) = self.target else { return };
+        let (dx, dy) = (tx - self.x, ty - self.y);
+        let d = dx.hypot(dy);
+        if d < 1.0 {
+            self.x = tx;
+            self.y = ty;
+            self.v = 0.0;
+            self.target = None;
+            return;
+        }
+        let want = dy.atan2(dx);
+        let mut err = want - self.theta;
+        while err > std::f64::consts::PI {
+            err -= 2.0 * std::f64::consts::PI;
+        }
+        while err < -std::f64::consts::PI {
+            err += 2.0 * std::f64::consts::PI;
+        }
+        if err.abs() > 0.05 && self.v < 1.0 {
+            // Rotate in place.
+            let turn = err.clamp(-OMEGA * dt, OMEGA * dt);
+            self.theta += turn;
+            self.v = 0.0;
+            return;
+        }
+        self.theta = want;
+        // Trapezoid: accelerate, cruise, brake to stop on the target.
+        let stop_v = (2.0 * ACCEL * d).sqrt();
+        self.v = (self.v + ACCEL * dt).min(V_MAX).min(stop_v);
+        let step = (self.v * dt).min(d);
+        self.x += step * self.theta.cos();
+        self.y += step * self.theta.sin();
+    }
+}
+
+/// The scripted opponent.
+#[derive(Debug, Clone)]
+struct Opponent {
+    x: f64,
+    y: f64,
+    rng: SplitMix64,
+    leg: Option<(f64, f64, f64)>, // target x, y, speed
+    pause_until_ms: u32,
+}
+
+/// Where the opponent's legs end (yellow frame; mirrored with us).
+const OPPONENT_POINTS: [(i32, i32); 8] = [
+    (2200, 600),
+    (1500, 700),
+    (1500, 1150),
+    (900, 600),
+    (2400, 400),
+    (1800, 1100),
+    (1200, 1000),
+    (2600, 1500),
+];
+
+impl Opponent {
+    fn new(seed: u64, colour: Colour) -> Opponent {
+        let mut rng = SplitMix64::new(seed);
+        let start = colour.apply(Point::new(2800, 1000));
+        let pause = rng.range(0, 2000);
+        Opponent {
+            x: f64::from(start.x),
+            y: f64::from(start.y),
+            rng,
+            leg: None,
+            pause_until_ms: pause,
+        }
+    }
+
+    fn pose(&self) -> Point {
+        Point::new(self.x.round() as i32, self.y.round() as i32)
+    }
+
+    fn step(&mut self, now_ms: u32, dt: f64, colour: Colour) {
+        if now_ms < self.pause_until_ms {
+            return;
+        }
+        let (tx, ty, v) = match self.leg {
+            Some(l) => l,
+            None => {
+                let (px, py) =
+                    OPPONENT_POINTS[self.rng.range(0, OPPONENT_POINTS.len() as u32) as usize];
+                let p = colour.apply(Point::new(px, py));
+                let v = f64::from(self.rng.range(300, 550));
+                let l = (f64::from(p.x), f64::from(p.y), v);
+                self.leg = Some(l);
+                l
+            }
+        };
+        let (dx, dy) = (tx - self.x, ty - self.y);
+        let d = dx.hypot(dy);
+        let step = v * dt;
+        if d <= step {
+            self.x = tx;
+            self.y = ty;
+            self.leg = None;
+            self.pause_until_ms = now_ms + self.rng.range(300, 2500);
+        } else {
+            self.x += dx / d * step;
+            self.y += dy / d * step;
+        }
+    }
+}
+
+fn write(path: &Path, text: &str) -> Result<(), SimError> {
+    std::fs::write(path, text).map_err(|source| SimError::Output {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Plays the match and writes its files.
+pub fn run(config: &SimConfig) -> Result<MatchResult, SimError> {
+    std::fs::create_dir_all(&config.out_dir).map_err(|source| SimError::Output {
+        path: config.out_dir.clone(),
+        source,
+    })?;
+    let colour = config.colour;
+    let mut map: Map = table2015::map(Resolution::Mm50, ROBOT_RADIUS)?;
+    let mut planner: Box<Planner50> = Box::new(Planner50::new());
+    let mut brain = Strategy::new(&game2015::ACTIONS, Config::new(Robot::Big, colour))?;
+    let impossible = brain.check_start_points(&map);
+    let start = colour.apply(game2015::START);
+    let mut robot = Kinematic {
+        x: f64::from(start.x),
+        y: f64::from(start.y),
+        theta: if colour == Colour::Yellow {
+            0.0
+        } else {
+            std::f64::consts::PI
+        },
+        v: 0.0,
+        target: None,
+        braking: false,
+    };
+    let mut opp = Opponent::new(config.seed, colour);
+
+    let mut log = String::new();
+    let _ = writeln!(
+        log,
+        "# match-sim seed {} colour {:?} opponent {} (radius {} mm, ours {} mm, 50 mm grid)",
+        config.seed, colour, config.opponent, OPPONENT_RADIUS, ROBOT_RADIUS
+    );
+    if impossible > 0 {
+        let _ = writeln!(
+            log,
+            "  0.000 s {impossible} action(s) impossible: start point in an obstacle"
+        );
+    }
+    let mut track = Vec::new();
+    let mut opp_track = Vec::new();
+    let mut waypoints = Vec::new();
+    let mut result = MatchResult {
+        score: 0,
+        done: Vec::new(),
+        interruptions: 0,
+        stops: 0,
+        closest_mm: i32::MAX,
+        contact_ticks: 0,
+        log: String::new(),
+        track: Vec::new(),
+        opponent_track: Vec::new(),
+        files: Vec::new(),
+    };
+    let dt = f64::from(PHYSICS_MS) / 1000.0;
+    let mut now = 0u32;
+    let mut next_tick = 0u32;
+    while now <= MATCH_MS {
+        if now == next_tick {
+            next_tick += TICK_MS;
+            let pose = robot.pose();
+            let o = opp.pose();
+            track.push(pose);
+            if config.opponent {
+                opp_track.push(o);
+                let _ = map.set_opponents(&[Circle::new(o, OPPONENT_RADIUS)]);
+                let d = pose.dist(o) as i32;
+                result.closest_mm = result.closest_mm.min(d);
+                if d < ROBOT_RADIUS + OPPONENT_RADIUS {
+                    result.contact_ticks += 1;
+                }
+            }
+            let out = brain.tick(now, pose, &map, &mut planner);
+            let stamp = format!("{:>2}.{:03} s", now / 1000, now % 1000);
+            for e in &out.events {
+                let name = |i: u8| brain.actions()[usize::from(i)].def.name;
+                let line = match *e {
+                    Event::Selected {
+                        action,
+                        value,
+                        cost_mm,
+                        step,
+                    } => format!(
+                        "select {} (value {value}, A* cost {cost_mm} mm, from step {step})",
+                        name(action)
+                    ),
+                    Event::StepDone { action, step } => {
+                        format!("{} step {step} done", name(action))
+                    }
+                    Event::Done { action, points } => {
+                        result.done.push(name(action));
+                        format!("done {} +{points} (score {})", name(action), brain.score())
+                    }
+                    Event::Interrupted {
+                        action,
+                        step,
+                        why,
+                        retry_ms,
+                    } => {
+                        result.interruptions += 1;
+                        format!(
+                            "interrupted {} at step {step}: {why:?}; waiting until {}.{:03} s",
+                            name(action),
+                            retry_ms / 1000,
+                            retry_ms % 1000
+                        )
+                    }
+                    Event::NothingToDo => "nothing left to do".to_string(),
+                    Event::MatchEnd { score } => format!("match end, score {score}"),
+                };
+                let _ = writeln!(log, "{stamp} {line}");
+            }
+            for order in &out.orders {
+                let line = match order {
+                    Order::Goto(p) => {
+                        waypoints.push(*p);
+                        format!("goto ({}, {}) from ({}, {})", p.x, p.y, pose.x, pose.y)
+                    }
+                    Order::Stop => {
+                        result.stops += 1;
+                        format!(
+                            "stop at ({}, {}), opponent at ({}, {})",
+                            pose.x, pose.y, o.x, o.y
+                        )
+                    }
+                    Order::Servos(m) => format!("servos {m}"),
+                };
+                robot.order(order);
+                let _ = writeln!(log, "{stamp}   {line}");
+            }
+        }
+        robot.step(dt);
+        if config.opponent {
+            opp.step(now, dt, colour);
+        }
+        now += PHYSICS_MS;
+    }
+    result.score = brain.score();
+    let _ = writeln!(
+        log,
+        "# score {} · actions done {} · interruptions {} · stops {} · closest approach {} mm · contact ticks {}",
+        result.score,
+        result.done.len(),
+        result.interruptions,
+        result.stops,
+        if result.closest_mm == i32::MAX { -1 } else { result.closest_mm },
+        result.contact_ticks
+    );
+    let log_path = config.out_dir.join("actions.log");
+    write(&log_path, &log)?;
+    let svg_path = config.out_dir.join("match.svg");
+    write(
+        &svg_path,
+        &svg::render(&map, colour, &track, &opp_track, &waypoints, &brain),
+    )?;
+    result.log = log;
+    result.track = track;
+    result.opponent_track = opp_track;
+    result.files = vec![log_path, svg_path];
+    Ok(result)
+}
