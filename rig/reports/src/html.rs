@@ -429,7 +429,7 @@ fn timeline_section(h: &mut String) {
          <button type=\"button\" id=\"tl-in\">Zoom in</button><button type=\"button\" id=\"tl-out\">Zoom out</button>\
          <select id=\"tl-jump\"><option value=\"\">Go to…</option></select>\
          <span id=\"tl-range\" class=\"range\"></span>\
-         <span class=\"hint\">wheel: zoom · drag: pan · hover: decoded text</span></div>\n\
+         <span class=\"hint\">wheel: zoom · drag: pan · hover: decoded text · link: #t=FROM,TO (ms)</span></div>\n\
          <div id=\"tl-overview\" class=\"overview\"><div id=\"tl-window\"></div></div>\n\
          <div class=\"timeline-box\"><svg id=\"timeline-svg\" xmlns=\"http://www.w3.org/2000/svg\" role=\"img\" aria-label=\"bus timeline\"></svg>\
          <div id=\"tl-tip\" class=\"tip\" hidden></div></div>\n\

@@ -69,6 +69,19 @@ fn the_page_holds_every_section() {
 }
 
 #[test]
+fn a_long_run_stays_one_page_of_reasonable_size() {
+    // 2000 poll cycles: 8000 frames, about 36 000 wire bytes (a 2 s seed run has ~800 frames).
+    let dir = tempfile::tempdir().unwrap();
+    support::SampleRun::polling(2000).write(dir.path());
+    let started = std::time::Instant::now();
+    let page = html::render(dir.path()).unwrap();
+    eprintln!("{} bytes in {:?}", page.len(), started.elapsed());
+    let data = embedded_data(&page);
+    assert_eq!(data["frames"].as_array().unwrap().len(), 8000 + 2 + 3);
+    assert!(page.len() < 4_000_000, "{} bytes", page.len());
+}
+
+#[test]
 fn the_page_is_self_contained() {
     let (dir, _) = seed_dir();
     let page = html::render(dir.path()).unwrap();
@@ -126,6 +139,11 @@ fn chromium() -> Option<&'static str> {
 
 /// Runs headless Chromium on `page` with `extra` arguments; returns (stdout, stderr).
 fn run_chromium(bin: &str, page: &Path, extra: &[String]) -> (String, String) {
+    run_chromium_url(bin, &format!("file://{}", page.display()), extra)
+}
+
+/// Runs headless Chromium on `url`.
+fn run_chromium_url(bin: &str, url: &str, extra: &[String]) -> (String, String) {
     let profile = tempfile::tempdir().unwrap();
     let out = Command::new("timeout")
         .arg("120")
@@ -146,7 +164,7 @@ fn run_chromium(bin: &str, page: &Path, extra: &[String]) -> (String, String) {
         ])
         .arg(format!("--user-data-dir={}", profile.path().display()))
         .args(extra)
-        .arg(format!("file://{}", page.display()))
+        .arg(url)
         .output()
         .expect("chromium runs");
     let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
@@ -208,7 +226,6 @@ fn chromium_renders_the_page_without_errors_and_takes_a_screenshot() {
         dom.contains("Status ok uptime=3"),
         "decoded text in the timeline"
     );
-    assert!(dom.matches("class=\"mark\"").count() >= 12, "latency marks");
     assert!(dom.contains("<option value=\"0\">order at"), "jump list");
     assert!(dom.contains("ms (world clock), 29 frames"), "range display");
 
@@ -259,4 +276,90 @@ fn the_console_check_catches_a_broken_page() {
             .any(|e| e.contains("boom") || e.contains("noSuchFunction")),
         "{errors:#?}\n{stderr}"
     );
+}
+
+#[test]
+fn a_link_opens_the_timeline_on_its_window_with_labels() {
+    let Some(bin) = skip_without_chromium() else {
+        return;
+    };
+    let (dir, _) = seed_dir();
+    let page = html::write(dir.path()).unwrap();
+    let url = format!("file://{}#t=4.9,5.4", page.display());
+    let (dom, stderr) = run_chromium_url(
+        bin,
+        &url,
+        &["--dump-dom".into(), "--window-size=1400,1000".into()],
+    );
+    let errors = page_errors(&dom, &stderr);
+    assert!(errors.is_empty(), "{errors:#?}");
+    assert!(
+        dom.contains("4.900 – 5.400 ms (world clock)"),
+        "the window of the link"
+    );
+    // Zoomed in, the order's bar is wide enough to carry its decoded text.
+    assert!(
+        dom.contains("<text class=\"flabel\"") && dom.contains(">0x00→0xff MoveServos 5ms"),
+        "labelled bar"
+    );
+    // Only frames inside the window are drawn.
+    assert!(
+        dom.matches("class=\"frame\"").count() < 10,
+        "frames outside the window are not drawn"
+    );
+    // Around the first polls, each answer has its latency mark.
+    let url = format!("file://{}#t=1.9,3.1", page.display());
+    let (dom, _) = run_chromium_url(
+        bin,
+        &url,
+        &["--dump-dom".into(), "--window-size=1400,1000".into()],
+    );
+    let marks = dom.matches("<line class=\"mark\"").count();
+    assert!(
+        marks >= 2 * 3,
+        "two answers with their mark (line and two ticks each): {marks}"
+    );
+    assert!(
+        dom.contains("mf1: answer 19.0 µs after the question's end (wire, world clock)"),
+        "mark title"
+    );
+    if let Some(keep) = std::env::var_os("RIG_REPORTS_KEEP") {
+        let shot = PathBuf::from(keep).join("zoomed.png");
+        run_chromium_url(
+            bin,
+            &url,
+            &[
+                format!("--screenshot={}", shot.display()),
+                "--window-size=1400,1000".into(),
+            ],
+        );
+    }
+}
+
+#[test]
+fn chromium_draws_a_long_run_without_errors() {
+    let Some(bin) = skip_without_chromium() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    support::SampleRun::polling(2000).write(dir.path());
+    let page = html::write(dir.path()).unwrap();
+    let (dom, stderr) = run_chromium(bin, &page, &["--dump-dom".into()]);
+    let errors = page_errors(&dom, &stderr);
+    assert!(errors.is_empty(), "{errors:#?}");
+    assert!(
+        dom.matches("class=\"frame\"").count() > 4000,
+        "bars of the whole run"
+    );
+    if let Some(keep) = std::env::var_os("RIG_REPORTS_KEEP") {
+        let shot = PathBuf::from(keep).join("long.png");
+        run_chromium(
+            bin,
+            &page,
+            &[
+                format!("--screenshot={}", shot.display()),
+                "--window-size=1400,1800".into(),
+            ],
+        );
+    }
 }

@@ -279,6 +279,9 @@ fn sigrok_decodes_each_wire_to_its_trace_bytes() {
     }
     let (dir, run) = seed_dir();
     let path = vcd::write(dir.path()).unwrap();
+    if let Some(keep) = std::env::var_os("RIG_REPORTS_KEEP") {
+        std::fs::copy(&path, std::path::Path::new(&keep).join("bus.vcd")).unwrap();
+    }
     for (signal, wire, baud) in [
         ("bus", "bus", 1_000_000),
         ("ax12_mf1", "ax12:mf1", 1_000_000),

@@ -1,5 +1,6 @@
 // The bus timeline: lanes per (wire, node), frames as bars, answer latency marks; wheel zooms
-// around the pointer, drag pans, hover shows the decoded text. Data: #run-data.
+// around the pointer, drag pans, hover shows the decoded text; the view is kept in the address
+// (`#t=FROM,TO`, ms) so a link can open a window of the run. Data: #run-data.
 (function () {
   "use strict";
   var NS = "http://www.w3.org/2000/svg";
@@ -55,13 +56,14 @@
     for (var t = Math.ceil(v0 / step) * step; t <= v1; t += step) {
       var x = X(t);
       el("line", { "class": "gridline", x1: x, x2: x, y1: AXIS - 4, y2: height }, svg);
-      var tx = el("text", { "class": "tick", x: x, y: 14, "text-anchor": "middle" }, svg);
+      var anchor = x > W - RIGHT - 30 ? "end" : x < LABEL + 30 ? "start" : "middle";
+      var tx = el("text", { "class": "tick", x: x, y: 14, "text-anchor": anchor }, svg);
       tx.textContent = fmtMs(t, step) + " ms";
     }
     if (data.zero_us !== null && data.zero_us >= v0 && data.zero_us <= v1) {
       var zx = X(data.zero_us);
       el("line", { "class": "zero", x1: zx, x2: zx, y1: AXIS - 4, y2: height }, svg);
-      var zl = el("text", { "class": "zero-label", x: zx + 3, y: AXIS + 9 }, svg);
+      var zl = el("text", { "class": "zero-label", x: zx + 3, y: height - 4 }, svg);
       zl.textContent = "scenario t=0";
     }
     var g = el("g", { "class": "frames" }, svg);
@@ -87,6 +89,8 @@
       if (m[2] < v0 || m[1] > v1) { continue; }
       var my = AXIS + m[0] * ROW + ROW / 2;
       var mx0 = X(m[1]), mx1 = X(m[2]);
+      // Marks narrower than a pixel or two would only draw a line through the lane.
+      if (mx1 - mx0 < 1.5) { continue; }
       var line = el("line", { "class": "mark", x1: mx0, x2: Math.max(mx1, mx0 + 1), y1: my, y2: my }, mg);
       el("title", {}, line).textContent = lanes[m[0]][1] + ": answer " + (m[2] - m[1]).toFixed(1) +
         " µs after the question's end (wire, world clock)";
@@ -113,6 +117,9 @@
     if (b > full1) { a -= b - full1; b = full1; }
     v0 = a; v1 = b;
     render();
+    try {
+      history.replaceState(null, "", "#t=" + (v0 / 1000).toFixed(3) + "," + (v1 / 1000).toFixed(3));
+    } catch (e) { /* a page that cannot keep its view in its address still works */ }
   }
   function zoom(factor, at) {
     if (at === undefined) { at = (v0 + v1) / 2; }
@@ -164,7 +171,13 @@
     setView(m[1] - pad, m[2] + pad);
   });
   window.addEventListener("resize", render);
-  render();
+  // `report.html#t=5.0,5.4`: open the timeline on that window (ms, world clock).
+  var m = /(?:^#|&)t=(-?[\d.]+),(-?[\d.]+)/.exec(location.hash);
+  if (m && Number(m[2]) > Number(m[1])) {
+    setView(Number(m[1]) * 1000, Number(m[2]) * 1000);
+  } else {
+    render();
+  }
 
   // Log filter.
   var filter = document.getElementById("log-filter");

@@ -82,12 +82,17 @@ impl SampleRun {
 
     /// The seed-like sample run.
     pub fn seed() -> SampleRun {
+        SampleRun::polling(6)
+    }
+
+    /// The sample run with `cycles` poll cycles of 1 ms (the order goes out after the third).
+    pub fn polling(cycles: u16) -> SampleRun {
         let mut r = SampleRun::default();
         let mut t = 2_000.0;
         let mut mf1_log =
             vec!["   0.000000 INFO  mf board 1 up (servos 10-15 PWM, 16-19 AX-12)".to_string()];
         let mut mf3_log = vec!["   0.000000 INFO  mf board 3 up".to_string()];
-        for cycle in 0..6u8 {
+        for cycle in 0..cycles {
             for (addr, node, log) in [(1u8, "mf1", &mut mf1_log), (3, "mf3", &mut mf3_log)] {
                 let q_end = r.frame(
                     "bus",
@@ -101,13 +106,13 @@ impl SampleRun {
                         0x01,
                         0x00,
                         0x3C ^ addr,
-                        0x7E ^ cycle,
+                        0x7E ^ cycle as u8,
                     ],
                     Some(0),
                     Some(addr),
                     "GetStatus",
                 );
-                let answer_at = q_end + 18.0 + f64::from(addr) + f64::from(cycle);
+                let answer_at = q_end + 18.0 + f64::from(addr) + f64::from(cycle % 8);
                 r.frame(
                     "bus",
                     node,
@@ -120,9 +125,9 @@ impl SampleRun {
                         0x81,
                         0x02,
                         0x00,
-                        cycle,
+                        cycle as u8,
                         0x5A,
-                        0xC3 ^ cycle,
+                        0xC3 ^ cycle as u8,
                     ],
                     Some(addr),
                     Some(0),
@@ -130,8 +135,9 @@ impl SampleRun {
                 );
                 let guest_q = 1_000 * u64::from(cycle) + 300;
                 log.push(format!(
-                    "   0.{:06} INFO  latency q_end={guest_q} a_start={}",
-                    guest_q,
+                    "{:>4}.{:06} INFO  latency q_end={guest_q} a_start={}",
+                    guest_q / 1_000_000,
+                    guest_q % 1_000_000,
                     guest_q + 17 + u64::from(addr) + u64::from(cycle % 3)
                 ));
                 t += 500.0;
