@@ -152,3 +152,39 @@ fn values_read_as_people_write_them() {
     assert_eq!(junit::show_value(&json!([4.75, 5.25])), "[4.75, 5.25]");
     assert_eq!(junit::show_value(&json!(3)), "3");
 }
+
+#[test]
+fn another_xml_parser_reads_it_too() {
+    // Python's standard XML parser, where python3 is installed: a parser nobody here wrote.
+    if std::process::Command::new("python3")
+        .arg("--version")
+        .output()
+        .is_err()
+    {
+        eprintln!("SKIPPED: python3 is not installed");
+        return;
+    }
+    let (dir, _) = seed_dir();
+    let out = dir.path().join("junit.xml");
+    junit::write(&[dir.path()], &out).unwrap();
+    let check = std::process::Command::new("python3")
+        .arg("-c")
+        .arg(
+            "import sys, xml.etree.ElementTree as E\n\
+             r = E.parse(sys.argv[1]).getroot()\n\
+             s = r.find('testsuite')\n\
+             print(r.tag, s.get('name'), len(s.findall('testcase')), len(s.findall('testcase/failure')))",
+        )
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        check.status.success(),
+        "{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+    assert_eq!(
+        String::from_utf8_lossy(&check.stdout).trim(),
+        "testsuites sample-seed 7 2"
+    );
+}
