@@ -13,7 +13,12 @@
 //! bench first times a loop of a known number of instructions (`subs; bne`, 2 a turn) to get
 //! instructions per SysTick count, then times each query and prints instructions and guest µs
 //! (instructions × 8 ns). RAM: the planner's size, and the stack's high-water mark (the stack
-//! is painted before the runs and scanned after).
+//! is painted before the runs and scanned after). The image exits 0 when every query gave the
+//! expected kind of answer.
+//!
+//! Build: `cd firmware && ../scripts/fw-cargo build --release -p astar-bench` (the firmware
+//! profile, `opt-level = "s"`; `CARGO_PROFILE_RELEASE_OPT_LEVEL=3` for the speed-optimised
+//! figure).
 #![no_std]
 #![no_main]
 
@@ -118,10 +123,11 @@ fn main() -> ! {
         &Expanded(planner50.expanded(), r.is_err()),
     );
 
-    let (t, r) = time(|| planner50.plan(&map50, Point::new(2800, 200), Point::new(700, 1750)));
+    let _ = map50.set_opponents(&[]);
+    let (t, r) = time(|| planner50.plan(&map50, Point::new(175, 175), Point::new(2375, 1825)));
     ok &= r.is_ok();
     report(
-        "astar_50mm_across_table (2800,200)->(700,1750) with the opponent",
+        "astar_50mm_worst_reachable (175,175)->(2375,1825), the sampled worst path",
         t,
         &Expanded(planner50.expanded(), r.is_err()),
     );
@@ -154,16 +160,32 @@ fn main() -> ! {
         &Expanded(planner100.expanded(), r.is_err()),
     );
 
+    // One strategy selection: the 2015 table priced by one flood from the start zone.
+    let Ok(mut brain) = strategy::Strategy::new(
+        &strategy::game2015::ACTIONS,
+        strategy::Config::new(strategy::Robot::Big, strategy::Colour::Yellow),
+    ) else {
+        bsp::exit(false)
+    };
+    let (t, r) = time(|| brain.select(0, strategy::game2015::START, &map50, planner50));
+    ok &= r.is_some();
+    report(
+        "strategy_select_2015 (10 actions, one flood)",
+        t,
+        &Expanded(planner50.expanded(), r.is_none()),
+    );
+
     // RAM.
     let mut low = (bottom + 3) & !3;
     while low < sp as usize && unsafe { core::ptr::read_volatile(low as *const u32) } == PAINT {
         low += 4;
     }
     println!(
-        "ram: Planner50 {} B, Planner100 {} B, Map {} B, stack high-water {} B, statics (.data+.bss) {} B of 64 KB",
+        "ram: Planner50 {} B, Planner100 {} B, Map {} B, Strategy {} B, stack high-water {} B, statics (.data+.bss) {} B of 64 KB",
         core::mem::size_of::<Planner50>(),
         core::mem::size_of::<Planner100>(),
         core::mem::size_of::<pathfinding::Map>(),
+        core::mem::size_of::<strategy::Strategy>(),
         top - low,
         bottom - 0x2000_0000,
     );

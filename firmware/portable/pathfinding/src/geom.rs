@@ -211,10 +211,25 @@ impl Circle {
         self.centre.dist2(p) <= r * r
     }
 
-    /// Whether the segment comes within the radius.
+    /// Whether the segment comes within the radius. Exact and division-free (the firmware
+    /// calls it for every node the simplification tries): perpendicular distance² ≤ r²
+    /// is tested as cross² ≤ r² × length².
     pub fn hits(&self, s: &Segment) -> bool {
         let r = i64::from(self.radius);
-        s.dist2_to(self.centre) <= r * r
+        let r2 = r * r;
+        let (ax, ay) = (i64::from(s.a.x), i64::from(s.a.y));
+        let (dx, dy) = (i64::from(s.b.x) - ax, i64::from(s.b.y) - ay);
+        let (px, py) = (i64::from(self.centre.x) - ax, i64::from(self.centre.y) - ay);
+        let len2 = dx * dx + dy * dy;
+        let t = px * dx + py * dy;
+        if len2 == 0 || t <= 0 {
+            return self.centre.dist2(s.a) <= r2;
+        }
+        if t >= len2 {
+            return self.centre.dist2(s.b) <= r2;
+        }
+        let cross = i128::from(px * dy - py * dx);
+        cross * cross <= i128::from(r2) * i128::from(len2)
     }
 }
 
@@ -244,6 +259,30 @@ mod tests {
         assert_eq!(s.dist2_to(Point::new(103, 4)), 25);
         assert!(Circle::new(Point::new(50, 30), 30).hits(&s));
         assert!(!Circle::new(Point::new(50, 30), 29).hits(&s));
+    }
+
+    #[test]
+    fn hits_agrees_with_the_distance() {
+        let mut seed = 12345u64;
+        let mut next = |m: i64| {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 33) as i64 % m) as i32
+        };
+        for _ in 0..20_000 {
+            let s = Segment::new(
+                Point::new(next(3000), next(2000)),
+                Point::new(next(3000), next(2000)),
+            );
+            let c = Circle::new(Point::new(next(3000), next(2000)), next(600));
+            let r = i64::from(c.radius);
+            // dist2_to rounds down, so it may say "within" for a distance just above r.
+            let d2 = s.dist2_to(c.centre);
+            if d2 != r * r {
+                assert_eq!(c.hits(&s), d2 <= r * r, "{s:?} {c:?}");
+            }
+        }
     }
 
     #[test]
