@@ -411,3 +411,77 @@ fn with_encoder_slip_the_odometry_arrives_and_the_ground_truth_drifts() {
         "slip should make the odometry drift: {worst} mm"
     );
 }
+
+#[test]
+fn pushed_while_holding_is_blocked() {
+    // Arrived and holding; an opponent pushes backward harder than the motors can resist
+    // (200 N against ~130 N of stall force at full duty).
+    let mut rig = Rig::new(ChassisConfig::default(), Pose::new(1000.0, 1000.0, 0.0));
+    rig.leg(Order::Straight { distance_mm: 200.0 }, (1200.0, 1000.0));
+    assert_eq!(rig.ctl.state(), MotionState::Arrived);
+    let before = rig.chassis.pose();
+    rig.chassis.set_push(-200.0);
+    let pushed_at = rig.now_us;
+    while !matches!(rig.ctl.state(), MotionState::Blocked(_)) {
+        rig.tick();
+        assert!(
+            rig.now_us - pushed_at < 1_000_000,
+            "not blocked after 1 s of pushing"
+        );
+    }
+    assert_eq!(
+        rig.ctl.state(),
+        MotionState::Blocked(motion::BlockReason::Pushed)
+    );
+    let moved = before.x_mm - rig.chassis.pose().x_mm;
+    let ms = (rig.now_us - pushed_at) / 1000;
+    println!("pushed: blocked after {ms} ms, pushed back {moved:.1} mm");
+    assert!(moved > 0.0, "the push moved the robot back");
+}
+
+#[test]
+fn a_stuck_encoder_in_the_loop_stops_the_robot() {
+    // The left encoder reads a frozen count: the controller must not drive forever.
+    let mut rig = Rig::new(ChassisConfig::default(), Pose::new(500.0, 1000.0, 0.0));
+    rig.ctl
+        .command(Order::Goto {
+            x_mm: 2500.0,
+            y_mm: 1000.0,
+        })
+        .unwrap();
+    let frozen = rig.chassis.encoder_counts().0;
+    let t0 = rig.now_us;
+    while !matches!(rig.ctl.state(), MotionState::Blocked(_)) {
+        rig.chassis.step(rig.now_us);
+        let (_, r) = rig.chassis.encoder_counts();
+        let d = rig.ctl.step(frozen, r);
+        rig.chassis.set_duty(d.left.into(), d.right.into());
+        rig.now_us += rig.period_us;
+        assert!(
+            rig.now_us - t0 < 2_000_000,
+            "still driving after 2 s on a stuck encoder"
+        );
+    }
+    assert_eq!(
+        rig.ctl.state(),
+        MotionState::Blocked(motion::BlockReason::Stalled)
+    );
+    let blocked_ms = (rig.now_us - t0) / 1000;
+    assert!(blocked_ms < 300, "blocked only after {blocked_ms} ms");
+    // Motors off: the robot coasts to a stop and stays.
+    for _ in 0..500 {
+        rig.tick();
+    }
+    let (v, w) = rig.chassis.speed();
+    assert!(
+        v.abs() < 1.0 && w.abs() < 0.01,
+        "still moving: {v} mm/s, {w} rad/s"
+    );
+    let p = rig.chassis.pose();
+    println!(
+        "stuck encoder: blocked after {blocked_ms} ms, robot stopped at ({:.0}, {:.0}) mm, heading {:.2} rad",
+        p.x_mm,
+        p.y_mm,
+        p.theta_rad
+    );
+}

@@ -57,7 +57,8 @@ pub struct Config {
     /// A wheel is off its speed set-point when they differ by more than this (mm/s)...
     pub block_speed_error_mm_s: f32,
     /// ... and it is blocked when that lasts this long (s), or when its motor is saturated
-    /// without the wheel moving for as long.
+    /// without the wheel moving, or driven at `wheel_kff × block_speed_error_mm_s` or more
+    /// without a single count (a stuck encoder), for as long.
     pub block_time_s: f32,
     /// Table length along x (mm): targets must lie in `0..=table_x_mm`.
     pub table_x_mm: f32,
@@ -71,9 +72,9 @@ impl Config {
     /// 3000 × 2000 mm table. The wheel gains suit the default chassis model of the
     /// `emulators` crate (1.08 m/s no-load at full duty, ~55 ms mechanical time constant).
     ///
-    /// **Loop rate: 500 Hz, both cascades.** One step costs 9 800 Cortex-M3 instructions on
-    /// average and 12 500 at worst (`firmware/motion-bench`): 5.2 % of a 120 MHz LPC1769 at
-    /// 500 Hz counting one cycle per instruction, against 10.4 % at 1 kHz, over the 10 % goal
+    /// **Loop rate: 500 Hz, both cascades.** One step costs 9 300 Cortex-M3 instructions on
+    /// average and 12 800 at worst (`firmware/motion-bench`): 5.3 % of a 120 MHz LPC1769 at
+    /// 500 Hz counting one cycle per instruction, against 10.7 % at 1 kHz, over the 10 % goal
     /// before the bus slave and the AX-12 sequencer get their share. 500 Hz is still 30 times
     /// the wheel loops' ~100 rad/s bandwidth and 25 samples per mechanical time constant, and at
     /// 2 ms a count is 6 mm/s of speed resolution rather than 12; the host closed loop meets

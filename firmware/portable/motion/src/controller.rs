@@ -412,24 +412,31 @@ impl Controller {
     fn check_blocked(&mut self, left_ref: f32, right_ref: f32) -> Option<BlockReason> {
         let c = self.config;
         let mut reason = None;
+        // A duty that drives a free wheel at the error threshold or faster: with it, a period
+        // without a single count means the wheel (or its encoder) does not turn.
+        let driving_duty = c.wheel_kff * c.block_speed_error_mm_s;
+        let t = self.telemetry;
         let sides = [
             (
                 left_ref,
                 self.left_filt,
                 self.left.saturated(),
+                libm::fabsf(t.drive.left) >= driving_duty && t.left_speed == 0.0,
                 &mut self.left_off,
             ),
             (
                 right_ref,
                 self.right_filt,
                 self.right.saturated(),
+                libm::fabsf(t.drive.right) >= driving_duty && t.right_speed == 0.0,
                 &mut self.right_off,
             ),
         ];
-        for (reference, measured, saturated, count) in sides {
+        for (reference, measured, saturated, silent, count) in sides {
             let error = reference - measured;
             let slow = libm::fabsf(measured) < c.block_speed_error_mm_s;
-            let off = libm::fabsf(error) > c.block_speed_error_mm_s || (saturated && slow);
+            let off =
+                libm::fabsf(error) > c.block_speed_error_mm_s || (saturated && slow) || silent;
             *count = if off { count.saturating_add(1) } else { 0 };
             if *count >= self.block_periods {
                 // Faster than asked, or the wrong way (the motor fights it, often saturated).
