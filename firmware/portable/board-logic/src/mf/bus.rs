@@ -24,8 +24,8 @@ impl MfBoard {
     }
 
     /// Discards a partial frame once the bus has been silent for
-    /// [`MfConfig::bus_idle_timeout_us`] since the last byte (as [`on_bus_idle`](Self::on_bus_idle)).
-    /// For the periodic path: calling it early or often is harmless, and it acts once per
+    /// [`MfConfig::bus_idle_timeout_us`](super::MfConfig::bus_idle_timeout_us) since the last
+    /// byte (as [`on_bus_idle`](Self::on_bus_idle)). For the periodic path: calling it early or often is harmless, and it acts once per
     /// silence.
     pub fn check_bus_idle(&mut self, now_us: u64) -> BusOutput {
         let silent = now_us.saturating_sub(self.last_rx_us);
