@@ -1,6 +1,7 @@
-//! Host A* figures on the real 2015 table (for comparison with the Cortex-M3 figure measured
-//! by `firmware/astar-bench`): the worst query found by `tests/worst_case.rs`, a typical one,
-//! and a whole-table flood.
+//! Host A* figures on the real 2015 table, the same queries as the Cortex-M3 bench
+//! (`firmware/astar-bench`): the worst query (an unreachable target: every reachable cell
+//! expanded), the worst reachable one `tests/worst_case.rs` samples, a typical one, and
+//! whole-table floods.
 use criterion::{criterion_group, criterion_main, Criterion};
 use pathfinding::{table2015, Planner, Planner100, Planner50, Point, Resolution};
 use std::hint::black_box;
@@ -11,13 +12,14 @@ fn bench(c: &mut Criterion) {
     let mut p50: Box<Planner50> = Box::new(Planner::new());
     let mut p100: Box<Planner100> = Box::new(Planner::new());
     let q = table2015::WORST_50MM;
-    let (from, to) = (q.from, q.to);
     let mut map50w = map50.clone();
     map50w.set_opponents(&[q.opponent]).unwrap();
-    let mut map100w = map100.clone();
-    map100w.set_opponents(&[q.opponent]).unwrap();
-    c.bench_function("astar_50mm_worst", |b| {
-        b.iter(|| p50.plan(&map50w, black_box(from), black_box(to)))
+    c.bench_function("astar_50mm_worst_unreachable", |b| {
+        b.iter(|| p50.plan(&map50w, black_box(q.from), black_box(q.to)))
+    });
+    let (a, z) = (Point::new(175, 175), Point::new(2375, 1825));
+    c.bench_function("astar_50mm_worst_reachable", |b| {
+        b.iter(|| p50.plan(&map50, black_box(a), black_box(z)))
     });
     let (start, stand) = (Point::new(200, 1000), Point::new(1300, 600));
     c.bench_function("astar_50mm_start_to_stand", |b| {
@@ -26,8 +28,8 @@ fn bench(c: &mut Criterion) {
     c.bench_function("flood_50mm", |b| {
         b.iter(|| p50.flood(&map50, black_box(start)))
     });
-    c.bench_function("astar_100mm_worst", |b| {
-        b.iter(|| p100.plan(&map100w, black_box(from), black_box(to)))
+    c.bench_function("flood_100mm", |b| {
+        b.iter(|| p100.flood(&map100, black_box(Point::new(2800, 200))))
     });
 }
 

@@ -87,7 +87,7 @@ impl<const N: usize> Default for Planner<N> {
 }
 
 impl<const N: usize> Planner<N> {
-    /// Empty working memory (const, so it can live in a `static`).
+    /// Empty working memory (const and all-zero, so it can live in a `static` in .bss).
     pub const fn new() -> Planner<N> {
         assert!(
             N < CLOSED as usize,
@@ -95,11 +95,13 @@ impl<const N: usize> Planner<N> {
         );
         Planner {
             f: [0; N],
-            pos: [UNSEEN; N],
-            parent: [ROOT; N],
+            // All-zero so a `static` planner lands in .bss, not in flash-copied .data: `search`
+            // initialises `pos`, and `parent` is read only along a searched path.
+            pos: [0; N],
+            parent: [0; N],
             heap: [0; N],
             len: 0,
-            width: 1,
+            width: 0, // set by `search`, read only after one
             cells: 0,
             searched: Searched::Nothing,
             start: 0,

@@ -27,6 +27,27 @@
 //! - A malformed table (no steps, empty or inverted time window, a point off the table, a bad
 //!   servo id or count, a duplicate name, too many steps): [`TableError`], from
 //!   [`check_table`] at build time (`const _: () = ...`) or from [`Strategy::new`].
+//!
+//!   A table checked in a `const` item compiles when it is well formed:
+//!   ```
+//!   use pathfinding::Point;
+//!   use strategy::{check_table, ActionDef, Robots, Step};
+//!   const TABLE: [ActionDef; 1] = [ActionDef {
+//!       name: "cup", points: 4, priority: 0, start: Point::new(700, 1170),
+//!       earliest_ms: 0, latest_ms: 85_000, robots: Robots::Both, steps: &[Step::Wait(100)],
+//!   }];
+//!   const _: () = assert!(check_table(&TABLE).is_ok());
+//!   ```
+//!   and fails the build when it is not (here, an inverted time window):
+//!   ```compile_fail
+//!   use pathfinding::Point;
+//!   use strategy::{check_table, ActionDef, Robots, Step};
+//!   const TABLE: [ActionDef; 1] = [ActionDef {
+//!       name: "cup", points: 4, priority: 0, start: Point::new(700, 1170),
+//!       earliest_ms: 85_000, latest_ms: 0, robots: Robots::Both, steps: &[Step::Wait(100)],
+//!   }];
+//!   const _: () = assert!(check_table(&TABLE).is_ok());
+//!   ```
 //! - Start points inside an obstacle: [`Strategy::check_start_points`] makes those actions
 //!   `Impossible`. Start points unreachable at selection time are skipped; when none is left
 //!   the tick reports [`Event::NothingToDo`] once and the robot waits.
