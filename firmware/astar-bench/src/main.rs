@@ -113,7 +113,11 @@ fn main() -> ! {
     };
     let (t, r) = time(|| map50.set_opponents(&[q.opponent]));
     ok &= r.is_ok();
-    report("set_opponents_50mm (1 opponent)", t, &"blocked cells rebuilt");
+    report(
+        "set_opponents_50mm (1 opponent)",
+        t,
+        &"blocked cells rebuilt",
+    );
 
     let (t, r) = time(|| planner50.plan(&map50, q.from, q.to));
     ok &= r.is_err();
@@ -189,7 +193,10 @@ fn main() -> ! {
         top - low,
         bottom - 0x2000_0000,
     );
-    println!("astar-bench: {}", if ok { "ok" } else { "UNEXPECTED RESULT" });
+    println!(
+        "astar-bench: {}",
+        if ok { "ok" } else { "UNEXPECTED RESULT" }
+    );
     bsp::exit(ok)
 }
 
