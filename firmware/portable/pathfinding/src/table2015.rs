@@ -10,7 +10,9 @@
 //!   thick, at y 778..800 and 1200..1222.
 //!
 //! Game elements (stands, cups, clapperboards) are what the robot goes to: they are not
-//! obstacles here.
+//! obstacles here. The obstacles' sizes are the 2015 rules' as recalled (the stands' and cups'
+//! positions, given in the issue, match the rules with Y flipped, which fixes the frame);
+//! check them against the rules' drawing before trusting a path to the millimetre.
 use crate::geom::Rect;
 use crate::map::{Map, Resolution};
 use crate::MapError;

@@ -10,6 +10,10 @@
 //! Start points and drive points are where the robot's centre can be (radius 150 mm): the
 //! elements themselves are reached by the grippers, 70-150 mm ahead.
 //!
+//! The start: the issue puts the start zone "near (200, 200)", but in this frame that corner
+//! holds cup (250, 250) and stands (90, 150), (90, 250); the robot starts in the 2015 rules'
+//! start zone instead (x 0..400, y 800..1200, between its two walls), at (200, 1000).
+//!
 //! Servos, as global ids (board × 10 + local; board 1 and 2 are the big robot's MF boards):
 //! - 10, 11: left / right clapperboard arms (PWM, µs: 1000 in, 2000 out);
 //! - 16: cup clamp (AX-12: 300 open, 520 closed);
