@@ -526,7 +526,8 @@ impl State {
         self.start = 0;
     }
 
-    /// Drops `n` live bytes; a scan is pending afterwards.
+    /// Drops `n` live bytes; a scan is pending afterwards, unless nothing is left to scan
+    /// (then `poll` has nothing to do before the next byte: it returns at once).
     #[inline]
     fn advance(&mut self, n: usize) {
         let live = self.end.saturating_sub(self.start);
@@ -535,10 +536,11 @@ impl State {
         if n == live {
             self.start = 0;
             self.end = 0;
+            self.need = 1;
         } else {
             self.start += n;
+            self.need = 0;
         }
-        self.need = 0;
     }
 
     fn error(&mut self, e: FramingError, span_len: usize) -> Option<RawEvent> {
