@@ -42,11 +42,6 @@ pub const MAX_PAYLOAD: usize = MAX_FRAME - OVERHEAD;
 /// reflection, no final XOR; check value 0x29B1).
 pub static CRC: Crc<u16> = Crc::<u16>::new(&CRC_16_IBM_3740);
 
-/// The same CRC, slice-by-16 (an 8 KB table): on 64-bit hosts only (the rig's trace decoder
-/// and tap), where it is several times faster than [`CRC`]'s 256-entry table.
-#[cfg(target_pointer_width = "64")]
-static CRC_HOST: Crc<u16, crc::Table<16>> = Crc::<u16, crc::Table<16>>::new(&CRC_16_IBM_3740);
-
 /// The CRC's polynomial.
 const CRC_POLY: u16 = 0x1021;
 
@@ -82,12 +77,69 @@ pub fn crc16_nibble(bytes: &[u8]) -> u16 {
     crc
 }
 
-/// Computes the frame CRC over `bytes` (sync to end of payload): slice-by-16 on 64-bit
-/// hosts, [`crc16_nibble`] on the boards.
+/// The CRC's byte table and its slice-by-8 extensions: `[j][x]` is byte `x` followed by `j`
+/// zero bytes (4 KB: 64-bit hosts only).
+#[cfg(target_pointer_width = "64")]
+static CRC_SLICE8: [[u16; 256]; 8] = {
+    let mut t = [[0u16; 256]; 8];
+    let mut i = 0;
+    while i < 256 {
+        let mut c = (i as u16) << 8;
+        let mut k = 0;
+        while k < 8 {
+            c = if c & 0x8000 != 0 {
+                (c << 1) ^ CRC_POLY
+            } else {
+                c << 1
+            };
+            k += 1;
+        }
+        t[0][i] = c;
+        i += 1;
+    }
+    let mut j = 1;
+    while j < 8 {
+        let mut i = 0;
+        while i < 256 {
+            let prev = t[j - 1][i];
+            t[j][i] = (prev << 8) ^ t[0][(prev >> 8) as usize];
+            i += 1;
+        }
+        j += 1;
+    }
+    t
+};
+
+/// The CRC eight bytes at a time (the rig's trace decoder and tap, on 64-bit hosts).
+#[cfg(target_pointer_width = "64")]
+fn crc16_slice8(bytes: &[u8]) -> u16 {
+    let t = &CRC_SLICE8;
+    let mut crc = 0xFFFFu16;
+    let mut chunks = bytes.chunks_exact(8);
+    for c in &mut chunks {
+        let [b0, b1, b2, b3, b4, b5, b6, b7]: [u8; 8] = c.try_into().unwrap_or([0; 8]);
+        let [h, l] = crc.to_be_bytes();
+        crc = t[7][usize::from(b0 ^ h)]
+            ^ t[6][usize::from(b1 ^ l)]
+            ^ t[5][usize::from(b2)]
+            ^ t[4][usize::from(b3)]
+            ^ t[3][usize::from(b4)]
+            ^ t[2][usize::from(b5)]
+            ^ t[1][usize::from(b6)]
+            ^ t[0][usize::from(b7)];
+    }
+    for &b in chunks.remainder() {
+        crc = (crc << 8) ^ t[0][usize::from((crc >> 8) as u8 ^ b)];
+    }
+    crc
+}
+
+/// Computes the frame CRC over `bytes` (sync to end of payload): slice-by-8 on 64-bit
+/// hosts, [`crc16_nibble`] (32 bytes of table) on the boards.
 #[inline]
 pub fn crc16(bytes: &[u8]) -> u16 {
     #[cfg(target_pointer_width = "64")]
-    return CRC_HOST.checksum(bytes);
+    return crc16_slice8(bytes);
     #[cfg(not(target_pointer_width = "64"))]
     return crc16_nibble(bytes);
 }
@@ -283,6 +335,8 @@ impl Framing for BusFraming {
     const LEN_MIN: u8 = 0;
     const LEN_MAX: u8 = MAX_PAYLOAD as u8;
     const LEN_EXTRA: usize = OVERHEAD;
+    // An unsupported version is reported as soon as the two sync bytes are in.
+    const PARTIAL_WAIT: usize = 2;
 
     #[inline]
     fn sync(data: &[u8]) -> Sync {

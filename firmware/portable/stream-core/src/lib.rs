@@ -96,6 +96,11 @@ pub trait Framing {
     const LEN_EXTRA: usize;
     /// Largest frame: what the decoder's buffer must hold.
     const MAX_FRAME: usize = Self::LEN_MAX as usize + Self::LEN_EXTRA;
+    /// How many bytes a partial sync waits for before the next look. Nothing can be reported
+    /// before the header is complete unless the sync itself can be rejected
+    /// ([`Sync::Version`]): such a framing sets its sync length, so the error comes as soon
+    /// as the sync is complete. Waiting longer only saves scans.
+    const PARTIAL_WAIT: usize = Self::HEADER_LEN;
 
     /// Judges the sync at the start of `data` (`data[0] == SYNC0`, `data` may be short).
     fn sync(data: &[u8]) -> Sync;
@@ -236,6 +241,7 @@ struct Params {
     len_min: u8,
     len_max: u8,
     len_extra: usize,
+    partial_wait: usize,
     sync: fn(&[u8]) -> Sync,
     resync_point: fn([u8; 2]) -> bool,
     verify: Verify,
@@ -312,6 +318,7 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
         len_min: F::LEN_MIN,
         len_max: F::LEN_MAX,
         len_extra: F::LEN_EXTRA,
+        partial_wait: F::PARTIAL_WAIT,
         sync: F::sync,
         resync_point: F::resync_point,
         verify: F::verify,
@@ -395,6 +402,11 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
                 return None;
             }
         }
+        self.push_slow(byte)
+    }
+
+    #[inline(never)]
+    fn push_slow(&mut self, byte: u8) -> Option<Event<'_, F>> {
         let r = self.st.push_slow(&mut self.buf, byte, &Self::PARAMS);
         self.out(r)
     }
@@ -404,6 +416,11 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
     /// `None`.
     pub fn idle(&mut self) -> Option<Event<'_, F>> {
         self.st.idle = true;
+        self.scan()
+    }
+
+    #[inline(never)]
+    fn scan(&mut self) -> Option<Event<'_, F>> {
         let r = self.st.scan(&mut self.buf, &Self::PARAMS);
         self.out(r)
     }
@@ -412,8 +429,7 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
     #[inline]
     pub fn poll(&mut self) -> Option<Event<'_, F>> {
         if self.st.idle || self.st.end >= self.st.need {
-            let r = self.st.scan(&mut self.buf, &Self::PARAMS);
-            self.out(r)
+            self.scan()
         } else {
             None
         }
@@ -472,7 +488,11 @@ impl State {
         self.base + self.end.saturating_sub(self.start) as u64
     }
 
-    #[inline(never)]
+    // On the boards the slow path is one shared copy (flash); on 64-bit hosts it is inlined
+    // into each framing's out-of-line `push_slow`, where the framing's functions become
+    // direct calls (speed).
+    #[cfg_attr(target_pointer_width = "64", inline(always))]
+    #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
     fn push_slow(&mut self, buf: &mut [u8], byte: u8, p: &Params) -> Option<RawEvent> {
         self.idle = false;
         if self.end >= buf.len() {
@@ -563,7 +583,8 @@ impl State {
         None
     }
 
-    #[inline(never)]
+    #[cfg_attr(target_pointer_width = "64", inline)]
+    #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
     fn scan(&mut self, buf: &mut [u8], p: &Params) -> Option<RawEvent> {
         loop {
             let data = buf.get(self.start..self.end).unwrap_or(&[]);
@@ -591,7 +612,7 @@ impl State {
                         continue;
                     }
                     let got = data.len();
-                    return self.wait(buf, got + 1);
+                    return self.wait(buf, (got + 1).max(p.partial_wait));
                 }
                 Sync::Invalid => {
                     self.stats.skipped += 1;

@@ -13,6 +13,7 @@ impl Framing for Toy {
     const LEN_MIN: u8 = 1;
     const LEN_MAX: u8 = 6;
     const LEN_EXTRA: usize = 4;
+    const PARTIAL_WAIT: usize = 2;
     fn sync(data: &[u8]) -> Sync {
         match data.get(1) {
             None => Sync::Partial,
