@@ -405,7 +405,10 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
         self.push_slow(byte)
     }
 
-    #[inline(never)]
+    // Hosts: out of line, the shared slow path inlined in it. Boards: the shared slow path
+    // is out of line, this glue is inlined.
+    #[cfg_attr(target_pointer_width = "64", inline(never))]
+    #[cfg_attr(not(target_pointer_width = "64"), inline)]
     fn push_slow(&mut self, byte: u8) -> Option<Event<'_, F>> {
         let r = self.st.push_slow(&mut self.buf, byte, &Self::PARAMS);
         self.out(r)
@@ -419,7 +422,10 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
         self.scan()
     }
 
-    #[inline(never)]
+    // Hosts: out of line, the shared slow path inlined in it. Boards: the shared slow path
+    // is out of line, this glue is inlined.
+    #[cfg_attr(target_pointer_width = "64", inline(never))]
+    #[cfg_attr(not(target_pointer_width = "64"), inline)]
     fn scan(&mut self) -> Option<Event<'_, F>> {
         let r = self.st.scan(&mut self.buf, &Self::PARAMS);
         self.out(r)
