@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 mod demo;
 mod firmware_dir;
 mod qemu_cmd;
+mod report_cmd;
 mod run_cmd;
 mod size;
 mod stop;
@@ -28,6 +29,8 @@ enum Command {
     Demo(demo::DemoArgs),
     /// Run a scenario spec (QEMU boards, emulated boards, plant) and check its expectations.
     Run(run_cmd::RunArgs),
+    /// Rebuild a run directory's bus.vcd and report.html (and JUnit XML with --junit).
+    Report(report_cmd::ReportArgs),
     /// Print the live decoded bus of a running scenario (from another terminal).
     Tap(tap::TapArgs),
     /// Flash and static RAM of board images against their budgets.
@@ -49,6 +52,7 @@ fn main() -> ExitCode {
         Command::Size(args) => size::run(args),
         Command::Run(args) => run_cmd::run(args),
         Command::Tap(args) => tap::run(args),
+        Command::Report(args) => report_cmd::run(args),
     };
     match result {
         Ok(code) => code,

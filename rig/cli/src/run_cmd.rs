@@ -34,6 +34,9 @@ pub struct RunArgs {
     /// of wall time (a hung guest or a stalled host); the run goes on without it.
     #[arg(long, default_value_t = 10)]
     pub stuck_after_s: u64,
+    /// Write JUnit XML (one test suite per run, one test case per expectation) to this file.
+    #[arg(long)]
+    pub junit: Option<PathBuf>,
 }
 
 /// What `once` takes from the arguments.
@@ -64,12 +67,24 @@ pub fn run(args: RunArgs) -> Result<ExitCode, String> {
         quantum_us: args.quantum_us,
         stuck_after_s: args.stuck_after_s,
     };
+    let junit = |dirs: &[PathBuf]| -> Result<(), String> {
+        if let Some(file) = &args.junit {
+            rig_reports::junit::write(dirs, file).map_err(|e| e.to_string())?;
+            println!("JUnit XML: {}", file.display());
+        }
+        Ok(())
+    };
     if args.repeat == 1 {
         let report = once(&scenario, &out_dir, &stop, tuning)?;
         print!("{}", rig_scenario::report::summary(&report));
-        println!("run directory: {}", out_dir.display());
+        println!(
+            "run directory: {} (report.html, bus.vcd)",
+            out_dir.display()
+        );
+        junit(&[out_dir.clone()])?;
         return Ok(exit(report.passed));
     }
+    let mut dirs = Vec::new();
     let mut goldens: Vec<(String, Vec<u8>)> = Vec::new();
     let mut passed = 0;
     let read = |path: PathBuf| {
@@ -78,6 +93,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode, String> {
     for k in 1..=args.repeat {
         let dir = out_dir.join(format!("run-{k:02}"));
         let report = once(&scenario, &dir, &stop, tuning)?;
+        dirs.push(dir.clone());
         passed += usize::from(report.passed);
         let golden = String::from_utf8_lossy(&read(dir.join("golden.txt"))?).into_owned();
         let bytes = read(dir.join("trace.jsonl"))?;
@@ -111,6 +127,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode, String> {
         goldens.len()
     );
     println!("run directories: {}/run-*", out_dir.display());
+    junit(&dirs)?;
     Ok(exit(
         passed == goldens.len() && identical == goldens.len() && !stop.is_set(),
     ))
@@ -148,7 +165,10 @@ pub fn once(
     if let Some(bar) = bar {
         bar.finish_and_clear();
     }
-    result
+    let report = result?;
+    // The reports people read: the bus at bit level for PulseView/sigrok, and one HTML page.
+    rig_reports::write_all(out_dir).map_err(|e| e.to_string())?;
+    Ok(report)
 }
 
 /// A progress bar over the scenario's duration, when stderr is a terminal.
