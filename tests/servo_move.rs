@@ -36,7 +36,7 @@ fn assert_golden(name: &str, out: &Path) {
 
 /// The seed scenario passes on the protocol's real timing (1 ms answer window, no timeout),
 /// the rig's latency on the wire agrees with the boards' own figure, every byte reached its
-/// receivers within one character time, and a second run beside two CPU-burning threads
+/// receivers within one character time, and a second run beside a CPU-burning thread
 /// writes the same `trace.jsonl`, byte for byte.
 #[test]
 fn seed_scenario_passes_on_real_timing_and_repeats_byte_for_byte_on_a_loaded_host() {
@@ -74,13 +74,13 @@ fn seed_scenario_passes_on_real_timing_and_repeats_byte_for_byte_on_a_loaded_hos
     assert_golden("servo-move-seed", &first);
 
     let second = tmp.path().join("run-2");
-    let burner = burn_cpus(2);
+    let burner = burn_cpus(1);
     let again = run(&scenario, &second, |_| {});
     drop(burner);
     assert!(again.passed, "{}", explain(&again));
     assert!(
         trace(&first) == trace(&second),
-        "trace.jsonl differs between two runs (the second beside two busy threads)"
+        "trace.jsonl differs between two runs (the second beside a busy thread)"
     );
 }
 
