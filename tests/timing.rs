@@ -187,8 +187,7 @@ fn a_board_killed_mid_run_is_reported_dead_and_the_run_goes_on() {
     let frames = std::fs::read_to_string(tmp.path().join("out/frames.jsonl")).unwrap();
     let last_mf3 = frames
         .lines()
-        .filter(|l| l.contains("\"node\":\"mf3\""))
-        .last()
+        .rfind(|l| l.contains("\"node\":\"mf3\""))
         .map(|l| {
             serde_json::from_str::<serde_json::Value>(l).unwrap()["start_us"]
                 .as_f64()

@@ -81,7 +81,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode, String> {
             "run directory: {} (report.html, bus.vcd)",
             out_dir.display()
         );
-        junit(&[out_dir.clone()])?;
+        junit(std::slice::from_ref(&out_dir))?;
         return Ok(exit(report.passed));
     }
     let mut dirs = Vec::new();

@@ -2,10 +2,10 @@
 //! for people: the verdict and each expectation, a zoomable bus timeline, servo positions
 //! against their targets, per-node latency histograms and the firmware logs.
 //!
-//! Figures name their clock: times are run time on the world clock (the clock of the trace,
-//! the plant and the emulated boards, paced to the QEMU boards) in ms; latencies are in µs,
+//! Figures name their clock: times are run time on the virtual clock (the one clock of the trace,
+//! the plant, the emulated and the QEMU boards) in ms; latencies are in µs,
 //! on the firmware's own guest clock (its `latency` log lines, as `report.json` has them) or on
-//! the wire (question end to answer start, world clock).
+//! the wire (question end to answer start, virtual clock).
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -54,7 +54,7 @@ pub fn esc(s: &str) -> String {
 /// A `MoveServos` order as decoded on the bus.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Order {
-    /// Wire start of the order's frame, µs (world clock).
+    /// Wire start of the order's frame, µs (virtual clock).
     pub t_us: f64,
     /// Move time, ms.
     pub time_ms: f64,
@@ -361,9 +361,9 @@ pub fn render_run(run: &RunDir) -> String {
         );
     }
     h.push_str(
-        "<p class=\"clocks\">Times: run time on the world clock (paced to the QEMU boards), ms. \
+        "<p class=\"clocks\">Times: virtual time (the one clock of the boards, the lines, the plant and the trace), ms. \
          Latencies: µs, on the firmware's own <b>guest</b> clock or on the <b>wire</b> \
-         (question end to answer start, world clock).</p>\n</header>\n",
+         (question end to answer start, virtual clock).</p>\n</header>\n",
     );
     h.push_str(
         "<nav><a href=\"#expectations\">Expectations</a><a href=\"#timeline\">Bus timeline</a>\
@@ -434,7 +434,7 @@ fn timeline_section(h: &mut String) {
          <div class=\"timeline-box\"><svg id=\"timeline-svg\" xmlns=\"http://www.w3.org/2000/svg\" role=\"img\" aria-label=\"bus timeline\"></svg>\
          <div id=\"tl-tip\" class=\"tip\" hidden></div></div>\n\
          <p class=\"legend\"><span class=\"sw frame\"></span> frame (colour per node) \
-         <span class=\"sw error\"></span> decode error <span class=\"sw mark\"></span> answer latency (wire, world clock)</p>\n\
+         <span class=\"sw error\"></span> decode error <span class=\"sw mark\"></span> answer latency (wire, virtual clock)</p>\n\
          <noscript><p class=\"empty\">The timeline needs JavaScript.</p></noscript>\n</section>\n",
     );
 }
@@ -536,7 +536,7 @@ fn servos_section(h: &mut String, run: &RunDir, orders: &[Order]) {
         return;
     };
     h.push_str(
-        "<p class=\"legend\"><span class=\"sw pos\"></span> position (world clock) \
+        "<p class=\"legend\"><span class=\"sw pos\"></span> position (virtual clock) \
          <span class=\"sw target\"></span> target of an order <span class=\"sw due\"></span> due (order + move time) \
          <span class=\"sw arrived\"></span> arrived (report)</p>\n<div class=\"plots\">\n",
     );
@@ -610,7 +610,7 @@ fn servos_section(h: &mut String, run: &RunDir, orders: &[Order]) {
             id % 10,
             if moved { "moved" } else { "still" }
         );
-        axes(h, x, y, "ms (world clock)", "position");
+        axes(h, x, y, "ms (virtual clock)", "position");
         // Targets: from each order to the next order moving this servo.
         for (k, (o, j)) in mine.iter().enumerate() {
             let dest = f64::from(o.moves[*j].1);
@@ -815,7 +815,7 @@ fn latency_section(h: &mut String, run: &RunDir, exchanges: &[Exchange]) {
         if let Some((n, min, med, max)) = stats(&wire) {
             let _ = writeln!(
                 h,
-                "<tr class=\"wire\"><td>{}</td><td>wire (world)</td><td class=\"num\">{n}</td><td class=\"num\">{}</td>\
+                "<tr class=\"wire\"><td>{}</td><td>wire (virtual)</td><td class=\"num\">{n}</td><td class=\"num\">{}</td>\
                  <td class=\"num\">{}</td><td class=\"num\">–</td><td class=\"num\">{}</td></tr>",
                 esc(node),
                 show_f64(min),
@@ -846,7 +846,7 @@ fn latency_section(h: &mut String, run: &RunDir, exchanges: &[Exchange]) {
         if !wire.is_empty() {
             histogram(
                 h,
-                &format!("{node}: {} answers on the wire (world clock)", wire.len()),
+                &format!("{node}: {} answers on the wire (virtual clock)", wire.len()),
                 "wire",
                 &wire,
                 None,

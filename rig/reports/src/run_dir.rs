@@ -33,7 +33,7 @@ pub struct WireByte {
     pub byte: u8,
     /// Byte receivers saw (differs from `byte` when collided).
     pub line: u8,
-    /// Wire start (start bit's leading edge), µs of run time (world clock).
+    /// Wire start (start bit's leading edge), µs of run time (virtual clock).
     pub start_us: f64,
     /// Wire end (stop bit's end), µs of run time.
     pub end_us: f64,
@@ -240,7 +240,7 @@ pub fn baud_of(lines: &[Line], wire: &str) -> u32 {
 /// One position sample of `servos.csv`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ServoSample {
-    /// Run time, µs (world clock).
+    /// Run time, µs (virtual clock).
     pub t_us: u64,
     /// Global servo ID.
     pub id: u8,
@@ -444,9 +444,9 @@ pub struct Exchange {
     pub wire: String,
     /// Node that answered.
     pub node: String,
-    /// Question end, µs (world clock).
+    /// Question end, µs (virtual clock).
     pub q_end_us: f64,
-    /// Answer start, µs (world clock).
+    /// Answer start, µs (virtual clock).
     pub a_start_us: f64,
 }
 

@@ -3,7 +3,7 @@
 //! One 1-bit signal per wire (`bus`, `ax12:<board>`, `link:<board>`, named `bus`, `ax12_<board>`,
 //! `link_<board>` in the file: see [`signal_name`]), idle high; each recorded character as 8N1
 //! at its wire's baud rate from its wire start: start bit low, 8 data bits LSB first, stop bit
-//! high. Timescale 1 ns, times are run time (the trace's world clock), shifted only if the
+//! high. Timescale 1 ns, times are run time (the trace's virtual clock), shifted only if the
 //! trace starts before 1 µs (then a `$comment` gives the offset).
 //!
 //! Colliding characters (whose wire times overlap) are drawn as the hub's corruption model

@@ -40,7 +40,7 @@ fn the_page_holds_every_section() {
         "{page}"
     );
     assert!(page.contains("mf3: 6 answers, guest clock (its log)"));
-    assert!(page.contains("mf1: 6 answers on the wire (world clock)"));
+    assert!(page.contains("mf1: 6 answers on the wire (virtual clock)"));
     // Logs, with levels.
     assert!(page
         .contains("<span class=\"ln lv-warn\">   0.002600 WARN  servo 12: slow PWM frame</span>"));
@@ -227,7 +227,10 @@ fn chromium_renders_the_page_without_errors_and_takes_a_screenshot() {
         "decoded text in the timeline"
     );
     assert!(dom.contains("<option value=\"0\">order at"), "jump list");
-    assert!(dom.contains("ms (world clock), 29 frames"), "range display");
+    assert!(
+        dom.contains("ms (virtual clock), 29 frames"),
+        "range display"
+    );
 
     let shot = dir.path().join("report.png");
     run_chromium(
@@ -294,7 +297,7 @@ fn a_link_opens_the_timeline_on_its_window_with_labels() {
     let errors = page_errors(&dom, &stderr);
     assert!(errors.is_empty(), "{errors:#?}");
     assert!(
-        dom.contains("4.900 – 5.400 ms (world clock)"),
+        dom.contains("4.900 – 5.400 ms (virtual clock)"),
         "the window of the link"
     );
     // Zoomed in, the order's bar is wide enough to carry its decoded text.
@@ -320,7 +323,7 @@ fn a_link_opens_the_timeline_on_its_window_with_labels() {
         "two answers with their mark (line and two ticks each): {marks}"
     );
     assert!(
-        dom.contains("mf1: answer 19.0 µs after the question's end (wire, world clock)"),
+        dom.contains("mf1: answer 19.0 µs after the question's end (wire, virtual clock)"),
         "mark title"
     );
     if let Some(keep) = std::env::var_os("RIG_REPORTS_KEEP") {

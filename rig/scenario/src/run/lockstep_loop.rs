@@ -182,7 +182,7 @@ pub fn run(
                 Ok(mask) => syncs[k] = mask,
                 Err(e) => failed = failed.or(Some(e.to_string())),
             }
-            if turn % 128 == 0 {
+            if turn.is_multiple_of(128) {
                 if let Err(e) = b.io.drain_sockets() {
                     failed = failed.or(Some(e.to_string()));
                 }

@@ -120,7 +120,7 @@ pub(super) fn finish(
             ));
         }
     }
-    bytes.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+    bytes.sort_by_key(|b| (b.0, b.1));
     let bytes: Vec<TraceByte> = bytes.into_iter().map(|(_, _, b)| b).collect();
 
     let ia = setup
