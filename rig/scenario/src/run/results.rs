@@ -42,23 +42,10 @@ pub fn wire_latency(frames: &[TraceFrame], master: &str) -> Vec<Option<f64>> {
 }
 
 /// Answer latencies (µs, guest clock) from a board's `latency q_end=<µs> a_start=<µs>` lines:
-/// the board's own figure, a cross-check.
+/// the board's own figure, a cross-check (parsed as the reports parse a log file).
 pub fn firmware_latency(logs: &[LogLine]) -> Vec<f64> {
-    logs.iter()
-        .filter_map(|l| {
-            let rest = l.message.strip_prefix("latency ")?;
-            let mut q_end = None;
-            let mut a_start = None;
-            for field in rest.split_whitespace() {
-                if let Some(v) = field.strip_prefix("q_end=") {
-                    q_end = v.parse::<u64>().ok();
-                } else if let Some(v) = field.strip_prefix("a_start=") {
-                    a_start = v.parse::<u64>().ok();
-                }
-            }
-            Some(a_start?.checked_sub(q_end?)? as f64)
-        })
-        .collect()
+    let messages: Vec<String> = logs.iter().map(|l| l.message.clone()).collect();
+    rig_reports::run_dir::guest_latencies(&messages)
 }
 
 pub(super) fn finish(
