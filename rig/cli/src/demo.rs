@@ -125,7 +125,7 @@ fn human_summary(scenario: &Scenario, report: &Report, out: &std::path::Path) ->
     let _ = writeln!(s, "Result: {verdict}");
     let _ = writeln!(
         s,
-        "Run directory: {} (report.json, frames.jsonl, trace.jsonl, golden.txt, servos.csv, logs/)",
+        "Run directory: {} (report.html, report.json, bus.vcd, frames.jsonl, trace.jsonl, golden.txt, servos.csv, logs/)",
         out.display()
     );
     let _ = writeln!(
