@@ -8,6 +8,8 @@
 //!   reaching the barrier (SIGSTOP) is reported stuck after the wall-clock limit. The rest of
 //!   the run is recorded and nothing is left behind.
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use hil_suites::{repo_root, run};
@@ -118,24 +120,22 @@ fn qemu_of(node: &str) -> Option<i32> {
     })
 }
 
-/// Sends `signal` to the QEMU of `node` once it has run `after` of wall time.
-fn signal_later(node: String, signal: i32, after: Duration) -> std::thread::JoinHandle<bool> {
-    std::thread::spawn(move || {
-        let deadline = Instant::now() + Duration::from_secs(30);
-        let found = loop {
-            if let Some(pid) = qemu_of(&node) {
-                break Some(pid);
-            }
-            if Instant::now() > deadline {
-                break None;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        };
-        let Some(pid) = found else { return false };
-        std::thread::sleep(after);
-        // SAFETY: kill(2) on a pid we found.
-        unsafe { libc::kill(pid, signal) == 0 }
-    })
+/// A progress observer that sends `signal` to the QEMU of `node` once the scenario has run
+/// 200 ms of virtual time; the flag says whether it did.
+fn signal_when_running(node: String, signal: i32) -> (rig_scenario::Observer, Arc<AtomicBool>) {
+    let sent = Arc::new(AtomicBool::new(false));
+    let flag = sent.clone();
+    let observer: rig_scenario::Observer = Arc::new(move |p: &rig_scenario::RunProgress| {
+        if !p.started || p.elapsed_ms < 200 || flag.load(Ordering::Relaxed) {
+            return;
+        }
+        if let Some(pid) = qemu_of(&node) {
+            // SAFETY: kill(2) on a pid we found.
+            let ok = unsafe { libc::kill(pid, signal) } == 0;
+            flag.store(ok, Ordering::Relaxed);
+        }
+    });
+    (observer, sent)
 }
 
 fn fault_scenario(victim: &str, dir: &Path) -> Scenario {
@@ -168,10 +168,12 @@ fn a_board_killed_mid_run_is_reported_dead_and_the_run_goes_on() {
     let victim = format!("victim{}", std::process::id());
     let tmp = tempfile::tempdir().unwrap();
     let scenario = fault_scenario(&victim, tmp.path());
-    let killer = signal_later(victim.clone(), libc::SIGKILL, Duration::from_millis(700));
-    let report = run(&scenario, &tmp.path().join("out"), |_| {});
+    let (observer, killed) = signal_when_running(victim.clone(), libc::SIGKILL);
+    let report = run(&scenario, &tmp.path().join("out"), |o| {
+        o.observer = Some(observer)
+    });
     assert!(
-        killer.join().unwrap(),
+        killed.load(Ordering::Relaxed),
         "the QEMU of {victim} was found and killed"
     );
     let fate = report
@@ -207,12 +209,13 @@ fn a_board_that_stops_reaching_the_barrier_is_reported_stuck() {
     let victim = format!("frozen{}", std::process::id());
     let tmp = tempfile::tempdir().unwrap();
     let scenario = fault_scenario(&victim, tmp.path());
-    let stopper = signal_later(victim.clone(), libc::SIGSTOP, Duration::from_millis(700));
+    let (observer, stopped) = signal_when_running(victim.clone(), libc::SIGSTOP);
     let started = Instant::now();
     let report = run(&scenario, &tmp.path().join("out"), |o| {
-        o.stuck_after = Duration::from_secs(2)
+        o.stuck_after = Duration::from_secs(2);
+        o.observer = Some(observer);
     });
-    assert!(stopper.join().unwrap());
+    assert!(stopped.load(Ordering::Relaxed));
     let fate = report
         .faults
         .get(&victim)
