@@ -91,6 +91,8 @@ pub struct BusHealth {
 /// Arrival of one servo of a stimulus.
 #[derive(Debug, Clone, Serialize)]
 pub struct Arrival {
+    /// The stimulus, numbered as in the spec (0 = its first `[[stimulus]]`).
+    pub stimulus: usize,
     /// Global ID.
     pub id: u8,
     /// Destination.
@@ -161,14 +163,25 @@ pub struct Measured<'a> {
     pub faults: std::collections::BTreeMap<String, crate::run::Fate>,
 }
 
-/// When servo `id` came to rest within `tol` of `dest`, at or after `from_us`: the time of
-/// its last movement (samples are recorded on change), if its final position is within `tol`.
+/// When servo `id` came to rest within `tol` of `dest`, at or after `from_us` and before
+/// `until_us` (the next order that moves it, if any): the time of its last movement in that
+/// window (samples are recorded on change), if its position at the window's end is within
+/// `tol`. A later order moving the same servo elsewhere does not undo this one's arrival.
 ///
 /// "Came to rest" rather than "first within tolerance": a servo enters a ±5 band earlier the
 /// faster it moves (16 ms early for an AX-12 at 315 units/s), which would bias the arrival
 /// spread of servos moving at different speeds.
-fn arrival_us(samples: &[ServoSample], id: u8, dest: u16, tol: u16, from_us: u64) -> Option<u64> {
-    let mut mine = samples.iter().filter(|s| s.id == id);
+fn arrival_us(
+    samples: &[ServoSample],
+    id: u8,
+    dest: u16,
+    tol: u16,
+    from_us: u64,
+    until_us: Option<u64>,
+) -> Option<u64> {
+    let mut mine = samples
+        .iter()
+        .filter(|s| s.id == id && until_us.is_none_or(|u| s.t_us < u));
     let before = mine.clone().rfind(|s| s.t_us < from_us);
     match mine.rfind(|s| s.t_us >= from_us) {
         Some(last) => (last.position.abs_diff(dest) <= tol).then_some(last.t_us),
@@ -205,8 +218,20 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                 let mut these = Vec::new();
                 for entry in &mv.servos {
                     let (id, dest) = (entry[0] as u8, entry[1]);
+                    // Judged until the next order that moves the same servo.
+                    let next = scenario
+                        .stimuli
+                        .iter()
+                        .enumerate()
+                        .skip(stimulus + 1)
+                        .find(|(_, s)| {
+                            s.move_servos
+                                .as_ref()
+                                .is_some_and(|mv| mv.servos.iter().any(|e| e[0] as u8 == id))
+                        })
+                        .and_then(|(j, _)| m.stimuli_sent_us.get(j).copied());
                     let after_ms = sent.and_then(|t0| {
-                        arrival_us(m.samples, id, dest, *position_tolerance, t0)
+                        arrival_us(m.samples, id, dest, *position_tolerance, t0, next)
                             .map(|t| (t - t0) as f64 / 1e3)
                     });
                     let lo = f64::from(mv.time_ms) * (1.0 - tolerance_pct / 100.0);
@@ -221,6 +246,7 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                         limit: serde_json::json!([lo, hi]),
                     });
                     these.push(Arrival {
+                        stimulus: *stimulus,
                         id,
                         destination: dest,
                         after_ms,
@@ -330,13 +356,13 @@ pub fn summary(report: &Report) -> String {
             "FAILED"
         }
     );
-    for (i, arrivals) in report.arrivals.iter().enumerate() {
+    for arrivals in &report.arrivals {
         for a in arrivals {
             let when = a.after_ms.map_or("never".into(), |t| format!("{t:.1} ms"));
             let _ = writeln!(
                 s,
-                "  stimulus {i}: servo {} -> {} arrived after {when}",
-                a.id, a.destination
+                "  stimulus {}: servo {} -> {} arrived after {when}",
+                a.stimulus, a.id, a.destination
             );
         }
     }
@@ -416,13 +442,53 @@ mod tests {
             position,
         };
         let samples = [s(0, 100), s(500, 300), s(1_000, 498), s(1_500, 500)];
-        assert_eq!(arrival_us(&samples, 7, 500, 5, 0), Some(1_500));
-        assert_eq!(arrival_us(&samples, 7, 500, 0, 0), Some(1_500));
-        assert_eq!(arrival_us(&samples, 7, 502, 5, 0), Some(1_500));
-        assert_eq!(arrival_us(&samples, 7, 900, 5, 0), None, "rests elsewhere");
-        assert_eq!(arrival_us(&samples, 8, 500, 5, 0), None, "no such servo");
+        assert_eq!(arrival_us(&samples, 7, 500, 5, 0, None), Some(1_500));
+        assert_eq!(arrival_us(&samples, 7, 500, 0, 0, None), Some(1_500));
+        assert_eq!(arrival_us(&samples, 7, 502, 5, 0, None), Some(1_500));
+        assert_eq!(
+            arrival_us(&samples, 7, 900, 5, 0, None),
+            None,
+            "rests elsewhere"
+        );
+        assert_eq!(
+            arrival_us(&samples, 8, 500, 5, 0, None),
+            None,
+            "no such servo"
+        );
         // Already there before the order and not moving: arrived at once.
-        assert_eq!(arrival_us(&samples, 7, 500, 5, 2_000), Some(2_000));
-        assert_eq!(arrival_us(&samples, 7, 100, 5, 2_000), None);
+        assert_eq!(arrival_us(&samples, 7, 500, 5, 2_000, None), Some(2_000));
+        assert_eq!(arrival_us(&samples, 7, 100, 5, 2_000, None), None);
+    }
+
+    /// Two orders move the same servo: the first is judged until the second, not on the
+    /// servo's final position (it used to report "arrived after never").
+    #[test]
+    fn an_order_is_judged_until_the_next_order_that_moves_the_servo() {
+        let s = |t_us, position| ServoSample {
+            t_us,
+            id: 10,
+            position,
+        };
+        // Order 1 at 0 to 500, there at 817 ms; order 2 at 2 s to 900, there at 3 s.
+        let samples = [
+            s(0, 100),
+            s(400_000, 300),
+            s(817_000, 500),
+            s(2_500_000, 700),
+            s(3_000_000, 900),
+        ];
+        assert_eq!(
+            arrival_us(&samples, 10, 500, 5, 0, Some(2_000_000)),
+            Some(817_000)
+        );
+        assert_eq!(
+            arrival_us(&samples, 10, 500, 5, 0, None),
+            None,
+            "the old judgement"
+        );
+        assert_eq!(
+            arrival_us(&samples, 10, 900, 5, 2_000_000, None),
+            Some(3_000_000)
+        );
     }
 }
