@@ -8,7 +8,7 @@
 //! them with `just bless` (`INSTA_UPDATE=always`), review them with `cargo insta review`.
 use std::path::Path;
 
-use hil_suites::{burn_cpus, firmware_dir, repo_root, run, spec};
+use hil_suites::{burn_cpus, repo_root, run, spec};
 use rig_scenario::{Report, RunOptions};
 
 fn explain(report: &Report) -> String {
@@ -196,5 +196,4 @@ fn every_line_is_traced_on_the_one_clock() {
             assert!((d - 10.0).abs() < 1e-6, "{wire}: a character lasted {d} µs");
         }
     }
-    let _ = firmware_dir();
 }

@@ -93,14 +93,21 @@ fn an_answer_held_back_600_us_fails_the_latency_budget_with_the_figure() {
     for node in ["mf1", "mf3"] {
         let (passed, measured) = latency_assertion(&report, node);
         assert!(!passed, "{node} passed with {measured} µs");
-        // The worst answer is the first, to a discovery poll that came while the board was
-        // still booting (about 100 µs more).
+        // Every answer is 600 µs later on the wire than the board's own figure says.
+        let wire = &report.latency[node];
+        let own = &report.firmware_latency[node];
         assert!(
-            measured > 600.0 && measured < 800.0,
-            "{node}: {measured} µs"
+            (wire.median_us - own.median_us - 600.0).abs() < 15.0,
+            "{node}: wire {} µs, board {} µs",
+            wire.median_us,
+            own.median_us
+        );
+        assert!(
+            measured >= wire.median_us,
+            "the limit is held on the worst answer"
         );
         // The board's own figure would have passed.
-        assert!(report.firmware_latency[node].max_us < 50.0);
+        assert!(own.max_us < 50.0);
     }
     let json = std::fs::read_to_string(tmp.path().join("out/report.json")).unwrap();
     assert!(json.contains("\"clock\": \"virtual\""), "{json}");

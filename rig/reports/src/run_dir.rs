@@ -69,6 +69,9 @@ pub struct Frame {
     /// Which line.
     #[serde(default = "bus_wire")]
     pub wire: String,
+    /// For an answer: its latency on the wire as the runner measured it, µs.
+    #[serde(default)]
+    pub latency_us: Option<f64>,
 }
 
 /// One checked expectation of `report.json`.
@@ -450,30 +453,20 @@ pub struct Exchange {
     pub a_start_us: f64,
 }
 
-/// Question/answer pairs on the wire: a frame to a single address whose next frame on that
-/// wire from another node is the answer, from that address back to the asker.
+/// Question/answer pairs on the wire: every answer the runner paired with its question
+/// (`latency_us` in `frames.jsonl`; the pairing rule lives in the runner alone, so the page
+/// shows the same exchanges as `report.json`).
 pub fn exchanges(frames: &[Frame]) -> Vec<Exchange> {
-    let mut out = Vec::new();
-    for (i, q) in frames.iter().enumerate() {
-        let (Some(src), Some(dst)) = (q.src, q.dst) else {
-            continue;
-        };
-        if q.error || dst == 0xFF {
-            continue;
-        }
-        let next = frames[i + 1..]
-            .iter()
-            .find(|f| f.wire == q.wire && f.node != q.node);
-        if let Some(a) = next {
-            if !a.error && a.src == Some(dst) && a.dst == Some(src) && a.start_us >= q.end_us {
-                out.push(Exchange {
-                    wire: q.wire.clone(),
-                    node: a.node.clone(),
-                    q_end_us: q.end_us,
-                    a_start_us: a.start_us,
-                });
-            }
-        }
-    }
-    out
+    frames
+        .iter()
+        .filter_map(|a| {
+            let latency = a.latency_us?;
+            Some(Exchange {
+                wire: a.wire.clone(),
+                node: a.node.clone(),
+                q_end_us: a.start_us - latency,
+                a_start_us: a.start_us,
+            })
+        })
+        .collect()
 }

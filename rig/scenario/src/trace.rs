@@ -74,6 +74,11 @@ pub struct TraceFrame {
     pub text: String,
     /// Whether this is a decode error (garbage, bad CRC, ...).
     pub error: bool,
+    /// For a frame that answers a question: its latency on the wire, µs from the end of the
+    /// question's last stop bit to its own first start bit (set by the runner, which pairs
+    /// questions and answers once; the reports read it from `frames.jsonl`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub latency_us: Option<f64>,
 }
 
 /// Bytes and frames of a whole run.
@@ -169,6 +174,7 @@ fn frame_of(
             dst: Some(frame.dst.raw()),
             text: frame.message.to_string(),
             error: false,
+            latency_us: None,
         },
         Err(e) => TraceFrame {
             node: node.to_string(),
@@ -178,22 +184,20 @@ fn frame_of(
             dst: None,
             text: e.to_string(),
             error: true,
+            latency_us: None,
         },
     }
 }
 
-/// The decoded frame sequence, each answer with its latency on the wire (`latency_us[i]` for
-/// frame `i`, whole µs: a latency change changes the golden trace) and repeated identical
-/// exchanges collapsed, so that it is stable from run to run: the golden trace.
-pub fn golden(frames: &[TraceFrame], latency_us: &[Option<f64>]) -> String {
+/// The decoded frame sequence, each answer with its latency on the wire (whole µs: a latency
+/// change changes the golden trace) and repeated identical exchanges collapsed, so that it is
+/// stable from run to run: the golden trace.
+pub fn golden(frames: &[TraceFrame]) -> String {
     let lines: Vec<String> = frames
         .iter()
-        .enumerate()
-        .map(|(i, f)| {
-            let lat = latency_us
-                .get(i)
-                .copied()
-                .flatten()
+        .map(|f| {
+            let lat = f
+                .latency_us
                 .map_or(String::new(), |l| format!("  (+{l:.0} µs)"));
             match (f.src, f.dst) {
                 (Some(s), Some(d)) => format!("{} {s:#04x}->{d:#04x} {}{lat}", f.node, f.text),

@@ -133,6 +133,8 @@ impl SampleRun {
                     Some(0),
                     &format!("Status ok uptime={cycle}"),
                 );
+                // As the runner pairs them: the answer carries its latency on the wire.
+                r.frames.last_mut().expect("the answer")["latency_us"] = json!(answer_at - q_end);
                 let guest_q = 1_000 * u64::from(cycle) + 300;
                 log.push(format!(
                     "{:>4}.{:06} INFO  latency q_end={guest_q} a_start={}",

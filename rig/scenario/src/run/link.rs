@@ -1,5 +1,6 @@
 //! The rig's end of a QEMU board's I/O link (`specs/io-link.md`): it answers the board's
 //! `Hello` with its straps and passes PWM outputs to the plant, in virtual time.
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 use bus_hub::{Responder, RxChar};
@@ -14,8 +15,9 @@ pub struct LinkPeer {
     decoder: io_link::Decoder<FromBoard>,
     out: Vec<u8>,
     plant: Arc<Mutex<Plant>>,
-    /// When the board said `Hello` (its first, ns).
-    pub hello_ns: Arc<Mutex<Option<u64>>>,
+    /// Set once the board has said `Hello` (and the straps are on their way): the rig's end
+    /// of the link has nothing more to say.
+    pub hello: Arc<AtomicBool>,
 }
 
 impl LinkPeer {
@@ -27,7 +29,7 @@ impl LinkPeer {
             decoder: io_link::Decoder::new(),
             out: Vec::new(),
             plant,
-            hello_ns: Arc::default(),
+            hello: Arc::default(),
         }
     }
 }
@@ -37,8 +39,7 @@ impl Responder for LinkPeer {
         match self.decoder.push(rx.byte) {
             Some(Ok(FromBoard::Hello { kind })) => {
                 tracing::debug!(?kind, straps = ?self.straps, "board said hello: sending straps");
-                let mut hello = self.hello_ns.lock().unwrap_or_else(|e| e.into_inner());
-                hello.get_or_insert(now_ns);
+                self.hello.store(true, Ordering::Relaxed);
                 let mut buf = [0u8; io_link::MAX_FRAME];
                 let frame = io_link::encode(&ToBoard::Straps(self.straps), &mut buf)
                     .expect("a Straps message fits MAX_FRAME");

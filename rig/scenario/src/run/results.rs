@@ -67,7 +67,7 @@ pub(super) fn finish(
     let world = setup.world;
     let bus = &world.wires[0];
     let char_ns = bus.hub.chars_time_ns(1);
-    let tr = trace::decode(&bus.events, &bus.names, char_ns);
+    let mut tr = trace::decode(&bus.events, &bus.names, char_ns);
     let master = scenario
         .nodes
         .iter()
@@ -78,9 +78,10 @@ pub(super) fn finish(
         .unwrap_or_default();
     let lat = wire_latency(&tr.frames, &master);
     let mut latency: BTreeMap<String, Vec<f64>> = BTreeMap::new();
-    for (f, l) in tr.frames.iter().zip(&lat) {
+    for (f, l) in tr.frames.iter_mut().zip(lat) {
+        f.latency_us = l;
         if let Some(l) = l {
-            latency.entry(f.node.clone()).or_default().push(*l);
+            latency.entry(f.node.clone()).or_default().push(l);
         }
     }
     let firmware: BTreeMap<String, Vec<f64>> = boards
@@ -182,7 +183,7 @@ pub(super) fn finish(
     }
     write_jsonl(&out("trace.jsonl"), &bytes)?;
     write_jsonl(&out("frames.jsonl"), &tr.frames)?;
-    write_file(&out("golden.txt"), &trace::golden(&tr.frames, &lat))?;
+    write_file(&out("golden.txt"), &trace::golden(&tr.frames))?;
     let mut csv = String::from("t_us,id,position\n");
     for s in &world.samples {
         csv.push_str(&format!("{},{},{}\n", s.t_us, s.id, s.position));
@@ -230,6 +231,7 @@ mod tests {
             dst: Some(dst),
             text: String::new(),
             error: false,
+            latency_us: None,
         }
     }
 

@@ -69,7 +69,7 @@ pub(super) fn setup(
     let schedule = stimuli(scenario)?;
     let record = Arc::new(Mutex::new(IaRecord::default()));
     let mut has_ia = false;
-    let char_ns = |baud: u32| 10_000_000_000 / u64::from(baud.max(1));
+    let char_ns = |baud: u32| bus_protocol::LineConfig::with_baud(baud).char_time_ns();
     let bus_char_ns = char_ns(scenario.bus.baud);
 
     // The bus: every node in spec order.
@@ -159,10 +159,10 @@ pub(super) fn setup(
             .push(Box::new(servos.lookahead(char_ns(AUX_BAUD))));
         let peer = LinkPeer::new(address, straps, plant.clone());
         // The rig's end of the link speaks once, answering the board's Hello.
-        let hello = peer.hello_ns.clone();
+        let hello = peer.hello.clone();
         let link_char_ns = char_ns(AUX_BAUD);
         world.lookahead.push(Box::new(move || {
-            if hello.lock().unwrap_or_else(|e| e.into_inner()).is_some() {
+            if hello.load(std::sync::atomic::Ordering::Relaxed) {
                 u64::MAX
             } else {
                 link_char_ns
