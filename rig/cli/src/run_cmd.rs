@@ -59,6 +59,7 @@ impl Default for Tuning {
 
 pub fn run(args: RunArgs) -> Result<ExitCode, String> {
     let scenario = Scenario::load(&args.spec).map_err(|e| e.to_string())?;
+    print_warnings(&scenario);
     let stop = StopFlag::install()?;
     let out_dir = args
         .out
@@ -131,6 +132,13 @@ pub fn run(args: RunArgs) -> Result<ExitCode, String> {
     Ok(exit(
         passed == goldens.len() && identical == goldens.len() && !stop.is_set(),
     ))
+}
+
+/// What the spec states that cannot hold, before anything boots (also in `report.json`).
+pub fn print_warnings(scenario: &Scenario) {
+    for w in &scenario.warnings {
+        eprintln!("rig run: warning: {w}");
+    }
 }
 
 /// Runs `scenario` once into `out_dir`.

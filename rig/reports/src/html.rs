@@ -12,8 +12,11 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use crate::junit::{show_f64, show_value};
-use crate::run_dir::{exchanges, guest_latencies, Exchange, Frame, OrderArrivals, ServoSample};
+use crate::junit::show_f64;
+use crate::run_dir::{
+    exchanges, guest_latencies, Exchange, Frame, Latency, OrderArrivals, ServoSample,
+};
+use crate::summary;
 use crate::{Error, RunDir};
 
 const CSS: &str = include_str!("html/report.css");
@@ -366,10 +369,11 @@ pub fn render_run(run: &RunDir) -> String {
          (question end to answer start, virtual clock).</p>\n</header>\n",
     );
     h.push_str(
-        "<nav><a href=\"#expectations\">Expectations</a><a href=\"#timeline\">Bus timeline</a>\
+        "<nav><a href=\"#summary\">Summary</a><a href=\"#expectations\">Expectations</a><a href=\"#timeline\">Bus timeline</a>\
          <a href=\"#servos\">Servos</a><a href=\"#latency\">Latency</a><a href=\"#logs\">Logs</a></nav>\n<main>\n",
     );
 
+    summary_section(&mut h, run);
     expectations_section(&mut h, run);
     timeline_section(&mut h);
     let orders = orders(frames, &r.arrivals());
@@ -415,11 +419,43 @@ fn expectations_section(h: &mut String, run: &RunDir) {
             "<tr class=\"assertion {class}\"><td class=\"status\"><span class=\"pill {class}\">{mark}</span></td>\
              <td>{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td></tr>",
             esc(&a.name),
-            esc(&show_value(&a.measured)),
-            esc(&show_value(&a.limit))
+            esc(&summary::measured_text(a)),
+            esc(&summary::limit_text(a))
         );
     }
     h.push_str("</tbody>\n</table>\n</section>\n");
+}
+
+/// The sentences `rig run` prints (see [`summary`]), but for the expectations, which the
+/// table below shows with the same names and figures.
+fn summary_section(h: &mut String, run: &RunDir) {
+    let s = summary::summarise(&run.report);
+    let _ = writeln!(
+        h,
+        "<section id=\"summary\">\n<h2>Summary</h2>\n<p class=\"headline\">{}</p>",
+        esc(&s.headline)
+    );
+    for section in s
+        .sections
+        .iter()
+        .filter(|s| s.title != summary::EXPECTATIONS)
+    {
+        let class = if section.title == summary::WARNINGS || section.title == summary::FAULTS {
+            " class=\"warn\""
+        } else {
+            ""
+        };
+        let _ = writeln!(
+            h,
+            "<h3{class}>{}</h3>\n<ul class=\"summary\">",
+            esc(section.title)
+        );
+        for line in &section.lines {
+            let _ = writeln!(h, "<li>{}</li>", esc(line));
+        }
+        h.push_str("</ul>\n");
+    }
+    h.push_str("</section>\n");
 }
 
 fn timeline_section(h: &mut String) {
@@ -755,13 +791,21 @@ fn histogram(h: &mut String, title: &str, class: &str, samples: &[f64], budget: 
     h.push_str("</svg></figure>\n");
 }
 
-fn stats(samples: &[f64]) -> Option<(usize, f64, f64, f64)> {
+/// Count, min, median and max of `samples` (for run directories whose `report.json` lacks them).
+fn stats(samples: &[f64]) -> Option<Latency> {
     if samples.is_empty() {
         return None;
     }
     let mut s = samples.to_vec();
     s.sort_by(f64::total_cmp);
-    Some((s.len(), s[0], s[s.len() / 2], s[s.len() - 1]))
+    Some(Latency {
+        clock: String::new(),
+        count: s.len(),
+        min_us: s[0],
+        median_us: s[s.len() / 2],
+        max_us: s[s.len() - 1],
+        p99_us: None,
+    })
 }
 
 fn latency_section(h: &mut String, run: &RunDir, exchanges: &[Exchange]) {
@@ -783,12 +827,26 @@ fn latency_section(h: &mut String, run: &RunDir, exchanges: &[Exchange]) {
         return;
     }
     h.push_str(
-        "<table class=\"latency\">\n<thead><tr><th>node</th><th>clock</th><th>answers</th><th>min µs</th>\
+        "<table class=\"latency\">\n<thead><tr><th>node</th><th>measured</th><th>answers</th><th>min µs</th>\
          <th>median µs</th><th>p99 µs</th><th>max µs</th></tr></thead>\n<tbody>\n",
     );
+    let row = |h: &mut String, class: &str, node: &str, what: &str, l: &Latency| {
+        let _ = writeln!(
+            h,
+            "<tr class=\"{class}\"><td>{}</td><td>{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>\
+             <td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td></tr>",
+            esc(node),
+            esc(what),
+            l.count,
+            show_f64(l.min_us),
+            show_f64(l.median_us),
+            l.p99_us.map_or("–".into(), show_f64),
+            show_f64(l.max_us)
+        );
+    };
     let mut per_node = Vec::new();
     for node in &nodes {
-        let guest = run
+        let own = run
             .logs
             .get(node)
             .map(|l| guest_latencies(l))
@@ -798,57 +856,43 @@ fn latency_section(h: &mut String, run: &RunDir, exchanges: &[Exchange]) {
             .filter(|x| &x.node == node)
             .map(|x| x.a_start_us - x.q_end_us)
             .collect();
-        if let Some(l) = r.latency.get(node) {
-            let _ = writeln!(
-                h,
-                "<tr><td>{}</td><td>{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>\
-                 <td class=\"num\">{}</td><td class=\"num\">{}</td></tr>",
-                esc(node),
-                esc(&l.clock),
-                l.count,
-                show_f64(l.min_us),
-                show_f64(l.median_us),
-                l.p99_us.map_or("–".into(), show_f64),
-                show_f64(l.max_us)
-            );
+        // The runner's figures when it gave them, else the same figures from the files.
+        if let Some(l) = r.latency.get(node).cloned().or_else(|| stats(&wire)) {
+            row(h, "wire", node, summary::WIRE_LATENCY, &l);
         }
-        if let Some((n, min, med, max)) = stats(&wire) {
-            let _ = writeln!(
-                h,
-                "<tr class=\"wire\"><td>{}</td><td>wire (virtual)</td><td class=\"num\">{n}</td><td class=\"num\">{}</td>\
-                 <td class=\"num\">{}</td><td class=\"num\">–</td><td class=\"num\">{}</td></tr>",
-                esc(node),
-                show_f64(min),
-                show_f64(med),
-                show_f64(max)
-            );
+        if let Some(l) = r
+            .firmware_latency
+            .get(node)
+            .cloned()
+            .or_else(|| stats(&own))
+        {
+            row(h, "own", node, summary::OWN_LATENCY, &l);
         }
-        per_node.push((node.clone(), guest, wire));
+        per_node.push((node.clone(), own, wire));
     }
     h.push_str("</tbody>\n</table>\n<div class=\"plots\">\n");
-    for (node, guest, wire) in per_node {
-        // The budget of a latency expectation on this node, if any.
+    for (node, own, wire) in per_node {
+        // The budget of a latency expectation on this node, if any: it holds the wire figure.
         let budget = r
             .assertions
             .iter()
             .find(|a| a.name.starts_with(&format!("{node}: answer latency")))
             .and_then(|a| a.limit.as_f64());
-        let clock = r.latency.get(&node).map_or("guest", |l| l.clock.as_str());
-        if !guest.is_empty() || r.latency.contains_key(&node) {
-            histogram(
-                h,
-                &format!("{node}: {} answers, {clock} clock (its log)", guest.len()),
-                "guest",
-                &guest,
-                budget,
-            );
-        }
         if !wire.is_empty() {
             histogram(
                 h,
-                &format!("{node}: {} answers on the wire (virtual clock)", wire.len()),
+                &format!("{node}: {} answers {}", wire.len(), summary::WIRE_LATENCY),
                 "wire",
                 &wire,
+                budget,
+            );
+        }
+        if !own.is_empty() {
+            histogram(
+                h,
+                &format!("{node}: {} answers {}", own.len(), summary::OWN_LATENCY),
+                "guest",
+                &own,
                 None,
             );
         }

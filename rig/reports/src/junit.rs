@@ -40,12 +40,12 @@ pub fn show_f64(f: f64) -> String {
     }
 }
 
-/// The failure message of an assertion: `measured 1102.4, limit [950, 1050]`.
+/// The failure message of an assertion: `measured 1102.4 ms, limit [950, 1050] ms`.
 pub fn failure_message(a: &crate::run_dir::Assertion) -> String {
     format!(
         "measured {}, limit {}",
-        show_value(&a.measured),
-        show_value(&a.limit)
+        crate::summary::measured_text(a),
+        crate::summary::limit_text(a)
     )
 }
 
@@ -140,32 +140,22 @@ fn suite(w: &mut XmlWriter, r: &Report) -> Result<(), Error> {
             ("skipped", "0"),
         ],
     )?;
-    // Figures CI viewers show beside the cases: latency with its clock, bus health.
+    // Figures CI viewers show beside the cases: the summary's sentences (latency with its
+    // clock, bus health, the clock, warnings), as the terminal and report.html say them.
     start(w, "properties", &[])?;
-    for (node, l) in &r.latency {
-        let value = format!(
-            "n={} min {} / median {} / max {} µs ({} clock)",
-            l.count,
-            show_f64(l.min_us),
-            show_f64(l.median_us),
-            show_f64(l.max_us),
-            l.clock
-        );
-        empty(
-            w,
-            "property",
-            &[
-                ("name", &format!("{node} answer latency")),
-                ("value", &value),
-            ],
-        )?;
+    let summary = crate::summary::summarise(r);
+    for section in &summary.sections {
+        if section.title == crate::summary::EXPECTATIONS {
+            continue;
+        }
+        for line in &section.lines {
+            empty(
+                w,
+                "property",
+                &[("name", section.title), ("value", &xml_text(line))],
+            )?;
+        }
     }
-    let b = &r.bus;
-    let bus = format!(
-        "{} frames, {} polls, {} timeouts, {} decode errors, {} collisions",
-        b.frames, b.polls, b.timeouts, b.decode_errors, b.collisions
-    );
-    empty(w, "property", &[("name", "bus"), ("value", &bus)])?;
     end(w, "properties")?;
     for a in &r.assertions {
         if a.passed {
@@ -192,8 +182,8 @@ fn suite(w: &mut XmlWriter, r: &Report) -> Result<(), Error> {
             &format!(
                 "{}\nmeasured: {}\nlimit: {}",
                 a.name,
-                show_value(&a.measured),
-                show_value(&a.limit)
+                crate::summary::measured_text(a),
+                crate::summary::limit_text(a)
             ),
         )?;
         end(w, "failure")?;

@@ -6,13 +6,15 @@
 //!
 //! - [`junit`]: JUnit XML for CI viewers, one test suite per run, one test case per expectation;
 //! - [`vcd`]: `bus.vcd`, every wire at bit level, for PulseView and sigrok;
-//! - [`html`]: `report.html`, one self-contained page for people.
+//! - [`html`]: `report.html`, one self-contained page for people;
+//! - [`summary`]: the sentences `rig run` prints and `report.html` opens with.
 //!
 //! [`write_all`] writes `bus.vcd` and `report.html` into a run directory.
 pub mod error;
 pub mod html;
 pub mod junit;
 pub mod run_dir;
+pub mod summary;
 pub mod vcd;
 
 use std::path::{Path, PathBuf};

@@ -87,6 +87,9 @@ pub struct Assertion {
     /// The limit it was held against (a number, or `[low, high]`).
     #[serde(default)]
     pub limit: serde_json::Value,
+    /// The unit of `measured` and `limit` (`ms`, `µs`; empty for counts).
+    #[serde(default)]
+    pub unit: String,
 }
 
 /// Answer latency figures of one node.
@@ -180,6 +183,38 @@ pub struct Report {
     /// The wires and their baud rates.
     #[serde(default)]
     pub lines: Vec<Line>,
+    /// Answer latency per node as the boards measured it themselves (guest clock).
+    #[serde(default)]
+    pub firmware_latency: BTreeMap<String, Latency>,
+    /// The clock's figures, when the runner gives them.
+    #[serde(default)]
+    pub clock: Option<ClockFigures>,
+    /// Boards that left the run early: node → `{kind, at_ms, ...}`.
+    #[serde(default)]
+    pub faults: BTreeMap<String, serde_json::Value>,
+    /// What in the spec cannot hold as written (`file:line:column: ...`), found before the run.
+    #[serde(default)]
+    pub warnings: Vec<String>,
+}
+
+/// The clock figures of `report.json` that people read (every one optional).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ClockFigures {
+    /// The clock of the run (`virtual`).
+    pub clock: String,
+    /// Its resolution, ns.
+    pub resolution_ns: Option<u64>,
+    /// The lockstep quantum, ns.
+    pub quantum_ns: Option<u64>,
+    /// Worst error of a byte's delivery time, ns.
+    pub delivery_error_max_ns: Option<u64>,
+    /// Virtual time run, s.
+    pub virtual_s: Option<f64>,
+    /// Host time it took, s.
+    pub wall_s: Option<f64>,
+    /// Virtual time over host time.
+    pub real_time_factor: Option<f64>,
 }
 
 /// The arrivals of one checked move order.

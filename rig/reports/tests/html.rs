@@ -20,7 +20,7 @@ fn the_page_holds_every_section() {
     // One row per expectation, failed ones marked, measured value and limit shown.
     assert_eq!(page.matches("<tr class=\"assertion pass\">").count(), 5);
     assert_eq!(page.matches("<tr class=\"assertion fail\">").count(), 2);
-    assert!(page.contains("servo 17 reaches 512 in 5 ms ± 5 %</td><td class=\"num\">5.61</td><td class=\"num\">[4.75, 5.25]</td>"), "{page}");
+    assert!(page.contains("servo 17 reaches 512 in 5 ms ± 5 %</td><td class=\"num\">5.61 ms</td><td class=\"num\">[4.75, 5.25] ms</td>"), "{page}");
     assert!(
         page.contains("servo &lt;x&gt; &amp; &quot;quotes&quot;"),
         "names are escaped"
@@ -36,10 +36,14 @@ fn the_page_holds_every_section() {
     assert!(page.contains("<title>arrived 5.61 ms after the order</title>"));
     // Latency: the report's figures with their clock, histograms per node, budget line.
     assert!(
-        page.contains("<td>mf1</td><td>guest</td><td class=\"num\">6</td>"),
+        page.contains("<td>mf1</td><td>on the wire (virtual clock)</td><td class=\"num\">6</td>"),
         "{page}"
     );
-    assert!(page.contains("mf3: 6 answers, guest clock (its log)"));
+    assert!(
+        page.contains("<td>mf1</td><td>by its own timer (guest clock)</td><td class=\"num\">6</td><td class=\"num\">17</td>"),
+        "{page}"
+    );
+    assert!(page.contains("mf3: 6 answers by its own timer (guest clock)"));
     assert!(page.contains("mf1: 6 answers on the wire (virtual clock)"));
     // Logs, with levels.
     assert!(page
@@ -66,6 +70,50 @@ fn the_page_holds_every_section() {
         12,
         "12 answered polls"
     );
+}
+
+/// The page opens with the summary `rig run` prints: the same sentences, the same names.
+#[test]
+fn the_page_says_what_the_terminal_says() {
+    let (dir, _) = seed_dir();
+    let page = std::fs::read_to_string(html::write(dir.path()).unwrap()).unwrap();
+    let report = rig_reports::run_dir::read_report(dir.path()).unwrap();
+    let summary = rig_reports::summary::summarise(&report);
+    let esc = html::esc;
+    assert!(
+        page.contains(&esc(&summary.headline)),
+        "{}",
+        summary.headline
+    );
+    let mut checked = 0;
+    for section in &summary.sections {
+        if section.title == rig_reports::summary::EXPECTATIONS {
+            // The table: each expectation's name, measured value and limit with their unit.
+            for a in &report.assertions {
+                let cells = format!(
+                    "<td>{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>",
+                    esc(&a.name),
+                    esc(&rig_reports::summary::measured_text(a)),
+                    esc(&rig_reports::summary::limit_text(a))
+                );
+                assert!(page.contains(&cells), "{cells}");
+                checked += 1;
+            }
+            continue;
+        }
+        assert!(page.contains(&esc(section.title)), "{}", section.title);
+        for line in &section.lines {
+            assert!(page.contains(&esc(line)), "{line}");
+            checked += 1;
+        }
+    }
+    let titles: Vec<&str> = summary.sections.iter().map(|s| s.title).collect();
+    use rig_reports::summary::*;
+    assert_eq!(
+        titles,
+        [WARNINGS, EXPECTATIONS, ARRIVALS, LATENCY, BUS, CLOCK]
+    );
+    assert!(checked > 15, "{checked} lines");
 }
 
 #[test]

@@ -98,14 +98,17 @@ fn one_suite_per_run_one_case_per_expectation() {
     assert_eq!(failures.len(), 4);
     assert_eq!(
         attr(&failures[0].1, "message"),
-        "measured 5.61, limit [4.75, 5.25]"
+        "measured 5.61 ms, limit [4.75, 5.25] ms"
     );
     assert_eq!(attr(&failures[1].1, "message"), "measured 1, limit 0");
     let errors: Vec<_> = els.iter().filter(|(n, _)| n == "error").collect();
     assert_eq!(errors.len(), 1);
     assert!(attr(&errors[0].1, "message").contains("interrupted"));
     // Latency figures name their clock.
-    assert!(xml.contains("median 19 / max 22 µs (guest clock)"), "{xml}");
+    assert!(
+        xml.contains("name=\"Answer latency (question end to answer start, µs)\" value=\"mf1 on the wire (virtual clock): 6 answers, min 18.0 / median 19.0 / max 22.0 µs\""),
+        "{xml}"
+    );
 }
 
 #[test]
@@ -127,7 +130,7 @@ fn failure_text_holds_name_measured_and_limit() {
     }
     assert_eq!(
         texts[0],
-        "servo 17 reaches 512 in 5 ms ± 5 %\nmeasured: 5.61\nlimit: [4.75, 5.25]"
+        "servo 17 reaches 512 in 5 ms ± 5 %\nmeasured: 5.61 ms\nlimit: [4.75, 5.25] ms"
     );
 }
 

@@ -65,6 +65,9 @@ pub struct Assertion {
     pub measured: serde_json::Value,
     /// The limit it was held against.
     pub limit: serde_json::Value,
+    /// The unit of `measured` and `limit` (`ms`, `µs`; empty for counts).
+    #[serde(skip_serializing_if = "str::is_empty")]
+    pub unit: &'static str,
 }
 
 /// Bus health figures.
@@ -126,6 +129,8 @@ pub struct Report {
     pub lines: Vec<LineInfo>,
     /// QEMU boards that left the run early (died or stuck), by name.
     pub faults: std::collections::BTreeMap<String, crate::run::Fate>,
+    /// What in the spec cannot hold as written, found before the run (`file:line:column: ...`).
+    pub warnings: Vec<String>,
 }
 
 /// One line of the run.
@@ -244,6 +249,7 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                         passed: after_ms.is_some_and(|a| a >= lo && a <= hi),
                         measured: after_ms.map_or(serde_json::Value::Null, |a| a.into()),
                         limit: serde_json::json!([lo, hi]),
+                        unit: "ms",
                     });
                     these.push(Arrival {
                         stimulus: *stimulus,
@@ -264,6 +270,7 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                     passed: spread.is_some_and(|s| s <= *spread_ms),
                     measured: spread.map_or(serde_json::Value::Null, |s| s.into()),
                     limit: (*spread_ms).into(),
+                    unit: "ms",
                 });
                 arrivals.push(these);
             }
@@ -281,6 +288,7 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                         passed: worst <= *position_tolerance,
                         measured: worst.into(),
                         limit: (*position_tolerance).into(),
+                        unit: position_unit(scenario, id),
                     });
                 }
             }
@@ -296,6 +304,7 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                         passed: n == 0,
                         measured: n.into(),
                         limit: 0.into(),
+                        unit: "",
                     });
                 }
             }
@@ -314,6 +323,7 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                         .as_ref()
                         .map_or(serde_json::Value::Null, |s| s.max_us.into()),
                     limit: (*max_us).into(),
+                    unit: "µs",
                 });
             }
         }
@@ -337,84 +347,27 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
         clock: m.clock,
         lines: m.lines,
         faults: m.faults,
+        warnings: scenario.warnings.clone(),
     }
 }
 
-/// A short human summary of a report.
+/// The unit of servo `id`'s positions.
+fn position_unit(scenario: &Scenario, id: u8) -> &'static str {
+    match scenario.servos.iter().find(|s| s.id == id).map(|s| s.kind) {
+        Some(crate::spec::ServoKind::Pwm) => "steps of 0.1 µs",
+        Some(crate::spec::ServoKind::Ax12) => "AX-12 steps",
+        None => "",
+    }
+}
+
+/// The summary people read (the terminal's, and the top of `report.html`): the one wording of
+/// [`rig_reports::summary`], from the same `report.json` fields.
 pub fn summary(report: &Report) -> String {
-    use std::fmt::Write;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "scenario {}: {}",
-        report.scenario,
-        if report.interrupted {
-            "INTERRUPTED"
-        } else if report.passed {
-            "PASSED"
-        } else {
-            "FAILED"
-        }
-    );
-    for arrivals in &report.arrivals {
-        for a in arrivals {
-            let when = a.after_ms.map_or("never".into(), |t| format!("{t:.1} ms"));
-            let _ = writeln!(
-                s,
-                "  stimulus {}: servo {} -> {} arrived after {when}",
-                a.stimulus, a.id, a.destination
-            );
-        }
+    let json = serde_json::to_value(report).expect("a report serialises");
+    match serde_json::from_value::<rig_reports::run_dir::Report>(json) {
+        Ok(r) => rig_reports::summary::summarise(&r).text(),
+        Err(e) => format!("{}: the report does not read back ({e})\n", report.scenario),
     }
-    for (node, l) in &report.latency {
-        let own = report
-            .firmware_latency
-            .get(node)
-            .map_or(String::new(), |f| {
-                format!(" (the board's own figure: median {:.1} µs)", f.median_us)
-            });
-        let _ = writeln!(
-            s,
-            "  {node}: answer latency on the wire ({} clock) n={} min {:.1} / median {:.1} / p99 {:.1} / max {:.1} µs{own}",
-            l.clock, l.count, l.min_us, l.median_us, l.p99_us, l.max_us
-        );
-    }
-    let b = &report.bus;
-    let _ = writeln!(
-        s,
-        "  bus: {} frames, {} polls, {} timeouts, {} decode errors, {} collisions",
-        b.frames, b.polls, b.timeouts, b.decode_errors, b.collisions
-    );
-    if !b.absent.is_empty() {
-        let _ = writeln!(
-            s,
-            "  absent (never answered discovery): {:?}; timeouts by address: {:?}",
-            b.absent, b.timeouts_by_address
-        );
-    }
-    let c = &report.clock;
-    let _ = writeln!(
-        s,
-        "  clock: {} ({} ns resolution, {} µs quantum, worst delivery error {} ns); {:.3} s in {:.3} s of wall time, {:.2}x real time",
-        c.clock,
-        c.resolution_ns,
-        c.quantum_ns / 1000,
-        c.delivery_error_max_ns,
-        c.virtual_s,
-        c.wall_s,
-        c.real_time_factor
-    );
-    for (node, fate) in &report.faults {
-        let _ = writeln!(s, "  {node} left the run: {fate:?}");
-    }
-    for a in report.assertions.iter().filter(|a| !a.passed) {
-        let _ = writeln!(
-            s,
-            "  FAILED: {} (measured {}, limit {})",
-            a.name, a.measured, a.limit
-        );
-    }
-    s
 }
 
 #[cfg(test)]

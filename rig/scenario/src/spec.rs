@@ -34,6 +34,10 @@ pub struct Scenario {
     /// What must hold.
     #[serde(default, rename = "expect")]
     pub expectations: Vec<Expectation>,
+    /// What cannot hold as written, though the spec is valid (`file:line:column: ...`): found
+    /// when the file is read, printed before anything boots and kept in `report.json`.
+    #[serde(skip)]
+    pub warnings: Vec<String>,
 }
 
 /// Bus line settings.
@@ -301,7 +305,55 @@ impl Scenario {
                 message,
             }
         })?;
+        let mut scenario = scenario;
+        scenario.warnings = scenario
+            .doubts(&spans)
+            .into_iter()
+            .map(|(at, message)| {
+                let (line, column) = line_col(text, at);
+                format!("{}:{line}:{column}: {message}", path.display())
+            })
+            .collect();
         Ok(scenario)
+    }
+
+    /// What a valid scenario states that the boards cannot make true, with the byte offset of
+    /// the entry: a PWM servo on a QEMU MF board whose `initial` pulse is not the one the MF
+    /// firmware assumes before its first move (it ramps from there, so the real servo jumps
+    /// to it at the first order and arrives early).
+    fn doubts(&self, spans: &Spans) -> Vec<(usize, String)> {
+        let start = board_logic::mf::MfConfig::DEFAULT.pwm_start_pulse;
+        let qemu_boards: Vec<u8> = self
+            .nodes
+            .iter()
+            .filter_map(|n| match n {
+                NodeSpec::Qemu { address, .. } => Some(*address),
+                NodeSpec::EmulatedIa { .. } => None,
+            })
+            .collect();
+        let mut doubts = Vec::new();
+        for (i, servo) in self.servos.iter().enumerate() {
+            let (board, local) = (servo.id / 10, usize::from(servo.id % 10));
+            if servo.kind != ServoKind::Pwm || !qemu_boards.contains(&board) {
+                continue;
+            }
+            let Some(&assumed) = start.get(local) else {
+                continue;
+            };
+            if servo.initial != assumed {
+                doubts.push((
+                    spans.servo_initial(i),
+                    format!(
+                        "servo {}: `initial = {}`, but the MF firmware drives PWM output {local} \
+                         from {assumed} at its first move (MfConfig::pwm_start_pulse): the servo \
+                         jumps to {assumed} at the first order and its arrival time cannot hold; \
+                         set `initial = {assumed}`",
+                        servo.id, servo.initial
+                    ),
+                ));
+            }
+        }
+        doubts
     }
 
     /// Every rule a parsed scenario must follow; the error carries the byte offset of the
@@ -515,6 +567,7 @@ type At = Option<toml::Spanned<serde::de::IgnoredAny>>;
 struct EntrySpans {
     name: At,
     id: At,
+    initial: At,
     stimulus: At,
     node: At,
 }
@@ -554,6 +607,9 @@ impl Spans {
     }
     fn servo_id(&self, i: usize) -> usize {
         Spans::entry(&self.servos, i, |e| &e.id)
+    }
+    fn servo_initial(&self, i: usize) -> usize {
+        Spans::entry(&self.servos, i, |e| &e.initial)
     }
     fn expect_stimulus(&self, i: usize) -> usize {
         Spans::entry(&self.expectations, i, |e| &e.stimulus)

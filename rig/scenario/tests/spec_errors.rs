@@ -283,3 +283,31 @@ fn every_spec_in_specs_loads() {
     }
     assert!(n >= 3, "{n} specs in {}", dir.display());
 }
+
+/// A PWM servo whose `initial` pulse is not the one the MF firmware starts its first ramp from
+/// cannot hold its arrival: the spec loads, with a warning naming the line and the fix.
+#[test]
+fn a_pwm_initial_the_firmware_does_not_assume_is_warned_about() {
+    let good = Scenario::parse(HEAD, Path::new("specs/good.toml")).expect("parses");
+    assert!(good.warnings.is_empty(), "{:?}", good.warnings);
+
+    let text = HEAD.replace("initial = 15000", "initial = 12000");
+    let s = Scenario::parse(&text, Path::new("specs/pwm.toml")).expect("a warning, not an error");
+    let line = text
+        .lines()
+        .position(|l| l.contains("initial = 12000"))
+        .unwrap()
+        + 1;
+    assert_eq!(s.warnings.len(), 1, "{:?}", s.warnings);
+    let w = &s.warnings[0];
+    assert!(w.starts_with(&format!("specs/pwm.toml:{line}:")), "{w}");
+    assert!(
+        w.contains("servo 12") && w.contains("from 15000") && w.contains("set `initial = 15000`"),
+        "{w}"
+    );
+
+    // An AX-12 reports its real position: any initial holds.
+    let ax = HEAD.replace("initial = 200", "initial = 900");
+    let s = Scenario::parse(&ax, Path::new("specs/ax.toml")).unwrap();
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+}

@@ -173,6 +173,7 @@ pub(super) fn finish(
                     .join(" | ")
                     .into(),
                 limit: "a `boot ...` line".into(),
+                unit: "",
             });
             report.passed = false;
         }

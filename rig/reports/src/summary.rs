@@ -1,0 +1,330 @@
+//! A run's summary for people: one set of sentences, printed by `rig run` and `rig demo` and
+//! shown at the top of `report.html`, so the terminal and the report say the same things with
+//! the same names. Durations are in ms, latencies in µs, and every figure names its clock.
+use std::fmt::Write as _;
+
+use crate::junit::{show_f64, show_value};
+use crate::run_dir::{Assertion, Latency, Report};
+
+/// One titled group of sentences (`Bus`, `Answer latency`, ...).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Section {
+    /// Its title, as the terminal and the report print it.
+    pub title: &'static str,
+    /// One sentence per line.
+    pub lines: Vec<String>,
+}
+
+/// The whole summary of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Summary {
+    /// `servo-move-seed: PASSED, 11 of 11 expectations held`.
+    pub headline: String,
+    /// The sections, in print order.
+    pub sections: Vec<Section>,
+}
+
+/// Title of the expectations section (the report shows it as its table).
+pub const EXPECTATIONS: &str = "Expectations";
+/// Title of the arrivals section.
+pub const ARRIVALS: &str = "Servo arrivals (ms after the order went on the wire, virtual clock)";
+/// Title of the latency section.
+pub const LATENCY: &str = "Answer latency (question end to answer start, µs)";
+/// Title of the bus section.
+pub const BUS: &str = "Bus";
+/// Title of the clock section.
+pub const CLOCK: &str = "Clock";
+/// Title of the warnings section.
+pub const WARNINGS: &str = "Warnings";
+/// Title of the faults section.
+pub const FAULTS: &str = "Boards that left the run";
+
+/// What latency figures measured on the wire are called.
+pub const WIRE_LATENCY: &str = "on the wire (virtual clock)";
+/// What latency figures a board measured itself are called.
+pub const OWN_LATENCY: &str = "by its own timer (guest clock)";
+
+/// `PASSED`, `FAILED` or `INTERRUPTED`.
+pub fn verdict(r: &Report) -> &'static str {
+    if r.interrupted {
+        "INTERRUPTED"
+    } else if r.passed {
+        "PASSED"
+    } else {
+        "FAILED"
+    }
+}
+
+/// `value unit`: `1001.526 ms`, `none` when nothing was measured.
+fn with_unit(v: &serde_json::Value, unit: &str) -> String {
+    let shown = show_value(v);
+    if unit.is_empty() || v.is_null() {
+        shown
+    } else {
+        format!("{shown} {unit}")
+    }
+}
+
+/// What was measured, with its unit: `1001.526 ms`, `none`.
+pub fn measured_text(a: &Assertion) -> String {
+    with_unit(&a.measured, &a.unit)
+}
+
+/// The limit, with its unit: `[950, 1050] ms`, `500 µs`.
+pub fn limit_text(a: &Assertion) -> String {
+    with_unit(&a.limit, &a.unit)
+}
+
+/// `held    servo 12 reaches 12546 ...: 1001.526 ms (limit [950, 1050] ms)`.
+pub fn assertion_line(a: &Assertion) -> String {
+    format!(
+        "{:<7} {}: {} (limit {})",
+        if a.passed { "held" } else { "FAILED" },
+        a.name,
+        measured_text(a),
+        limit_text(a)
+    )
+}
+
+/// `201 answers, min 17.6 / median 17.6 / p99 17.6 / max 116.6 µs`.
+pub fn latency_figures(l: &Latency) -> String {
+    let p99 = l.p99_us.map_or(String::new(), |p| format!(" / p99 {p:.1}"));
+    format!(
+        "{} answers, min {:.1} / median {:.1}{p99} / max {:.1} µs",
+        l.count, l.min_us, l.median_us, l.max_us
+    )
+}
+
+/// The summary of `r`.
+pub fn summarise(r: &Report) -> Summary {
+    let held = r.assertions.iter().filter(|a| a.passed).count();
+    let headline = format!(
+        "{}: {}, {held} of {} expectations held",
+        r.scenario,
+        verdict(r),
+        r.assertions.len()
+    );
+    let mut sections = Vec::new();
+    let mut push = |title: &'static str, lines: Vec<String>| {
+        if !lines.is_empty() {
+            sections.push(Section { title, lines });
+        }
+    };
+
+    push(WARNINGS, r.warnings.clone());
+    push(
+        EXPECTATIONS,
+        r.assertions.iter().map(assertion_line).collect(),
+    );
+    push(
+        ARRIVALS,
+        r.arrivals()
+            .iter()
+            .flat_map(|order| {
+                let stimulus = order
+                    .stimulus
+                    .map_or(String::new(), |s| format!("stimulus {s}: "));
+                order.servos.iter().map(move |a| {
+                    let when = a.after_ms.map_or("did not arrive".to_string(), |t| {
+                        format!("arrived after {t:.1} ms")
+                    });
+                    format!("{stimulus}servo {} -> {} {when}", a.id, a.destination)
+                })
+            })
+            .collect(),
+    );
+    let mut nodes: Vec<&String> = r.latency.keys().collect();
+    nodes.extend(
+        r.firmware_latency
+            .keys()
+            .filter(|n| !r.latency.contains_key(*n)),
+    );
+    let mut latency = Vec::new();
+    for node in nodes {
+        if let Some(l) = r.latency.get(node) {
+            latency.push(format!("{node} {WIRE_LATENCY}: {}", latency_figures(l)));
+        }
+        if let Some(l) = r.firmware_latency.get(node) {
+            latency.push(format!("{node} {OWN_LATENCY}: {}", latency_figures(l)));
+        }
+    }
+    push(LATENCY, latency);
+
+    let b = &r.bus;
+    let mut bus = vec![format!(
+        "{} frames, {} polls, {} answer timeouts, {} decode errors, {} collisions",
+        b.frames, b.polls, b.timeouts, b.decode_errors, b.collisions
+    )];
+    if let Some(ms) = b.discovery_ms {
+        bus.push(format!(
+            "discovery took {ms:.1} ms (virtual clock): the scenario's time zero"
+        ));
+    }
+    if !b.absent.is_empty() {
+        bus.push(format!(
+            "boards that never answered discovery: {:?}",
+            b.absent
+        ));
+    }
+    push(BUS, bus);
+
+    if let Some(c) = &r.clock {
+        let mut line = format!(
+            "one {} clock for the boards, the lines and the plant",
+            c.clock
+        );
+        let mut details = Vec::new();
+        if let Some(ns) = c.resolution_ns {
+            details.push(format!("{ns} ns resolution"));
+        }
+        if let Some(ns) = c.quantum_ns {
+            details.push(format!("{} µs quantum", show_f64(ns as f64 / 1e3)));
+        }
+        if let Some(ns) = c.delivery_error_max_ns {
+            details.push(format!("worst byte delivery error {ns} ns"));
+        }
+        if !details.is_empty() {
+            let _ = write!(line, " ({})", details.join(", "));
+        }
+        if let (Some(v), Some(w)) = (c.virtual_s, c.wall_s) {
+            let _ = write!(
+                line,
+                ": {:.1} ms of virtual time in {:.1} ms of host time",
+                v * 1e3,
+                w * 1e3
+            );
+            if let Some(rtf) = c.real_time_factor {
+                let _ = write!(line, ", {rtf:.2}x real time");
+            }
+        }
+        push(CLOCK, vec![line]);
+    }
+
+    push(
+        FAULTS,
+        r.faults
+            .iter()
+            .map(|(node, fate)| format!("{node}: {}", fate_text(fate)))
+            .collect(),
+    );
+    Summary { headline, sections }
+}
+
+/// `died at 120.0 ms (virtual clock): signal 9`, from a `faults` entry of `report.json`.
+fn fate_text(fate: &serde_json::Value) -> String {
+    let kind = fate.get("kind").and_then(|k| k.as_str()).unwrap_or("left");
+    let at = fate
+        .get("at_ms")
+        .and_then(|t| t.as_f64())
+        .map_or(String::new(), |t| format!(" at {t:.1} ms (virtual clock)"));
+    let rest: Vec<String> = fate
+        .as_object()
+        .into_iter()
+        .flatten()
+        .filter(|(k, _)| !matches!(k.as_str(), "kind" | "at_ms"))
+        .map(|(k, v)| format!("{} {}", k.replace('_', " "), show_value(v)))
+        .collect();
+    let rest = if rest.is_empty() {
+        String::new()
+    } else {
+        format!(": {}", rest.join(", "))
+    };
+    format!("{kind}{at}{rest}")
+}
+
+impl Summary {
+    /// The summary as the terminal prints it: the headline, then each section's title and its
+    /// lines, indented.
+    pub fn text(&self) -> String {
+        let mut s = format!("{}\n", self.headline);
+        for section in &self.sections {
+            let _ = writeln!(s, "{}:", section.title);
+            for line in &section.lines {
+                let _ = writeln!(s, "  {line}");
+            }
+        }
+        s
+    }
+
+    /// The section titled `title`, if the run has one.
+    pub fn section(&self, title: &str) -> Option<&Section> {
+        self.sections.iter().find(|s| s.title == title)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn report(json: serde_json::Value) -> Report {
+        serde_json::from_value(json).unwrap()
+    }
+
+    #[test]
+    fn figures_carry_their_units_and_clocks() {
+        let r = report(serde_json::json!({
+            "scenario": "s", "passed": false,
+            "assertions": [
+                {"name": "servo 12 reaches 12546 in 1000 ms ± 5 %", "passed": false,
+                 "measured": null, "limit": [950.0, 1050.0], "unit": "ms"},
+                {"name": "mf1: answer latency < 500 µs", "passed": true,
+                 "measured": 17.6, "limit": 500.0, "unit": "µs"}
+            ],
+            "latency": {"mf1": {"clock": "virtual", "count": 3, "min_us": 17.6,
+                                "median_us": 17.6, "p99_us": 17.6, "max_us": 116.56}},
+            "firmware_latency": {"mf1": {"clock": "guest", "count": 3, "min_us": 17.0,
+                                         "median_us": 17.0, "max_us": 17.0}},
+            "clock": {"clock": "virtual", "resolution_ns": 8, "quantum_ns": 10000,
+                      "delivery_error_max_ns": 120, "virtual_s": 2.0105, "wall_s": 6.98,
+                      "real_time_factor": 0.288},
+            "faults": {"mf3": {"kind": "died", "at_ms": 120.0, "status": "signal 9"}},
+            "warnings": ["specs/x.toml:3:1: servo 10 ..."]
+        }));
+        let s = summarise(&r);
+        assert_eq!(s.headline, "s: FAILED, 1 of 2 expectations held");
+        let exp = &s.section(EXPECTATIONS).unwrap().lines;
+        assert_eq!(
+            exp[0],
+            "FAILED  servo 12 reaches 12546 in 1000 ms ± 5 %: none (limit [950, 1050] ms)"
+        );
+        assert_eq!(
+            exp[1],
+            "held    mf1: answer latency < 500 µs: 17.6 µs (limit 500 µs)"
+        );
+        let lat = &s.section(LATENCY).unwrap().lines;
+        assert_eq!(
+            lat[0],
+            "mf1 on the wire (virtual clock): 3 answers, min 17.6 / median 17.6 / p99 17.6 / max 116.6 µs"
+        );
+        assert_eq!(
+            lat[1],
+            "mf1 by its own timer (guest clock): 3 answers, min 17.0 / median 17.0 / max 17.0 µs"
+        );
+        let clock = &s.section(CLOCK).unwrap().lines[0];
+        assert!(
+            clock.contains("10 µs quantum")
+                && clock.contains("2010.5 ms of virtual time in 6980.0 ms of host time"),
+            "{clock}"
+        );
+        assert_eq!(
+            s.section(FAULTS).unwrap().lines,
+            ["mf3: died at 120.0 ms (virtual clock): status signal 9"]
+        );
+        assert_eq!(s.sections[0].title, WARNINGS, "warnings come first");
+        let text = s.text();
+        assert!(text.starts_with("s: FAILED"), "{text}");
+        assert!(
+            text.contains("\nBus:\n  0 frames, 0 polls, 0 answer timeouts"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn a_report_without_figures_has_only_the_headline_and_bus() {
+        let r = report(serde_json::json!({"scenario": "s", "passed": true}));
+        let s = summarise(&r);
+        assert_eq!(s.headline, "s: PASSED, 0 of 0 expectations held");
+        let titles: Vec<&str> = s.sections.iter().map(|s| s.title).collect();
+        assert_eq!(titles, [BUS]);
+    }
+}
