@@ -8,7 +8,7 @@
 //! them with `just bless` (`INSTA_UPDATE=always`), review them with `cargo insta review`.
 use std::path::Path;
 
-use hil_suites::{burn_cpus, repo_root, run, spec};
+use hil_suites::{burn_cpus, last_junit, repo_root, run, spec};
 use rig_scenario::{Report, RunOptions};
 
 fn explain(report: &Report) -> String {
@@ -196,4 +196,52 @@ fn every_line_is_traced_on_the_one_clock() {
             assert!((d - 10.0).abs() < 1e-6, "{wire}: a character lasted {d} µs");
         }
     }
+}
+
+/// `specs/servo-move-twice.toml`: two orders move servo 10 in turn. Each order's arrival is
+/// judged until the next order that moves the servo, not on its final position (judged on the
+/// final position, the first order would report "never arrived"), and each carries the spec's
+/// stimulus number. The run's JUnit XML holds one test case per expectation.
+#[test]
+fn two_orders_moving_one_servo_are_each_judged_on_their_own() {
+    let scenario = spec("servo-move-twice");
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let report = run(&scenario, &out, |_| {});
+    assert!(report.passed, "{}", explain(&report));
+    let arrivals: Vec<(usize, u8, u16, f64)> = report
+        .arrivals
+        .iter()
+        .flatten()
+        .map(|a| {
+            let after = a
+                .after_ms
+                .unwrap_or_else(|| panic!("stimulus {}: servo {} never arrived", a.stimulus, a.id));
+            (a.stimulus, a.id, a.destination, after)
+        })
+        .collect();
+    assert_eq!(arrivals.len(), 2, "{arrivals:?}");
+    for (k, (stimulus, id, dest, after)) in arrivals.iter().enumerate() {
+        assert_eq!((*stimulus, *id), (k, 10));
+        assert_eq!(*dest, [12000, 18000][k]);
+        assert!((475.0..=525.0).contains(after), "stimulus {k}: {after} ms");
+    }
+    let summary = rig_scenario::report::summary(&report);
+    assert!(
+        summary.contains("stimulus 0: servo 10 -> 12000 arrived after")
+            && summary.contains("stimulus 1: servo 10 -> 18000 arrived after"),
+        "{summary}"
+    );
+
+    let junit = std::fs::read_to_string(last_junit().expect("a JUnit file")).unwrap();
+    assert_eq!(
+        junit.matches("<testcase ").count(),
+        report.assertions.len(),
+        "{junit}"
+    );
+    assert!(
+        junit.contains("name=\"servo 10 reaches 12000 in 500 ms ± 5 %\""),
+        "{junit}"
+    );
+    assert!(!junit.contains("<failure"), "{junit}");
 }

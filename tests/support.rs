@@ -81,8 +81,50 @@ pub fn run(
 ) -> rig_scenario::Report {
     let mut opts = rig_scenario::RunOptions::new(out, firmware_dir());
     tune(&mut opts);
-    rig_scenario::run(scenario, &opts)
-        .unwrap_or_else(|e| panic!("the run could not be carried out: {e}"))
+    let report = rig_scenario::run(scenario, &opts)
+        .unwrap_or_else(|e| panic!("the run could not be carried out: {e}"));
+    write_junit(scenario, out);
+    report
+}
+
+/// Where the suites' scenario runs leave their JUnit XML, one file per run: `hil-junit/` in
+/// the cargo target directory (beside nextest's own `nextest/default/junit.xml`).
+pub fn junit_dir() -> PathBuf {
+    // The test binary is `<target>/<profile>/deps/<name>-<hash>`.
+    std::env::current_exe()
+        .ok()
+        .and_then(|exe| exe.ancestors().nth(3).map(|t| t.to_path_buf()))
+        .unwrap_or_else(|| repo_root().join("target"))
+        .join("hil-junit")
+}
+
+/// Writes the JUnit XML of the run in `out` (one test case per expectation, the measured value
+/// and the limit in each failure) to `junit_dir()/<test>-<scenario>-<n>.xml`, so CI viewers
+/// show the suites' scenarios as `rig run --junit` shows a run.
+fn write_junit(scenario: &rig_scenario::Scenario, out: &std::path::Path) {
+    static RUNS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+    let thread = std::thread::current();
+    let test = match thread.name() {
+        Some(name) if name != "main" => name.replace("::", "-"),
+        _ => format!("pid{}", std::process::id()),
+    };
+    let dir = junit_dir();
+    let file = dir.join(format!("{test}-{}-{n}.xml", scenario.name));
+    let written = std::fs::create_dir_all(&dir)
+        .map_err(|e| e.to_string())
+        .and_then(|()| rig_reports::junit::write(&[out], &file).map_err(|e| e.to_string()));
+    if let Err(e) = written {
+        panic!("writing the run's JUnit XML to {}: {e}", file.display());
+    }
+    *LAST_JUNIT.lock().unwrap() = Some(file);
+}
+
+static LAST_JUNIT: std::sync::Mutex<Option<PathBuf>> = std::sync::Mutex::new(None);
+
+/// The JUnit XML file of this test's last [`run`].
+pub fn last_junit() -> Option<PathBuf> {
+    LAST_JUNIT.lock().unwrap().clone()
 }
 
 /// `n` threads spinning until the returned guard is dropped: a loaded host.

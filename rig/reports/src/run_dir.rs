@@ -228,7 +228,7 @@ pub struct OrderArrivals {
 
 impl Report {
     /// The arrivals per checked order. Reads both shapes the runner may write: an array per
-    /// order of `{id, destination, after_ms}`, or an array of `{stimulus, servos: [...]}`
+    /// order of `{stimulus, id, destination, after_ms}` (`stimulus` optional), or an array of `{stimulus, servos: [...]}`
     /// (also `arrivals: [...]`). Entries of another shape are skipped.
     pub fn arrivals(&self) -> Vec<OrderArrivals> {
         let Some(orders) = self.arrivals_raw.as_array() else {
@@ -253,8 +253,13 @@ impl Report {
                         .map(|s| s as usize),
                     servos: servos(o.get("servos").or(o.get("arrivals")).unwrap_or(order)),
                 },
+                // The runner's shape: each servo's entry names its stimulus.
                 _ => OrderArrivals {
-                    stimulus: None,
+                    stimulus: order
+                        .get(0)
+                        .and_then(|e| e.get("stimulus"))
+                        .and_then(serde_json::Value::as_u64)
+                        .map(|s| s as usize),
                     servos: servos(order),
                 },
             })

@@ -105,6 +105,14 @@ fn arrivals_are_read_in_both_shapes() {
     assert_eq!(new[0].stimulus, Some(2));
     assert_eq!(new[0].servos[0].id, 12);
     assert_eq!(new[0].servos[0].after_ms, None);
+    // The runner's shape: an array per order whose entries name their stimulus.
+    run.report["arrivals"] = serde_json::json!([
+        [{"stimulus": 3, "id": 10, "destination": 12000, "after_ms": 502.7}]
+    ]);
+    run.write(dir.path());
+    let runner = read_report(dir.path()).unwrap().arrivals();
+    assert_eq!(runner[0].stimulus, Some(3));
+    assert_eq!(runner[0].servos[0].after_ms, Some(502.7));
 }
 
 #[test]
