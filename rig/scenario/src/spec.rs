@@ -317,20 +317,24 @@ impl Scenario {
         Ok(scenario)
     }
 
+    /// The bus addresses of the QEMU boards.
+    fn qemu_addresses(&self) -> Vec<u8> {
+        self.nodes
+            .iter()
+            .filter_map(|n| match n {
+                NodeSpec::Qemu { address, .. } => Some(*address),
+                NodeSpec::EmulatedIa { .. } => None,
+            })
+            .collect()
+    }
+
     /// What a valid scenario states that the boards cannot make true, with the byte offset of
     /// the entry: a PWM servo on a QEMU MF board whose `initial` pulse is not the one the MF
     /// firmware assumes before its first move (it ramps from there, so the real servo jumps
     /// to it at the first order and arrives early).
     fn doubts(&self, spans: &Spans) -> Vec<(usize, String)> {
         let start = board_logic::mf::MfConfig::DEFAULT.pwm_start_pulse;
-        let qemu_boards: Vec<u8> = self
-            .nodes
-            .iter()
-            .filter_map(|n| match n {
-                NodeSpec::Qemu { address, .. } => Some(*address),
-                NodeSpec::EmulatedIa { .. } => None,
-            })
-            .collect();
+        let qemu_boards = self.qemu_addresses();
         let mut doubts = Vec::new();
         for (i, servo) in self.servos.iter().enumerate() {
             let (board, local) = (servo.id / 10, usize::from(servo.id % 10));
@@ -452,14 +456,7 @@ impl Scenario {
                 ));
             }
         }
-        let boards: Vec<u8> = self
-            .nodes
-            .iter()
-            .filter_map(|n| match n {
-                NodeSpec::Qemu { address, .. } => Some(*address),
-                NodeSpec::EmulatedIa { .. } => None,
-            })
-            .collect();
+        let boards = self.qemu_addresses();
         for (i, servo) in self.servos.iter().enumerate() {
             if self.servos[..i].iter().any(|s| s.id == servo.id) {
                 return Err((
