@@ -61,7 +61,7 @@
 //! let mut hub = Hub::with_clock(HubConfig::new(1_000_000), Box::new(clock.clone())).unwrap();
 //! let a = FakeNode::new("a").send_at(0, &[0x55]);
 //! let b = FakeNode::new("b");
-//! let b_probe = b.probe();
+//! let b_probe = b.handle();
 //! hub.add_node(Box::new(a));
 //! hub.add_node(Box::new(b));
 //! let mut sink = RecordingSink::default();
@@ -84,7 +84,7 @@ mod wire;
 pub use clock::{Clock, ManualClock, MonotonicClock};
 pub use hub::{Hub, HubConfig, HubError, HubStats, NodeStats, RunEnd, StepReport};
 pub use node::{BusNode, NodeError, NodeOptions, RxChar};
-pub use nodes::fake::{FakeNode, FakeProbe, Received};
+pub use nodes::fake::{FakeHandle, FakeNode, Received};
 pub use nodes::responder::{Responder, ResponderNode};
 pub use nodes::unix::{accept_within, listen, SocketSetupError, UnixSocketNode};
 pub use wire::{

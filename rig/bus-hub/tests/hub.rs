@@ -49,7 +49,7 @@ fn delivers_to_all_others_not_to_sender() {
     let a = FakeNode::new("a").send_at(0, &[1, 2, 3]);
     let b = FakeNode::new("b");
     let c = FakeNode::new("c");
-    let (pa, pb, pc) = (a.probe(), b.probe(), c.probe());
+    let (pa, pb, pc) = (a.handle(), b.handle(), c.handle());
     let ida = hub.add_node(Box::new(a));
     hub.add_node(Box::new(b));
     hub.add_node(Box::new(c));
@@ -78,7 +78,7 @@ fn local_echo_is_per_node() {
     let (mut hub, clock) = manual_hub(1_000_000);
     let a = FakeNode::new("a").send_at(0, &[7]);
     let b = FakeNode::new("b").send_at(50_000, &[8]);
-    let (pa, pb) = (a.probe(), b.probe());
+    let (pa, pb) = (a.handle(), b.handle());
     hub.add_node_with(Box::new(a), NodeOptions { local_echo: true });
     hub.add_node(Box::new(b));
     let mut sink = RecordingSink::default();
@@ -124,7 +124,7 @@ fn receivers_get_a_byte_no_earlier_than_its_wire_end() {
     let (mut hub, clock) = manual_hub(1_000_000);
     hub.add_node(Box::new(FakeNode::new("a").send_at(0, &[0xAA, 0xBB])));
     let b = FakeNode::new("b");
-    let pb = b.probe();
+    let pb = b.handle();
     hub.add_node(Box::new(b));
     let mut sink = RecordingSink::default();
     let r = hub.step(&mut sink);
@@ -171,7 +171,7 @@ fn collision_corrupts_both_and_is_counted() {
     hub.add_node(Box::new(FakeNode::new("a").send_at(0, &[0xF0])));
     hub.add_node(Box::new(FakeNode::new("b").send_at(5_000, &[0x3C])));
     let c = FakeNode::new("c");
-    let pc = c.probe();
+    let pc = c.handle();
     hub.add_node(Box::new(c));
     let mut sink = RecordingSink::default();
     run_steps(&mut hub, &clock, 40_000, 1_000, &mut sink);
@@ -229,7 +229,7 @@ fn disconnected_node_is_reported_and_the_run_goes_on() {
     let a = FakeNode::new("a").send_at(0, &[1]).send_at(100_000, &[2]);
     let b = FakeNode::new("b");
     let gone = FakeNode::new("gone");
-    let (pb, pg) = (b.probe(), gone.probe());
+    let (pb, pg) = (b.handle(), gone.handle());
     hub.add_node(Box::new(a));
     hub.add_node(Box::new(b));
     let gid = hub.add_node(Box::new(gone));
@@ -255,7 +255,7 @@ fn unix_socket_disconnect_is_an_event_not_a_crash() {
     let (peer, ours) = UnixStream::pair().expect("pair");
     let sock = hub.add_node(Box::new(UnixSocketNode::new("qemu", ours).expect("node")));
     let b = FakeNode::new("b");
-    let pb = b.probe();
+    let pb = b.handle();
     hub.add_node(Box::new(b));
     hub.add_node(Box::new(FakeNode::new("c").send_at(50_000, &[9])));
     (&peer).write_all(&[0x42]).expect("write");
@@ -298,7 +298,7 @@ fn responder_in_virtual_time() {
     let ia = FakeNode::new("ia")
         .send_at(0, &[10])
         .send_at(500_000, &[20]);
-    let pia = ia.probe();
+    let pia = ia.handle();
     hub.add_node(Box::new(ia));
     hub.add_node(Box::new(ResponderNode::new("mf1", Echo { pending: None })));
     let mut sink = RecordingSink::default();

@@ -3,6 +3,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod ax12_cmd;
 mod demo;
 mod firmware_dir;
 mod qemu_cmd;
@@ -35,6 +36,8 @@ enum Command {
     Tap(tap::TapArgs),
     /// Flash and static RAM of board images against their budgets.
     Size(size::SizeArgs),
+    /// Serve emulated AX-12 servos on a serial port, for a real MF board on the bench.
+    Ax12(ax12_cmd::Ax12Args),
 }
 
 fn main() -> ExitCode {
@@ -53,6 +56,7 @@ fn main() -> ExitCode {
         Command::Run(args) => run_cmd::run(args),
         Command::Tap(args) => tap::run(args),
         Command::Report(args) => report_cmd::run(args),
+        Command::Ax12(args) => ax12_cmd::run(args),
     };
     match result {
         Ok(code) => code,

@@ -205,12 +205,12 @@ fn hub_wire_events_are_published() {
     let mut hub = Hub::with_clock(HubConfig::new(1_000_000), Box::new(clock.clone())).expect("hub");
     hub.add_node(Box::new(FakeNode::new("ia").send_at(0, &[1, 2])));
     let mf1 = FakeNode::new("mf1");
-    let probe = mf1.probe();
+    let handle = mf1.handle();
     hub.add_node(Box::new(mf1));
     hub.step(&mut sink);
     clock.set_ns(20_000);
     hub.step(&mut sink);
-    probe.disconnect();
+    handle.disconnect();
     clock.set_ns(30_000);
     hub.step(&mut sink);
     hub.step(&mut sink);

@@ -25,7 +25,7 @@ struct FakeState {
 
 /// A node driven by a script of `(time, bytes)` entries that records what it receives.
 ///
-/// The node is boxed into the hub; keep a [`FakeProbe`] (from [`FakeNode::probe`]) to script more
+/// The node is boxed into the hub; keep a [`FakeHandle`] (from [`FakeNode::handle`]) to script more
 /// bytes, read what it received or simulate a disconnect.
 #[derive(Debug)]
 pub struct FakeNode {
@@ -35,7 +35,7 @@ pub struct FakeNode {
 
 /// A handle on a [`FakeNode`]'s state, usable after the node was added to a hub.
 #[derive(Debug, Clone)]
-pub struct FakeProbe {
+pub struct FakeHandle {
     state: Arc<Mutex<FakeState>>,
 }
 
@@ -55,19 +55,19 @@ impl FakeNode {
 
     /// Adds `bytes` to drive at run time `t_ns` (builder style).
     pub fn send_at(self, t_ns: u64, bytes: &[u8]) -> Self {
-        self.probe().send_at(t_ns, bytes);
+        self.handle().send_at(t_ns, bytes);
         self
     }
 
     /// A handle on this node's state.
-    pub fn probe(&self) -> FakeProbe {
-        FakeProbe {
+    pub fn handle(&self) -> FakeHandle {
+        FakeHandle {
             state: Arc::clone(&self.state),
         }
     }
 }
 
-impl FakeProbe {
+impl FakeHandle {
     /// Adds `bytes` to drive at run time `t_ns`.
     pub fn send_at(&self, t_ns: u64, bytes: &[u8]) {
         let mut st = lock(&self.state);
