@@ -1,22 +1,71 @@
-//! Grid A* (8-connected, octile heuristic, binary heap with decrease-key) and the seed's
-//! next-waypoint simplification.
+//! Grid A* (8-connected, no corner cutting, integer step costs) on a bucket queue, and the
+//! seed's next-waypoint simplification.
+//!
+//! ## The queue: exact buckets, no heap
+//! A* with a consistent heuristic `h` is Dijkstra on the reduced costs
+//! `c'(u, v) = c(u, v) - h(u) + h(v)`. When every reduced cost is at least `W`, Dijkstra may
+//! keep its open cells in buckets of width `W` on the key `f = g + h` and take them from the
+//! lowest non-empty bucket **in any order**: two cells of one bucket differ by less than `W`,
+//! so neither can lower the other, and cells not yet reached get keys of at least the bucket's
+//! end; every cell a bucket gives up has its final cost (Dinitz's observation on Dial's
+//! algorithm). The costs are exact integers (tenths of a millimetre), so the search is exactly
+//! optimal, not approximately: it returns the cost a binary heap would.
+//!
+//! The heuristic is the octile distance with steps `s - W` and `d - W` (`s`, `d`: the grid's
+//! straight and diagonal costs): the exact distance on an empty grid with those steps
+//! (`s - W ≤ d - W ≤ 2 (s - W)`), so it satisfies the triangle inequality, and each move
+//! costs at least `W` more than the heuristic credits it: `c' ≥ W`. `W` is a power of two
+//! (a shift, not a division): 64 on the 50 mm grid (steps 436 / 643 of 500 / 707), 128 on the
+//! 100 mm grid (872 / 1286 of 1000 / 1414). A pushed cell's key is at most
+//! `d + (d - W) + W - 1` beyond the popped one's bucket start, 22 buckets; a ring of 32
+//! buckets with an occupancy word (`rotate_right` + `trailing_zeros` finds the next) holds the
+//! open set. A flood (no goal) has `h = 0` and `c' ≥ s ≥ W`.
+//!
+//! Each bucket is a doubly linked list threaded through the cells (`next`, `prev`): push,
+//! pop and decrease-key are O(1). Within a bucket the last pushed cell comes out first.
+//!
+//! ## The expansion
+//! The map keeps, for every cell, the moves the planner may make from it (a byte: free target,
+//! and for a diagonal both straight neighbours free; none from a blocked cell), updated when
+//! obstacles or opponents change, so an expansion reads one byte instead of testing its
+//! neighbours. The grid's edge cells are always blocked (the map's borders, see
+//! [`crate::map`]), so a cell with moves has its 3 × 3 block on the grid: the block's costs
+//! and parents are one window of each array, one bounds check for the 8 moves, each move at a
+//! constant offset. A cell's cost is final once popped, so "closed" needs no mark: its cost
+//! can never be lowered again.
 //!
 //! All working memory is inside [`Planner`], sized by `N` cells at compile time (`const fn
-//! new`, so the firmware keeps it in a `static`): 9 bytes a cell, 21.6 KB for the 50 mm grid.
+//! new`, so the firmware keeps it in a `static`): 9 bytes a cell (cost `u32`, parent
+//! direction `u8`, list links `u16` × 2), 21.6 KB for the 50 mm grid.
 use crate::geom::Point;
-use crate::map::{Blocker, Cell, Map, Resolution};
+use crate::map::{Blocker, Cell, Map, Resolution, DX, DY};
 use crate::PlanError;
 
-/// `pos` marker: never reached by the current search.
-const UNSEEN: u16 = u16::MAX;
-/// `pos` marker: expanded (its cost is final).
-const CLOSED: u16 = u16::MAX - 1;
+/// `g` marker: never reached by the current search.
+const UNSEEN: u32 = u32::MAX;
 /// `parent` marker: the search's start.
 const ROOT: u8 = u8::MAX;
+/// `next` / bucket head marker: end of a list.
+const NIL: u16 = u16::MAX;
+/// `prev` of a bucket's first cell: `HEAD | bucket`.
+const HEAD: u16 = 0x8000;
+/// Buckets in the ring (the occupancy word's bits).
+const BUCKETS: usize = 32;
 
-/// Neighbour offsets: 4 straight moves then 4 diagonal ones.
-const DX: [i32; 8] = [1, -1, 0, 0, 1, -1, 1, -1];
-const DY: [i32; 8] = [0, 0, 1, -1, 1, 1, -1, -1];
+/// Bucket width of the queue, as a shift: the largest power of two `W` with `W ≤ 2s - d` (so
+/// the heuristic steps `s - W`, `d - W` keep `d - W ≤ 2 (s - W)`), at most `s / 4` (so the
+/// heuristic stays strong) and such that the keys of the open set span fewer buckets than the
+/// ring holds.
+const fn bucket_shift(res: Resolution) -> u32 {
+    let (s, d) = (res.straight_cost(), res.diagonal_cost());
+    let mut shift = 0;
+    while (2 << shift) <= 2 * s - d && (2 << shift) <= s / 4 {
+        shift += 1;
+    }
+    // Open keys lie within `d + (d - W) + W - 1` of the lowest bucket's start.
+    assert!(((2 * d - 1) >> shift) < BUCKETS as u32 - 1);
+    shift
+}
 
 /// A planning answer: where to drive now, and what the whole grid path costs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -59,17 +108,15 @@ enum Searched {
 
 /// A* working memory for up to `N` cells (use [`Planner50`] or [`Planner100`]).
 pub struct Planner<const N: usize> {
-    /// `g + h` of every reached cell (`g` alone after a flood).
-    f: [u32; N],
-    /// Heap position of an open cell, or [`UNSEEN`] / [`CLOSED`].
-    pos: [u16; N],
+    /// Cost from the start of every reached cell ([`UNSEEN`] otherwise); final once popped.
+    g: [u32; N],
     /// Direction index of the move that reached the cell, or [`ROOT`].
     parent: [u8; N],
-    /// Open cells, a binary min-heap on `f`.
-    heap: [u16; N],
-    len: usize,
+    /// Next cell in the cell's bucket ([`Queue`]).
+    next: [u16; N],
+    /// Previous cell in the cell's bucket ([`Queue`]).
+    prev: [u16; N],
     width: u16,
-    cells: usize,
     searched: Searched,
     start: u16,
     expanded: u16,
@@ -89,20 +136,15 @@ impl<const N: usize> Default for Planner<N> {
 impl<const N: usize> Planner<N> {
     /// Empty working memory (const and all-zero, so it can live in a `static` in .bss).
     pub const fn new() -> Planner<N> {
-        assert!(
-            N < CLOSED as usize,
-            "Planner: too many cells for u16 indices"
-        );
+        assert!(N < HEAD as usize, "Planner: too many cells for u16 indices");
         Planner {
-            f: [0; N],
             // All-zero so a `static` planner lands in .bss, not in flash-copied .data: `search`
-            // initialises `pos`, and `parent` is read only along a searched path.
-            pos: [0; N],
+            // initialises `g` and the heads, and the rest is read only where `search` wrote.
+            g: [0; N],
             parent: [0; N],
-            heap: [0; N],
-            len: 0,
+            next: [0; N],
+            prev: [0; N],
             width: 0, // set by `search`, read only after one
-            cells: 0,
             searched: Searched::Nothing,
             start: 0,
             expanded: 0,
@@ -158,8 +200,9 @@ impl<const N: usize> Planner<N> {
             return None;
         }
         let g = goal_cell(map, target)?;
-        let i = map.index(g);
-        (self.pos[i] == CLOSED).then_some(self.f[i])
+        // After a flood every reached cell has been popped: its cost is final.
+        let g = self.g[map.index(g)];
+        (g != UNSEEN).then_some(g)
     }
 
     /// Cells the last search expanded.
@@ -284,151 +327,226 @@ impl<const N: usize> Planner<N> {
             .ok_or(PlanError::StartBlocked(from))
     }
 
-    /// A* from `start` to `goal` (Dijkstra over the whole grid when `goal` is `None`).
-    /// Returns the goal's cost.
+    /// A* from `start` (a free cell) to `goal` (Dijkstra over the whole grid when `goal` is
+    /// `None`). Returns the goal's cost.
     fn search(&mut self, map: &Map, start: Cell, goal: Option<Cell>) -> Option<u32> {
         let res = map.resolution();
         let cells = res.cells();
         assert!(cells <= N, "Planner: {N} cells cannot hold this grid");
         self.width = res.width();
-        self.cells = cells;
-        let (w, h) = (i32::from(res.width()), i32::from(res.height()));
         let (s, d) = (res.straight_cost(), res.diagonal_cost());
-        let cost = [s, s, s, s, d, d, d, d];
-        let delta: [i32; 8] = core::array::from_fn(|k| DX[k] + DY[k] * w);
-        let blocked = map.blocked_bits();
-        self.pos[..cells].fill(UNSEEN);
-        self.len = 0;
+        let shift = bucket_shift(res);
+        self.g[..cells].fill(UNSEEN);
         self.expanded = 0;
         self.searched = Searched::Nothing;
-        let goal_i = goal.map(|g| map.index(g));
+        let goal_i = goal.map_or(usize::MAX, |g| map.index(g));
         let (gx, gy) = goal.map_or((0, 0), |g| (i32::from(g.x), i32::from(g.y)));
-        let has_goal = goal.is_some();
-        // Octile distance: exact on an empty grid with these step costs, so consistent.
-        let heur = |x: i32, y: i32| -> u32 {
-            if !has_goal {
-                return 0;
-            }
-            let (ax, ay) = ((x - gx).unsigned_abs(), (y - gy).unsigned_abs());
-            let (lo, hi) = if ax < ay { (ax, ay) } else { (ay, ax) };
-            (hi - lo) * s + lo * d
+        // Octile distance with steps `s - W`, `d - W` (none for a flood): see the module doc.
+        let (hs, hd) = if goal.is_some() {
+            (s - (1 << shift), d - (1 << shift))
+        } else {
+            (0, 0)
+        };
+        let heur = Heuristic {
+            gx,
+            gy,
+            hs,
+            hd_hs: hd - hs,
         };
         let si = map.index(start);
+        debug_assert!(!map.is_blocked(start), "the search starts from a free cell");
         self.start = si as u16;
-        self.f[si] = heur(i32::from(start.x), i32::from(start.y));
-        self.parent[si] = ROOT;
-        self.push(si as u16);
-        while let Some(cur) = self.pop() {
-            let cur = usize::from(cur);
-            self.pos[cur] = CLOSED;
-            self.expanded = self.expanded.saturating_add(1);
-            let (cx, cy) = ((cur % w as usize) as i32, (cur / w as usize) as i32);
-            let g = self.f[cur] - heur(cx, cy);
-            if Some(cur) == goal_i {
-                self.searched = Searched::Path { goal: cur as u16 };
-                return Some(g);
+        let key = heur.at(i32::from(start.x), i32::from(start.y)) >> shift;
+        let found = match res {
+            Resolution::Mm50 => self.run::<{ Resolution::Mm50.width() as usize }>(
+                map, si, key, goal_i, heur, s, d, shift,
+            ),
+            Resolution::Mm100 => self.run::<{ Resolution::Mm100.width() as usize }>(
+                map, si, key, goal_i, heur, s, d, shift,
+            ),
+        };
+        match found {
+            Some(goal) => {
+                self.searched = Searched::Path { goal: goal as u16 };
+                Some(self.g[goal])
             }
-            for k in 0..8 {
-                let (nx, ny) = (cx + DX[k], cy + DY[k]);
-                if nx < 0 || ny < 0 || nx >= w || ny >= h {
-                    continue;
+            None => {
+                if goal.is_none() {
+                    self.searched = Searched::Flood;
                 }
-                let ni = (cur as i32 + delta[k]) as usize;
-                if blocked.get(ni) || self.pos[ni] == CLOSED {
-                    continue;
-                }
-                // No corner cutting: a diagonal needs both straight neighbours free.
-                if k >= 4
-                    && (blocked.get((cur as i32 + DX[k]) as usize)
-                        || blocked.get((cur as i32 + DY[k] * w) as usize))
-                {
-                    continue;
-                }
-                let nf = g + cost[k] + heur(nx, ny);
-                let p = self.pos[ni];
-                if p == UNSEEN {
-                    self.f[ni] = nf;
-                    self.parent[ni] = k as u8;
-                    self.push(ni as u16);
-                } else if nf < self.f[ni] {
-                    self.f[ni] = nf;
-                    self.parent[ni] = k as u8;
-                    self.sift_up(usize::from(p));
-                }
+                None
             }
         }
-        if goal.is_none() {
-            self.searched = Searched::Flood;
-        }
-        None
     }
 
-    fn push(&mut self, i: u16) {
-        let at = self.len;
-        self.heap[at] = i;
-        self.pos[usize::from(i)] = at as u16;
-        self.len += 1;
-        self.sift_up(at);
+    /// The search loop on a grid `W` cells wide, from `si` (in bucket `key`) until `goal_i`
+    /// is popped (its index returned) or the open set is empty.
+    #[allow(clippy::too_many_arguments)]
+    fn run<const W: usize>(
+        &mut self,
+        map: &Map,
+        si: usize,
+        key: u32,
+        goal_i: usize,
+        heur: Heuristic,
+        s: u32,
+        d: u32,
+        shift: u32,
+    ) -> Option<usize> {
+        let Planner {
+            g,
+            parent,
+            next,
+            prev,
+            expanded,
+            ..
+        } = self;
+        let mut queue = Queue {
+            next,
+            prev,
+            heads: [NIL; BUCKETS],
+            occupied: 0,
+        };
+        let mut count = 0u16;
+        g[si] = 0;
+        parent[si] = ROOT;
+        queue.push(si, key);
+        // The ring position at or below the lowest open key's bucket: the open keys span
+        // fewer buckets than the ring, so the first occupied bucket from here is the lowest.
+        let mut bucket = 0u32;
+        let found = loop {
+            if queue.occupied == 0 {
+                break None;
+            }
+            bucket =
+                (bucket + queue.occupied.rotate_right(bucket).trailing_zeros()) % BUCKETS as u32;
+            let cur = queue.pop(bucket as usize);
+            count += 1;
+            if cur == goal_i {
+                break Some(cur);
+            }
+            let moves = map.moves(cur);
+            if moves == 0 {
+                continue; // a free cell boxed in (or the start on a blocked edge)
+            }
+            // A cell with moves is off the grid's edge: its 3 × 3 block is on the grid, and
+            // the block's costs are one window of `g` (one bounds check for the 8 moves).
+            let base = cur - W - 1;
+            let win = &mut g[base..base + 2 * W + 3];
+            let up = &mut parent[base..base + 2 * W + 3];
+            let gc = win[W + 1];
+            let (cx, cy) = ((cur % W) as i32, (cur / W) as i32);
+            macro_rules! relax {
+                ($k:literal, $off:expr, $cost:expr) => {
+                    if moves & (1 << $k) != 0 {
+                        let ng = gc + $cost;
+                        let old = win[$off];
+                        if ng < old {
+                            // Not final (a popped cell's cost cannot be lowered): open or unseen.
+                            let ni = base + $off;
+                            if old != UNSEEN {
+                                queue.unlink(ni);
+                            }
+                            win[$off] = ng;
+                            up[$off] = $k;
+                            let f = ng + heur.at(cx + DX[$k], cy + DY[$k]);
+                            queue.push(ni, f >> shift);
+                        }
+                    }
+                };
+            }
+            // Window offset of `(dx, dy)`: `(dy + 1) W + dx + 1`; moves as `DX`, `DY`.
+            relax!(0, W + 2, s);
+            relax!(1, W, s);
+            relax!(2, 2 * W + 1, s);
+            relax!(3, 1, s);
+            relax!(4, 2 * W + 2, d);
+            relax!(5, 2 * W, d);
+            relax!(6, 2, d);
+            relax!(7, 0, d);
+        };
+        *expanded = count;
+        found
+    }
+}
+
+/// The search's heuristic: octile distance to the goal cell `(gx, gy)` with straight steps
+/// `hs` and diagonal steps `hs + hd_hs` (all zero for a flood).
+#[derive(Clone, Copy)]
+struct Heuristic {
+    gx: i32,
+    gy: i32,
+    hs: u32,
+    hd_hs: u32,
+}
+
+impl Heuristic {
+    #[inline(always)]
+    fn at(self, x: i32, y: i32) -> u32 {
+        let (ax, ay) = ((x - self.gx).unsigned_abs(), (y - self.gy).unsigned_abs());
+        let (lo, hi) = if ax < ay { (ax, ay) } else { (ay, ax) };
+        hi * self.hs + lo * self.hd_hs
+    }
+}
+
+/// The open set: a ring of buckets, each a doubly linked list threaded through the cells.
+struct Queue<'a, const N: usize> {
+    /// Next cell in the cell's bucket, or [`NIL`].
+    next: &'a mut [u16; N],
+    /// Previous cell in the cell's bucket, or `HEAD | bucket` for the bucket's first.
+    prev: &'a mut [u16; N],
+    /// First cell of each bucket, or [`NIL`].
+    heads: [u16; BUCKETS],
+    /// Bit `b` set when bucket `b` holds a cell.
+    occupied: u32,
+}
+
+impl<const N: usize> Queue<'_, N> {
+    /// Puts cell `i` first in bucket `key` (wrapped onto the ring).
+    #[inline(always)]
+    fn push(&mut self, i: usize, key: u32) {
+        let b = key as usize % BUCKETS;
+        let first = self.heads[b];
+        self.next[i] = first;
+        self.prev[i] = HEAD | b as u16;
+        if first == NIL {
+            self.occupied |= 1 << b;
+        } else {
+            self.prev[usize::from(first)] = i as u16;
+        }
+        self.heads[b] = i as u16;
     }
 
-    fn pop(&mut self) -> Option<u16> {
-        if self.len == 0 {
-            return None;
+    /// Takes the first cell of bucket `b` (which holds one).
+    #[inline(always)]
+    fn pop(&mut self, b: usize) -> usize {
+        let i = usize::from(self.heads[b]);
+        let after = self.next[i];
+        self.heads[b] = after;
+        if after == NIL {
+            self.occupied &= !(1 << b);
+        } else {
+            self.prev[usize::from(after)] = HEAD | b as u16;
         }
-        let top = self.heap[0];
-        self.len -= 1;
-        if self.len > 0 {
-            let last = self.heap[self.len];
-            self.heap[0] = last;
-            self.pos[usize::from(last)] = 0;
-            self.sift_down(0);
-        }
-        Some(top)
+        i
     }
 
-    fn sift_up(&mut self, mut at: usize) {
-        let item = self.heap[at];
-        let key = self.f[usize::from(item)];
-        while at > 0 {
-            let up = (at - 1) / 2;
-            let other = self.heap[up];
-            if self.f[usize::from(other)] <= key {
-                break;
+    /// Takes cell `i` out of its bucket.
+    #[inline(always)]
+    fn unlink(&mut self, i: usize) {
+        let (before, after) = (self.prev[i], self.next[i]);
+        if before & HEAD != 0 {
+            let b = usize::from(before & !HEAD);
+            self.heads[b] = after;
+            if after == NIL {
+                self.occupied &= !(1 << b);
             }
-            self.heap[at] = other;
-            self.pos[usize::from(other)] = at as u16;
-            at = up;
+        } else {
+            self.next[usize::from(before)] = after;
         }
-        self.heap[at] = item;
-        self.pos[usize::from(item)] = at as u16;
-    }
-
-    fn sift_down(&mut self, mut at: usize) {
-        let item = self.heap[at];
-        let key = self.f[usize::from(item)];
-        loop {
-            let l = 2 * at + 1;
-            if l >= self.len {
-                break;
-            }
-            let r = l + 1;
-            let c = if r < self.len
-                && self.f[usize::from(self.heap[r])] < self.f[usize::from(self.heap[l])]
-            {
-                r
-            } else {
-                l
-            };
-            let child = self.heap[c];
-            if self.f[usize::from(child)] >= key {
-                break;
-            }
-            self.heap[at] = child;
-            self.pos[usize::from(child)] = at as u16;
-            at = c;
+        if after != NIL {
+            self.prev[usize::from(after)] = before;
         }
-        self.heap[at] = item;
-        self.pos[usize::from(item)] = at as u16;
     }
 }
 

@@ -2,6 +2,10 @@
 //! obstacles (rectangles, inflated by the robot's radius, kept both as blocked cells and as
 //! contour segments) and moving obstacles (opponents: discs that block cells).
 //!
+//! The grid's edge cells are always blocked: the borders are obstacles just outside the table,
+//! inflated by the robot's radius (≥ 1 mm), so they overlap every edge cell's square. Every
+//! free cell therefore has its 8 neighbours on the grid (the planner relies on it).
+//!
 //! Blocking is conservative: a cell is blocked when its square overlaps an inflated rectangle's
 //! interior, or comes closer to an opponent's centre than the opponent's reach. So a grid step
 //! between two free cells (straight, or diagonal with both straight neighbours free) never
@@ -16,7 +20,8 @@ pub const TABLE_X_MM: i32 = 3000;
 pub const TABLE_Y_MM: i32 = 2000;
 /// Cells of the finest grid (50 mm): 60 × 40.
 pub const MAX_CELLS: usize = 60 * 40;
-const WORDS: usize = MAX_CELLS.div_ceil(32);
+/// Words of a cell bit set, plus one so that [`Bits::get3`] may read the word after a bit.
+const WORDS: usize = MAX_CELLS.div_ceil(32) + 1;
 
 /// Cell size of the grid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -87,6 +92,13 @@ impl Bits {
     pub(crate) fn get(&self, i: usize) -> bool {
         self.0[i >> 5] & (1 << (i & 31)) != 0
     }
+    /// Bits `i`, `i + 1` and `i + 2`, as bits 0, 1, 2 (`i + 2` must be a cell).
+    #[inline(always)]
+    pub(crate) fn get3(&self, i: usize) -> u32 {
+        let (w, o) = (i >> 5, (i & 31) as u32);
+        // `<< 1 << (31 - o)`: the next word's low bits, with no shift by 32 when `o` is 0.
+        ((self.0[w] >> o) | (self.0[w + 1] << 1 << (31 - o))) & 7
+    }
     #[inline(always)]
     fn set(&mut self, i: usize) {
         self.0[i >> 5] |= 1 << (i & 31);
@@ -116,6 +128,41 @@ pub struct Map {
     opponents: Vec<Circle, MAX_OPPONENTS>,
     static_blocked: Bits,
     blocked: Bits,
+    /// The moves the planner may make from each cell (bit `k`: step `DX[k]`, `DY[k]`), derived
+    /// from `blocked`: none from a blocked cell; from a free one, a step to a free cell, and a
+    /// diagonal only with both straight neighbours free (no corner cutting).
+    moves: [u8; MAX_CELLS],
+}
+
+/// Neighbour offsets of the planner's moves: 4 straight moves then 4 diagonal ones.
+pub(crate) const DX: [i32; 8] = [1, -1, 0, 0, 1, -1, 1, -1];
+/// See [`DX`].
+pub(crate) const DY: [i32; 8] = [0, 0, 1, -1, 1, 1, -1, -1];
+
+/// Moves allowed from a free cell by its 3 × 3 block: bit `(dy + 1) × 3 + (dx + 1)` of the
+/// index is set when the cell at `(dx, dy)` is blocked; bit `k` of the entry is set when move
+/// `k` ([`DX`], [`DY`]) is allowed: its target free and, for a diagonal, both straight
+/// neighbours free.
+const MOVES: [u8; 512] = {
+    let mut t = [0u8; 512];
+    let mut block = 0;
+    while block < 512 {
+        let mut k = 0;
+        while k < 8 {
+            let (dx, dy) = (DX[k], DY[k]);
+            if free(block, dx, dy) && (k < 4 || (free(block, dx, 0) && free(block, 0, dy))) {
+                t[block as usize] |= 1 << k;
+            }
+            k += 1;
+        }
+        block += 1;
+    }
+    t
+};
+
+/// Whether the cell at `(dx, dy)` of a 3 × 3 block (as [`MOVES`] indexes it) is free.
+const fn free(block: i32, dx: i32, dy: i32) -> bool {
+    block & (1 << ((dy + 1) * 3 + (dx + 1))) == 0
 }
 
 impl Map {
@@ -132,6 +179,7 @@ impl Map {
             opponents: Vec::new(),
             static_blocked: Bits::EMPTY,
             blocked: Bits::EMPTY,
+            moves: [0; MAX_CELLS],
         };
         // The borders are obstacles just outside the table (100 mm thick, as the real walls'
         // footprint does not matter: nothing goes beyond them).
@@ -161,6 +209,8 @@ impl Map {
             }
         }
         self.rebuild();
+        let (w, h) = (self.resolution.width(), self.resolution.height());
+        self.update_moves(0, 0, w - 1, h - 1);
         Ok(())
     }
 
@@ -170,6 +220,9 @@ impl Map {
         if opponents.len() > MAX_OPPONENTS {
             return Err(MapError::TooManyOpponents);
         }
+        // The cells whose moves the old opponents changed get theirs back below.
+        let old: Vec<(u16, u16, u16, u16), MAX_OPPONENTS> =
+            self.opponents.iter().map(|o| self.disc_box(o)).collect();
         self.opponents.clear();
         for o in opponents {
             // Capacity checked above.
@@ -178,7 +231,56 @@ impl Map {
                 .push(Circle::new(o.centre, o.radius.max(0) + self.robot_radius));
         }
         self.rebuild();
+        // A cell's moves depend on its 3 × 3 block: update the opponents' boxes grown by one.
+        let new: Vec<(u16, u16, u16, u16), MAX_OPPONENTS> =
+            self.opponents.iter().map(|o| self.disc_box(o)).collect();
+        let (w, h) = (self.resolution.width(), self.resolution.height());
+        for (x0, y0, x1, y1) in old.into_iter().chain(new) {
+            self.update_moves(
+                x0.saturating_sub(1),
+                y0.saturating_sub(1),
+                (x1 + 1).min(w - 1),
+                (y1 + 1).min(h - 1),
+            );
+        }
         Ok(())
+    }
+
+    /// The cells of a disc's bounding box, `(x0, y0, x1, y1)`, clamped to the grid.
+    fn disc_box(&self, o: &Circle) -> (u16, u16, u16, u16) {
+        let c = self.resolution.cell_mm();
+        let (w, h) = (
+            i32::from(self.resolution.width()),
+            i32::from(self.resolution.height()),
+        );
+        let cell = |v: i32, n: i32| v.div_euclid(c).clamp(0, n - 1) as u16;
+        (
+            cell(o.centre.x - o.radius, w),
+            cell(o.centre.y - o.radius, h),
+            cell(o.centre.x + o.radius, w),
+            cell(o.centre.y + o.radius, h),
+        )
+    }
+
+    /// Recomputes the moves of the cells `x0..=x1` × `y0..=y1` from `blocked`.
+    fn update_moves(&mut self, x0: u16, y0: u16, x1: u16, y1: u16) {
+        let (w, h) = (self.resolution.width(), self.resolution.height());
+        let wu = usize::from(w);
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let i = usize::from(x) + usize::from(y) * wu;
+                // Edge cells are blocked once the borders are in (and have no moves before).
+                self.moves[i] =
+                    if x == 0 || y == 0 || x == w - 1 || y == h - 1 || self.blocked.get(i) {
+                        0
+                    } else {
+                        let b = &self.blocked;
+                        let block =
+                            b.get3(i - wu - 1) | b.get3(i - 1) << 3 | b.get3(i + wu - 1) << 6;
+                        MOVES[block as usize]
+                    };
+            }
+        }
     }
 
     fn rebuild(&mut self) {
@@ -186,20 +288,14 @@ impl Map {
         if self.opponents.is_empty() {
             return;
         }
-        let c = self.resolution.cell_mm();
-        let (w, h) = (
-            i32::from(self.resolution.width()),
-            i32::from(self.resolution.height()),
-        );
-        for o in &self.opponents {
+        let w = usize::from(self.resolution.width());
+        for k in 0..self.opponents.len() {
+            let o = self.opponents[k];
             // Only the cells of the disc's bounding box.
-            let x0 = (o.centre.x - o.radius).div_euclid(c).clamp(0, w - 1);
-            let x1 = (o.centre.x + o.radius).div_euclid(c).clamp(0, w - 1);
-            let y0 = (o.centre.y - o.radius).div_euclid(c).clamp(0, h - 1);
-            let y1 = (o.centre.y + o.radius).div_euclid(c).clamp(0, h - 1);
+            let (x0, y0, x1, y1) = self.disc_box(&o);
             for y in y0..=y1 {
                 for x in x0..=x1 {
-                    let i = (x + y * w) as usize;
+                    let i = usize::from(x) + usize::from(y) * w;
                     // The cell's square comes closer than the radius: then a step between
                     // two free cells never enters the disc.
                     let (x0, y0, x1, y1) = self.square(i);
@@ -293,8 +389,11 @@ impl Map {
         self.static_blocked.get(self.index(cell))
     }
 
-    pub(crate) fn blocked_bits(&self) -> &Bits {
-        &self.blocked
+    /// The moves the planner may make from cell `i` (see [`MOVES`]); none from a blocked
+    /// cell, so every move leads from a free cell to a free cell on the grid.
+    #[inline(always)]
+    pub(crate) fn moves(&self, i: usize) -> u8 {
+        self.moves[i]
     }
 
     /// What keeps the robot's centre from `p`, if anything.

@@ -41,13 +41,18 @@ pub fn map(resolution: Resolution, robot_radius: i32) -> Result<Map, MapError> {
 }
 
 /// The worst A* query on the 50 mm grid: an unreachable target, so the search expands every
-/// cell it can reach. The robot (radius 150 mm) is at the green end of the table, the target
-/// is inside the yellow start zone and an opponent (radius 150 mm) stands in the zone's mouth.
-/// Among reachable targets, the worst `tests/worst_case.rs` finds expands far fewer cells.
+/// cell it can reach, and as many cells reachable as an unreachable target allows. The robot
+/// (radius 150 mm) is at the green end of the table, the target is at the back of the yellow
+/// start zone's corridor (two cells wide between the inflated zone walls) and a small
+/// opponent (radius 20 mm, reach 170 mm) at (300, 850) closes the corridor: 1229 of the 1240
+/// free cells are expanded. It is the worst of a scan of unreachable queries (one opponent of
+/// radius 0 to 150 mm on every 50 mm point, four starts, five targets); no search expands
+/// more than the free cells (1240, what a flood does). Among reachable targets, the worst
+/// `tests/worst_case.rs` samples expands far fewer cells.
 pub const WORST_50MM: WorstQuery = WorstQuery {
     from: crate::Point::new(2800, 200),
     to: crate::Point::new(200, 1000),
-    opponent: crate::Circle::new(crate::Point::new(560, 1000), 150),
+    opponent: crate::Circle::new(crate::Point::new(300, 850), 20),
 };
 
 /// A benchmark query: robot position, target, one opponent.
