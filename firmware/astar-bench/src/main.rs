@@ -8,11 +8,13 @@
 //!   -kernel target/thumbv7m-none-eabi/release/astar-bench
 //! ```
 //!
-//! How it counts: SysTick runs free from the core clock, which QEMU derives from guest
-//! (virtual) time, so under `-icount` a SysTick interval is a count of guest instructions. The
-//! bench first times a loop of a known number of instructions (`subs; bne`, 2 a turn) to get
-//! instructions per SysTick count, then times each query and prints instructions and guest µs
-//! (instructions × 8 ns). RAM: the planner's size, and the stack's high-water mark (the stack
+//! How it counts: [`bsp::insn_count`] (shared with `motion-bench`): SysTick runs free from
+//! the core clock, which QEMU derives from guest (virtual) time, so under `-icount` a SysTick
+//! interval is a count of guest instructions, calibrated against a loop of a known number of
+//! instructions. The bench times each query and prints instructions, guest µs (instructions ×
+//! 8 ns, QEMU's clock) and µs on a 100 MHz LPC1769 counting one instruction as one cycle
+//! (instructions × 10 ns, a lower bound: loads, taken branches and flash wait states cost
+//! more cycles on the real chip). RAM: the planner's size, and the stack's high-water mark (the stack
 //! is painted before the runs and scanned after). The image exits 0 when every query gave the
 //! expected kind of answer.
 //!
@@ -23,8 +25,8 @@
 #![no_main]
 
 use bsp as _; // vector table, panic handler, defmt logger
+use bsp::insn_count::{guest_us, InsnCounter};
 use core::ptr::{addr_of, addr_of_mut};
-use cortex_m::peripheral::{syst::SystClkSource, SYST};
 use cortex_m_rt::entry;
 use pathfinding::{table2015, Planner100, Planner50, Point, Resolution};
 use semihosting::println;
@@ -39,32 +41,6 @@ extern "C" {
     static _stack_start: u32;
 }
 
-/// Elapsed SysTick counts (24-bit down-counter).
-fn ticks_between(start: u32, end: u32) -> u32 {
-    start.wrapping_sub(end) & 0x00FF_FFFF
-}
-
-fn time<R>(f: impl FnOnce() -> R) -> (u32, R) {
-    let start = SYST::get_current();
-    let r = f();
-    let end = SYST::get_current();
-    (ticks_between(start, end), r)
-}
-
-#[inline(never)]
-fn known_loop(turns: u32) {
-    // 2 instructions a turn (subs, bne): 2 × turns instructions.
-    unsafe {
-        core::arch::asm!(
-            "1:",
-            "subs {0}, {0}, #1",
-            "bne 1b",
-            inout(reg) turns => _,
-            options(nomem, nostack),
-        );
-    }
-}
-
 #[entry]
 fn main() -> ! {
     // Paint the free RAM between .bss and the current stack pointer (less a margin).
@@ -77,30 +53,23 @@ fn main() -> ! {
         a += 4;
     }
 
-    let mut cp = cortex_m::Peripherals::take().unwrap();
-    // QEMU derives SysTick's clock from RCC only once RCC is written (see bsp::init).
-    const SYSCTL_RCC: *mut u32 = 0x400F_E060 as *mut u32;
-    unsafe { core::ptr::write_volatile(SYSCTL_RCC, core::ptr::read_volatile(SYSCTL_RCC)) };
-    cp.SYST.set_clock_source(SystClkSource::Core);
-    cp.SYST.set_reload(0x00FF_FFFF);
-    cp.SYST.clear_current();
-    cp.SYST.enable_counter();
-
-    // Calibration: instructions per SysTick count, in 1/1000.
-    const TURNS: u32 = 500_000;
-    let (cal, ()) = time(|| known_loop(TURNS));
-    let milli_insn_per_tick = (u64::from(2 * TURNS) * 1000 / u64::from(cal.max(1))) as u32;
+    let cp = cortex_m::Peripherals::take().unwrap();
+    let counter = InsnCounter::start(cp.SYST);
+    let m = counter.milli_insn_per_tick();
     println!(
         "calibration: {} instructions in {} SysTick counts: {}.{:03} instructions/count",
-        2 * TURNS,
-        cal,
-        milli_insn_per_tick / 1000,
-        milli_insn_per_tick % 1000
+        InsnCounter::CAL_INSN,
+        counter.cal_ticks(),
+        m / 1000,
+        m % 1000
     );
-    let report = |name: &str, ticks: u32, detail: &dyn core::fmt::Display| {
-        let insn = u64::from(ticks) * u64::from(milli_insn_per_tick) / 1000;
-        let us = insn * 8 / 1000;
-        println!("{name}: {insn} instructions = {us} us guest ({detail})");
+    let report = |name: &str, insn: u64, detail: &dyn core::fmt::Display| {
+        // 100 MHz, one instruction a cycle: 10 ns an instruction.
+        println!(
+            "{name}: {insn} instructions = {} us guest, >= {} us on a 100 MHz LPC1769 ({detail})",
+            guest_us(insn),
+            insn / 100
+        );
     };
 
     let planner50 = unsafe { &mut *addr_of_mut!(PLANNER50) };
@@ -111,7 +80,7 @@ fn main() -> ! {
     let Ok(mut map50) = table2015::map(Resolution::Mm50, 150) else {
         bsp::exit(false)
     };
-    let (t, r) = time(|| map50.set_opponents(&[q.opponent]));
+    let (t, r) = counter.time(|| map50.set_opponents(&[q.opponent]));
     ok &= r.is_ok();
     report(
         "set_opponents_50mm (1 opponent)",
@@ -119,7 +88,7 @@ fn main() -> ! {
         &"blocked cells rebuilt",
     );
 
-    let (t, r) = time(|| planner50.plan(&map50, q.from, q.to));
+    let (t, r) = counter.time(|| planner50.plan(&map50, q.from, q.to));
     ok &= r.is_err();
     report(
         "astar_50mm_worst (unreachable target)",
@@ -128,7 +97,8 @@ fn main() -> ! {
     );
 
     let _ = map50.set_opponents(&[]);
-    let (t, r) = time(|| planner50.plan(&map50, Point::new(175, 175), Point::new(2375, 1825)));
+    let (t, r) =
+        counter.time(|| planner50.plan(&map50, Point::new(175, 175), Point::new(2375, 1825)));
     ok &= r.is_ok();
     report(
         "astar_50mm_worst_reachable (175,175)->(2375,1825), the sampled worst path",
@@ -137,7 +107,8 @@ fn main() -> ! {
     );
 
     let _ = map50.set_opponents(&[]);
-    let (t, r) = time(|| planner50.plan(&map50, Point::new(200, 1000), Point::new(1300, 600)));
+    let (t, r) =
+        counter.time(|| planner50.plan(&map50, Point::new(200, 1000), Point::new(1300, 600)));
     ok &= r.is_ok();
     report(
         "astar_50mm_start_to_stand (200,1000)->(1300,600)",
@@ -145,7 +116,7 @@ fn main() -> ! {
         &Expanded(planner50.expanded(), r.is_err()),
     );
 
-    let (t, r) = time(|| planner50.flood(&map50, Point::new(200, 1000)));
+    let (t, r) = counter.time(|| planner50.flood(&map50, Point::new(200, 1000)));
     ok &= r.is_ok();
     report(
         "flood_50mm (costs to every cell, for action scoring)",
@@ -156,7 +127,7 @@ fn main() -> ! {
     let Ok(map100) = table2015::map(Resolution::Mm100, 150) else {
         bsp::exit(false)
     };
-    let (t, r) = time(|| planner100.flood(&map100, Point::new(2800, 200)));
+    let (t, r) = counter.time(|| planner100.flood(&map100, Point::new(2800, 200)));
     ok &= r.is_ok();
     report(
         "flood_100mm (every reachable cell: the 100 mm grid's upper bound)",
@@ -171,7 +142,7 @@ fn main() -> ! {
     ) else {
         bsp::exit(false)
     };
-    let (t, r) = time(|| brain.select(0, strategy::game2015::START, &map50, planner50));
+    let (t, r) = counter.time(|| brain.select(0, strategy::game2015::START, &map50, planner50));
     ok &= r.is_some();
     report(
         "strategy_select_2015 (10 actions, one flood)",

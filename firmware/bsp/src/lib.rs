@@ -9,7 +9,9 @@
 //! - [`time::now_us`]: microseconds since reset (defmt timestamps, latency events);
 //! - [`wait_for_interrupt`]: idle until an interrupt was taken (`wfi` on the chips; a
 //!   polling loop under QEMU, where `wfi` would make guest time jump);
-//! - [`exit`]: end the run (semihosting under QEMU, a breakpoint on real boards).
+//! - [`exit`]: end the run (semihosting under QEMU, a breakpoint on real boards);
+//! - `insn_count` (feature `insn-count`, QEMU only): SysTick instruction counting for the
+//!   Cortex-M3 benches.
 //!
 //! | feature   | chip                    | runs here | logs over        |
 //! |-----------|-------------------------|-----------|------------------|
@@ -27,6 +29,8 @@ mod probe;
 #[cfg(any(feature = "lpc1769", feature = "lpc1347"))]
 mod uart16550;
 
+#[cfg(feature = "insn-count")]
+pub mod insn_count;
 #[cfg(feature = "qemu")]
 mod qemu;
 #[cfg(feature = "qemu")]

@@ -8,10 +8,10 @@
 //!   -kernel target/thumbv7m-none-eabi/release/motion-bench
 //! ```
 //!
-//! How it counts (as `astar-bench`): SysTick runs free from the core clock, which QEMU derives
-//! from guest time, so under `-icount` a SysTick interval is a count of guest instructions. A
-//! loop of a known number of instructions (`subs; bne`, 2 a turn) gives instructions per
-//! SysTick count; the soft-float functions the step uses are timed alone; then every
+//! How it counts: [`bsp::insn_count`] (shared with `astar-bench`): SysTick runs free from the
+//! core clock, which QEMU derives from guest time, so under `-icount` a SysTick interval is a
+//! count of guest instructions, calibrated against a loop of a known number of instructions;
+//! the soft-float functions the step uses are timed alone; then every
 //! [`Controller::step`] of a whole `Goto` (turn in place, curve, cruise, decelerate, hold) is
 //! timed alone, against a crude plant computed outside the timed region. It prints the mean and worst step in instructions and guest µs, and the CPU share
 //! at 1 kHz and 500 Hz counting one instruction as one cycle of a 120 MHz LPC1769 (a lower
@@ -20,29 +20,10 @@
 #![no_main]
 
 use bsp as _; // vector table, panic handler, defmt logger
-use cortex_m::peripheral::{syst::SystClkSource, SYST};
+use bsp::insn_count::InsnCounter;
 use cortex_m_rt::entry;
 use motion::{Config, Controller, MotionState, Order, Pose};
 use semihosting::println;
-
-/// Elapsed SysTick counts (24-bit down-counter).
-fn ticks_between(start: u32, end: u32) -> u32 {
-    start.wrapping_sub(end) & 0x00FF_FFFF
-}
-
-#[inline(never)]
-fn known_loop(turns: u32) {
-    // 2 instructions a turn (subs, bne): 2 × turns instructions.
-    unsafe {
-        core::arch::asm!(
-            "1:",
-            "subs {0}, {0}, #1",
-            "bne 1b",
-            inout(reg) turns => _,
-            options(nomem, nostack),
-        );
-    }
-}
 
 /// A crude differential drive outside the timed region: each wheel's speed follows
 /// `duty × 1000 mm/s` with a 50 ms lag; counts accumulate with their fraction.
@@ -64,38 +45,27 @@ impl Plant {
 
 #[entry]
 fn main() -> ! {
-    let mut cp = cortex_m::Peripherals::take().unwrap();
-    // QEMU derives SysTick's clock from RCC only once RCC is written (see bsp::init).
-    const SYSCTL_RCC: *mut u32 = 0x400F_E060 as *mut u32;
-    unsafe { core::ptr::write_volatile(SYSCTL_RCC, core::ptr::read_volatile(SYSCTL_RCC)) };
-    cp.SYST.set_clock_source(SystClkSource::Core);
-    cp.SYST.set_reload(0x00FF_FFFF);
-    cp.SYST.clear_current();
-    cp.SYST.enable_counter();
-
-    const TURNS: u32 = 500_000;
-    let start = SYST::get_current();
-    known_loop(TURNS);
-    let cal = ticks_between(start, SYST::get_current());
-    let milli_insn_per_tick = (u64::from(2 * TURNS) * 1000 / u64::from(cal.max(1))) as u32;
+    let cp = cortex_m::Peripherals::take().unwrap();
+    let counter = InsnCounter::start(cp.SYST);
+    let milli_insn_per_tick = counter.milli_insn_per_tick();
     println!(
         "calibration: {} instructions in {} SysTick counts: {}.{:03} instructions/count",
-        2 * TURNS,
-        cal,
+        InsnCounter::CAL_INSN,
+        counter.cal_ticks(),
         milli_insn_per_tick / 1000,
         milli_insn_per_tick % 1000
     );
-    let insn = |ticks: u64| ticks * u64::from(milli_insn_per_tick) / 1000;
+    let insn = |ticks: u64| counter.insn(ticks);
 
     // What the step is made of: the soft-float maths it calls, each timed alone.
     let bb = core::hint::black_box;
     let mut x = 0.7f32;
     let mut time_fn = |name: &str, f: &dyn Fn(f32) -> f32| {
-        let t0 = SYST::get_current();
+        let t0 = InsnCounter::now();
         for _ in 0..100 {
             x = bb(f(bb(x)));
         }
-        let t = ticks_between(t0, SYST::get_current());
+        let t = InsnCounter::ticks_since(t0);
         println!("{}: {} instructions", name, insn(u64::from(t)) / 100);
         x = 0.7;
     };
@@ -137,9 +107,9 @@ fn main() -> ! {
     let (mut turning, mut turning_total) = (0u32, 0u64);
     let mut arrived_at = None;
     for n in 0..4000u32 {
-        let t0 = SYST::get_current();
+        let t0 = InsnCounter::now();
         let d = ctl.step(counts.0, counts.1);
-        let t = ticks_between(t0, SYST::get_current());
+        let t = InsnCounter::ticks_since(t0);
         total += u64::from(t);
         worst = worst.max(t);
         best = best.min(t);
