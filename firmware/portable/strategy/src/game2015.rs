@@ -12,7 +12,11 @@
 //!
 //! The start: the issue puts the start zone "near (200, 200)", but in this frame that corner
 //! holds cup (250, 250) and stands (90, 150), (90, 250); the robot starts in the 2015 rules'
-//! start zone instead (x 0..400, y 800..1200, between its two walls), at (200, 1000).
+//! start zone instead (x 0..400, y 800..1200, between its two walls), at (200, 1000). A robot
+//! centred at (200, 200) would stand on all three items: each, inflated by the robot's radius,
+//! covers that point (`tests/strategy.rs`, `the_start_is_the_rules_zone_not_the_item_corner`,
+//! adds them to the map as obstacles: a plan to (200, 200) is refused as
+//! `PlanError::TargetInObstacle`, and a robot found there gets an escape plan).
 //!
 //! Servos, as global ids (board × 10 + local; board 1 and 2 are the big robot's MF boards):
 //! - 10, 11: left / right clapperboard arms (PWM, µs: 1000 in, 2000 out);

@@ -507,3 +507,67 @@ proptest! {
         prop_assert_eq!(got.map(|g| (g.0, g.1)), expect);
     }
 }
+
+/// Why the robot starts at [`game2015::START`] (200, 1000), the 2015 rules' start zone, and not
+/// "near (200, 200)" as the issue puts it: the items the same issue lists in that corner (stands
+/// at (90, 150) and (90, 250), cup at (250, 250)) are where the robot's centre cannot be. The
+/// items are what the robot goes to, so the real map does not hold them; here they are added as
+/// obstacles (footprints as recalled from the 2015 rules: stands Ø 60 mm, cups Ø 95 mm, as
+/// squares), inflated by the robot's radius like every obstacle.
+#[test]
+fn the_start_is_the_rules_zone_not_the_item_corner() {
+    let mut m = map();
+    let first_item = m.obstacles().len();
+    let square = |x: i32, y: i32, d: i32| {
+        pathfinding::Rect::new(x - d / 2, y - d / 2, x + d - d / 2, y + d - d / 2)
+    };
+    let items = [
+        square(90, 150, 60),
+        square(90, 250, 60),
+        square(250, 250, 95),
+    ];
+    for r in items {
+        m.add_obstacle(r).unwrap();
+    }
+    let corner = Point::new(200, 200);
+    // Every one of the three items, inflated by the robot's radius, covers (200, 200).
+    for (i, r) in items.iter().enumerate() {
+        assert!(
+            m.obstacles()[first_item + i].contains(corner),
+            "item {i} {r:?}"
+        );
+    }
+    let blocked = m.blocker_at(corner);
+    assert!(
+        matches!(blocked, Some(pathfinding::Blocker::Obstacle(i)) if usize::from(i) >= first_item),
+        "{blocked:?}"
+    );
+    // The start zone is clear of them (and of the fixed obstacles).
+    assert_eq!(m.blocker_at(game2015::START), None);
+    assert_eq!(map().blocker_at(game2015::START), None);
+    let mut p = planner();
+    // As a place to go, (200, 200) among the items is refused with a clear error.
+    let err = p.plan(&m, game2015::START, corner).unwrap_err();
+    assert!(
+        matches!(err, pathfinding::PlanError::TargetInObstacle(q, i) if q == corner && usize::from(i) >= first_item),
+        "{err:?}"
+    );
+    assert_eq!(
+        err.to_string(),
+        format!(
+            "target (200, 200) mm is within the robot's radius of obstacle {}",
+            first_item
+        )
+    );
+    // As a start, the planner does not refuse it: a robot found there was pushed, so the plan
+    // escapes to the nearest free cell first (`Plan::escape`), straight out of the items.
+    let plan = p.plan(&m, corner, Point::new(1300, 600)).unwrap();
+    assert!(plan.escape);
+    assert!(m.blocker_at(plan.next).is_none());
+    // From the rules' zone nothing of the kind: a plain plan.
+    assert!(
+        !p.plan(&m, game2015::START, Point::new(1300, 600))
+            .unwrap()
+            .escape
+    );
+}
