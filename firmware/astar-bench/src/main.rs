@@ -80,18 +80,30 @@ fn main() -> ! {
     let Ok(mut map50) = table2015::map(Resolution::Mm50, 150) else {
         bsp::exit(false)
     };
+    // An opponent robot's size (radius 150 mm), moved to another place: the old and the new
+    // discs' cells and moves are rebuilt.
+    let big = pathfinding::Circle::new(Point::new(1500, 1000), 150);
+    let _ = map50.set_opponents(&[big]);
+    let moved = pathfinding::Circle::new(Point::new(1600, 1000), 150);
+    let (t, r) = counter.time(|| map50.set_opponents(&[moved]));
+    ok &= r.is_ok();
+    report(
+        "set_opponents_50mm (1 opponent of radius 150 mm, moved)",
+        t,
+        &"blocked cells and moves rebuilt",
+    );
     let (t, r) = counter.time(|| map50.set_opponents(&[q.opponent]));
     ok &= r.is_ok();
     report(
-        "set_opponents_50mm (1 opponent)",
+        "set_opponents_50mm (the worst query's opponent)",
         t,
-        &"blocked cells rebuilt",
+        &"blocked cells and moves rebuilt",
     );
 
     let (t, r) = counter.time(|| planner50.plan(&map50, q.from, q.to));
     ok &= r.is_err();
     report(
-        "astar_50mm_worst (unreachable target)",
+        "astar_50mm_worst (table2015::WORST_50MM: unreachable target, the most cells reachable)",
         t,
         &Expanded(planner50.expanded(), r.is_err()),
     );

@@ -11,15 +11,19 @@
 //! algorithm). The costs are exact integers (tenths of a millimetre), so the search is exactly
 //! optimal, not approximately: it returns the cost a binary heap would.
 //!
-//! The heuristic is the octile distance with steps `s - W` and `d - W` (`s`, `d`: the grid's
-//! straight and diagonal costs): the exact distance on an empty grid with those steps
-//! (`s - W ≤ d - W ≤ 2 (s - W)`), so it satisfies the triangle inequality, and each move
-//! costs at least `W` more than the heuristic credits it: `c' ≥ W`. `W` is a power of two
-//! (a shift, not a division): 64 on the 50 mm grid (steps 436 / 643 of 500 / 707), 128 on the
-//! 100 mm grid (872 / 1286 of 1000 / 1414). A pushed cell's key is at most
-//! `d + (d - W) + W - 1` beyond the popped one's bucket start, 22 buckets; a ring of 32
-//! buckets with an occupancy word (`rotate_right` + `trailing_zeros` finds the next) holds the
-//! open set. A flood (no goal) has `h = 0` and `c' ≥ s ≥ W`.
+//! The heuristic is an octile distance with steps `s' = s - W` and `d'` between `s'` and
+//! `d - W` (`s`, `d`: the grid's straight and diagonal costs): the exact distance on an empty
+//! grid with those steps (`s' ≤ d' ≤ 2 s'`), so it satisfies the triangle inequality, and each
+//! move costs at least `W` more than the heuristic credits it: `c' ≥ W`. `W` is a power of two
+//! (a shift, not a division): 64 on the 50 mm grid, 128 on the 100 mm grid. `d'` is
+//! `s' + 13/16 (d - s)` rather than the strongest `d - W`: the full diagonal step makes the
+//! worst search re-label twice as many cells (518 against 249 decrease-keys over the 1229
+//! cells of `table2015::WORST_50MM`) for 6 % fewer expansions on typical queries; steps 436 /
+//! 604 of 500 / 707 on the 50 mm grid, 872 / 1208 of 1000 / 1414 on the 100 mm grid. A
+//! pushed cell's key is at most `d + d' + W - 1 < 2d` beyond the popped one's bucket start,
+//! 22 buckets; a ring of 32 buckets with an occupancy word (`rotate_right` +
+//! `trailing_zeros` finds the next) holds the open set. A flood (no goal) has `h = 0` and
+//! `c' ≥ s ≥ W`.
 //!
 //! Each bucket is a doubly linked list threaded through the cells (`next`, `prev`): push,
 //! pop and decrease-key are O(1). Within a bucket the last pushed cell comes out first.
@@ -334,36 +338,37 @@ impl<const N: usize> Planner<N> {
         let cells = res.cells();
         assert!(cells <= N, "Planner: {N} cells cannot hold this grid");
         self.width = res.width();
-        let (s, d) = (res.straight_cost(), res.diagonal_cost());
-        let shift = bucket_shift(res);
         self.g[..cells].fill(UNSEEN);
         self.expanded = 0;
         self.searched = Searched::Nothing;
         let goal_i = goal.map_or(usize::MAX, |g| map.index(g));
-        let (gx, gy) = goal.map_or((0, 0), |g| (i32::from(g.x), i32::from(g.y)));
-        // Octile distance with steps `s - W`, `d - W` (none for a flood): see the module doc.
-        let (hs, hd) = if goal.is_some() {
-            (s - (1 << shift), d - (1 << shift))
-        } else {
-            (0, 0)
-        };
-        let heur = Heuristic {
-            gx,
-            gy,
-            hs,
-            hd_hs: hd - hs,
-        };
+        let goal_xy = goal.map_or((0, 0), |g| (i32::from(g.x), i32::from(g.y)));
         let si = map.index(start);
         debug_assert!(!map.is_blocked(start), "the search starts from a free cell");
         self.start = si as u16;
-        let key = heur.at(i32::from(start.x), i32::from(start.y)) >> shift;
-        let found = match res {
-            Resolution::Mm50 => self.run::<{ Resolution::Mm50.width() as usize }>(
-                map, si, key, goal_i, heur, s, d, shift,
-            ),
-            Resolution::Mm100 => self.run::<{ Resolution::Mm100.width() as usize }>(
-                map, si, key, goal_i, heur, s, d, shift,
-            ),
+        // One loop per grid and kind of search, its width, costs and bucket shift constants
+        // (no heuristic at all in a flood).
+        const W50: usize = Resolution::Mm50.width() as usize;
+        const S50: u32 = Resolution::Mm50.straight_cost();
+        const D50: u32 = Resolution::Mm50.diagonal_cost();
+        const B50: u32 = bucket_shift(Resolution::Mm50);
+        const W100: usize = Resolution::Mm100.width() as usize;
+        const S100: u32 = Resolution::Mm100.straight_cost();
+        const D100: u32 = Resolution::Mm100.diagonal_cost();
+        const B100: u32 = bucket_shift(Resolution::Mm100);
+        let found = match (res, goal.is_some()) {
+            (Resolution::Mm50, true) => {
+                self.run::<W50, S50, D50, B50, true>(map, si, goal_i, goal_xy)
+            }
+            (Resolution::Mm50, false) => {
+                self.run::<W50, S50, D50, B50, false>(map, si, goal_i, goal_xy)
+            }
+            (Resolution::Mm100, true) => {
+                self.run::<W100, S100, D100, B100, true>(map, si, goal_i, goal_xy)
+            }
+            (Resolution::Mm100, false) => {
+                self.run::<W100, S100, D100, B100, false>(map, si, goal_i, goal_xy)
+            }
         };
         match found {
             Some(goal) => {
@@ -379,20 +384,24 @@ impl<const N: usize> Planner<N> {
         }
     }
 
-    /// The search loop on a grid `W` cells wide, from `si` (in bucket `key`) until `goal_i`
-    /// is popped (its index returned) or the open set is empty.
-    #[allow(clippy::too_many_arguments)]
-    fn run<const W: usize>(
+    /// The search loop on a grid `W` cells wide with steps `S` and `D` and buckets of
+    /// `1 << SHIFT`, from `si` until `goal_i` (at `(gx, gy)`) is popped (its index returned) or
+    /// the open set is empty. Without `GOAL` (a flood) there is no heuristic.
+    fn run<const W: usize, const S: u32, const D: u32, const SHIFT: u32, const GOAL: bool>(
         &mut self,
         map: &Map,
         si: usize,
-        key: u32,
         goal_i: usize,
-        heur: Heuristic,
-        s: u32,
-        d: u32,
-        shift: u32,
+        (gx, gy): (i32, i32),
     ) -> Option<usize> {
+        // Octile distance with steps `S - 2^SHIFT` and that plus 13/16 of `D - S`: see the
+        // module doc.
+        let heur = Heuristic {
+            gx,
+            gy,
+            hs: S - (1 << SHIFT),
+            hd_hs: (D - S) * 13 / 16,
+        };
         let Planner {
             g,
             parent,
@@ -410,7 +419,12 @@ impl<const N: usize> Planner<N> {
         let mut count = 0u16;
         g[si] = 0;
         parent[si] = ROOT;
-        queue.push(si, key);
+        let key = if GOAL {
+            heur.at((si % W) as i32, (si / W) as i32)
+        } else {
+            0
+        };
+        queue.push(si, key >> SHIFT);
         // The ring position at or below the lowest open key's bucket: the open keys span
         // fewer buckets than the ring, so the first occupied bucket from here is the lowest.
         let mut bucket = 0u32;
@@ -449,21 +463,25 @@ impl<const N: usize> Planner<N> {
                             }
                             win[$off] = ng;
                             up[$off] = $k;
-                            let f = ng + heur.at(cx + DX[$k], cy + DY[$k]);
-                            queue.push(ni, f >> shift);
+                            let f = if GOAL {
+                                ng + heur.at(cx + DX[$k], cy + DY[$k])
+                            } else {
+                                ng
+                            };
+                            queue.push(ni, f >> SHIFT);
                         }
                     }
                 };
             }
             // Window offset of `(dx, dy)`: `(dy + 1) W + dx + 1`; moves as `DX`, `DY`.
-            relax!(0, W + 2, s);
-            relax!(1, W, s);
-            relax!(2, 2 * W + 1, s);
-            relax!(3, 1, s);
-            relax!(4, 2 * W + 2, d);
-            relax!(5, 2 * W, d);
-            relax!(6, 2, d);
-            relax!(7, 0, d);
+            relax!(0, W + 2, S);
+            relax!(1, W, S);
+            relax!(2, 2 * W + 1, S);
+            relax!(3, 1, S);
+            relax!(4, 2 * W + 2, D);
+            relax!(5, 2 * W, D);
+            relax!(6, 2, D);
+            relax!(7, 0, D);
         };
         *expanded = count;
         found

@@ -8,8 +8,9 @@
 //!   rectangle) and as **contour segments** (the inflated rectangles' edges). Opponents are
 //!   discs that block cells ([`Map::set_opponents`]).
 //! - [`Planner`]: A* on that grid, 8-connected, straight step = cell, diagonal = cell × √2
-//!   (integer tenths of a millimetre: 500/707 and 1000/1414), octile heuristic, no corner
-//!   cutting (a diagonal needs both straight neighbours free). Then the seed's
+//!   (integer tenths of a millimetre: 500/707 and 1000/1414), an octile heuristic and an
+//!   exact bucket queue (optimal costs; see the `astar` module's doc), no corner cutting (a
+//!   diagonal needs both straight neighbours free). Then the seed's
 //!   **simplification**: from the last node, walk back toward the robot until the segment
 //!   robot → node crosses no contour and comes within reach of no opponent; only that next
 //!   waypoint is produced ([`Plan::next`]). [`Planner::route`] applies the rule from each

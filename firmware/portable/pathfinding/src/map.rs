@@ -20,7 +20,7 @@ pub const TABLE_X_MM: i32 = 3000;
 pub const TABLE_Y_MM: i32 = 2000;
 /// Cells of the finest grid (50 mm): 60 × 40.
 pub const MAX_CELLS: usize = 60 * 40;
-/// Words of a cell bit set, plus one so that [`Bits::get3`] may read the word after a bit.
+/// Words of a cell bit set, plus one so that [`Bits::get32`] may read the word after a bit.
 const WORDS: usize = MAX_CELLS.div_ceil(32) + 1;
 
 /// Cell size of the grid.
@@ -92,12 +92,13 @@ impl Bits {
     pub(crate) fn get(&self, i: usize) -> bool {
         self.0[i >> 5] & (1 << (i & 31)) != 0
     }
-    /// Bits `i`, `i + 1` and `i + 2`, as bits 0, 1, 2 (`i + 2` must be a cell).
+    /// Bits `i` to `i + 31` as bits 0 to 31 (those past the last cell read as the pad word's
+    /// or the last word's high bits: only the cells' are meaningful).
     #[inline(always)]
-    pub(crate) fn get3(&self, i: usize) -> u32 {
+    fn get32(&self, i: usize) -> u32 {
         let (w, o) = (i >> 5, (i & 31) as u32);
         // `<< 1 << (31 - o)`: the next word's low bits, with no shift by 32 when `o` is 0.
-        ((self.0[w] >> o) | (self.0[w + 1] << 1 << (31 - o))) & 7
+        (self.0[w] >> o) | (self.0[w + 1] << 1 << (31 - o))
     }
     #[inline(always)]
     fn set(&mut self, i: usize) {
@@ -232,16 +233,32 @@ impl Map {
         }
         self.rebuild();
         // A cell's moves depend on its 3 × 3 block: update the opponents' boxes grown by one.
-        let new: Vec<(u16, u16, u16, u16), MAX_OPPONENTS> =
-            self.opponents.iter().map(|o| self.disc_box(o)).collect();
+        // Overlapping boxes (an opponent that moved a little) are merged into their union, so
+        // no cell is computed twice.
         let (w, h) = (self.resolution.width(), self.resolution.height());
-        for (x0, y0, x1, y1) in old.into_iter().chain(new) {
-            self.update_moves(
+        let mut boxes: Vec<(u16, u16, u16, u16), { 2 * MAX_OPPONENTS }> = Vec::new();
+        for (x0, y0, x1, y1) in old
+            .into_iter()
+            .chain(self.opponents.iter().map(|o| self.disc_box(o)))
+        {
+            let mut b = (
                 x0.saturating_sub(1),
                 y0.saturating_sub(1),
                 (x1 + 1).min(w - 1),
                 (y1 + 1).min(h - 1),
             );
+            while let Some(k) = boxes
+                .iter()
+                .position(|o| o.0 <= b.2 && b.0 <= o.2 && o.1 <= b.3 && b.1 <= o.3)
+            {
+                let o = boxes.swap_remove(k);
+                b = (b.0.min(o.0), b.1.min(o.1), b.2.max(o.2), b.3.max(o.3));
+            }
+            // At most one box per old and new opponent.
+            let _ = boxes.push(b);
+        }
+        for (x0, y0, x1, y1) in boxes {
+            self.update_moves(x0, y0, x1, y1);
         }
         Ok(())
     }
@@ -262,23 +279,38 @@ impl Map {
         )
     }
 
-    /// Recomputes the moves of the cells `x0..=x1` × `y0..=y1` from `blocked`.
+    /// Recomputes the moves of the cells `x0..=x1` × `y0..=y1` from `blocked`. Edge cells are
+    /// left without moves: they are blocked once the borders are in.
     fn update_moves(&mut self, x0: u16, y0: u16, x1: u16, y1: u16) {
         let (w, h) = (self.resolution.width(), self.resolution.height());
-        let wu = usize::from(w);
-        for y in y0..=y1 {
-            for x in x0..=x1 {
-                let i = usize::from(x) + usize::from(y) * wu;
-                // Edge cells are blocked once the borders are in (and have no moves before).
-                self.moves[i] =
-                    if x == 0 || y == 0 || x == w - 1 || y == h - 1 || self.blocked.get(i) {
-                        0
-                    } else {
-                        let b = &self.blocked;
-                        let block =
-                            b.get3(i - wu - 1) | b.get3(i - 1) << 3 | b.get3(i + wu - 1) << 6;
-                        MOVES[block as usize]
-                    };
+        let (x0, x1) = (x0.max(1), x1.min(w - 2));
+        let (y0, y1) = (y0.max(1), y1.min(h - 2));
+        // 30 columns at a time: with the one on each side, a row's block bits fit in a word.
+        let mut c = x0;
+        while c <= x1 && y0 <= y1 {
+            let last = x1.min(c + 29);
+            self.update_moves_30(c, y0, last, y1);
+            c = last + 1;
+        }
+    }
+
+    /// [`update_moves`](Self::update_moves) for interior cells, at most 30 columns.
+    fn update_moves_30(&mut self, x0: u16, y0: u16, x1: u16, y1: u16) {
+        let wu = usize::from(self.resolution.width());
+        let (x0u, n) = (usize::from(x0), usize::from(x1 - x0) + 1);
+        for y in usize::from(y0)..=usize::from(y1) {
+            // Columns x0 - 1 ..= x1 + 1 of the rows above, at and below: bit j is column
+            // x0 - 1 + j.
+            let row = |r: usize| self.blocked.get32(r * wu + x0u - 1);
+            let (above, here, below) = (row(y - 1), row(y), row(y + 1));
+            let first = y * wu + x0u;
+            for (j, m) in self.moves[first..first + n].iter_mut().enumerate() {
+                *m = if here >> (j + 1) & 1 != 0 {
+                    0
+                } else {
+                    let block = (above >> j & 7) | (here >> j & 7) << 3 | (below >> j & 7) << 6;
+                    MOVES[block as usize]
+                };
             }
         }
     }
@@ -435,5 +467,65 @@ impl Map {
                 o.hits(&s)
             }
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The moves `set_opponents` updates in place are the ones a map built afresh has, and
+    /// agree with `blocked` cell by cell (free target; diagonal only past two free cells).
+    #[test]
+    fn moves_follow_the_opponents() {
+        for res in [Resolution::Mm50, Resolution::Mm100] {
+            let mut base = Map::new(res, 150).unwrap();
+            base.add_obstacle(Rect::new(900, 700, 1400, 900)).unwrap();
+            let sets: [&[Circle]; 6] = [
+                &[Circle::new(Point::new(560, 1000), 150)],
+                &[
+                    Circle::new(Point::new(1000, 600), 100),
+                    Circle::new(Point::new(40, 1960), 200),
+                ],
+                &[],
+                &[Circle::new(Point::new(2990, 10), 0)],
+                &[Circle::new(Point::new(1400, 900), 1200)],
+                &[
+                    Circle::new(Point::new(1500, 1000), 300),
+                    Circle::new(Point::new(1700, 1100), 20),
+                    Circle::new(Point::new(300, 300), 150),
+                    Circle::new(Point::new(2500, 1500), 250),
+                ],
+            ];
+            let mut map = base.clone();
+            for set in sets {
+                map.set_opponents(set).unwrap();
+                let mut fresh = base.clone();
+                fresh.opponents.clear();
+                fresh.set_opponents(set).unwrap();
+                assert!(map.moves[..] == fresh.moves[..], "{res:?} {set:?}");
+                let (w, h) = (i32::from(res.width()), i32::from(res.height()));
+                let free = |x: i32, y: i32| {
+                    (0..w).contains(&x)
+                        && (0..h).contains(&y)
+                        && !map.is_blocked(Cell {
+                            x: x as u16,
+                            y: y as u16,
+                        })
+                };
+                for y in 0..h {
+                    for x in 0..w {
+                        let m = map.moves[(x + y * w) as usize];
+                        for k in 0..8 {
+                            let (dx, dy) = (DX[k], DY[k]);
+                            let allowed = free(x, y)
+                                && free(x + dx, y + dy)
+                                && (k < 4 || (free(x + dx, y) && free(x, y + dy)));
+                            assert_eq!(m & (1 << k) != 0, allowed, "{res:?} ({x}, {y}) move {k}");
+                        }
+                    }
+                }
+            }
+        }
     }
 }
