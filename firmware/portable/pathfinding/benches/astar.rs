@@ -1,7 +1,7 @@
 //! Host A* figures on the real 2015 table, the same queries as the Cortex-M3 bench
 //! (`firmware/astar-bench`): the worst query (an unreachable target: every reachable cell
-//! expanded), the worst reachable one `tests/worst_case.rs` samples, a typical one, and
-//! whole-table floods.
+//! expanded), the former worst query, the worst reachable one `tests/worst_case.rs` samples,
+//! a typical one, and whole-table floods.
 use criterion::{criterion_group, criterion_main, Criterion};
 use pathfinding::{table2015, Planner, Planner100, Planner50, Point, Resolution};
 use std::hint::black_box;
@@ -16,6 +16,15 @@ fn bench(c: &mut Criterion) {
     map50w.set_opponents(&[q.opponent]).unwrap();
     c.bench_function("astar_50mm_worst_unreachable", |b| {
         b.iter(|| p50.plan(&map50w, black_box(q.from), black_box(q.to)))
+    });
+    // The worst query before `WORST_50MM` was the worst of a scan: a 150 mm opponent in the
+    // start zone's mouth, 1026 cells expanded.
+    let mut map50m = map50.clone();
+    map50m
+        .set_opponents(&[pathfinding::Circle::new(Point::new(560, 1000), 150)])
+        .unwrap();
+    c.bench_function("astar_50mm_unreachable_zone_mouth", |b| {
+        b.iter(|| p50.plan(&map50m, black_box(q.from), black_box(q.to)))
     });
     let (a, z) = (Point::new(175, 175), Point::new(2375, 1825));
     c.bench_function("astar_50mm_worst_reachable", |b| {
