@@ -50,6 +50,12 @@ sizes: firmware firmware-lpc
     @# The wire codecs' flash: codec-full minus codec-base (firmware/codec-size), budget 6 KB.
     cargo run --quiet -p rig -- size firmware/target/thumbv7m-none-eabi/release/codec-{base,full} | awk '{ print } $1 ~ /codec-base$/ { b = $2 } $1 ~ /codec-full$/ { f = $2 } END { d = f - b; printf "codec flash (codec-full - codec-base): %d bytes, budget 6144: %s\n", d, (d <= 6144 ? "ok" : "OVER BUDGET"); exit (d > 6144) }'
 
+# Cortex-M3 figures under QEMU's instruction counter: A* and strategy (astar-bench), one motion
+# control step (motion-bench). Each prints instructions, guest µs and a real-chip lower bound.
+bench-m3:
+    scripts/fw-cargo build --release -p astar-bench -p motion-bench
+    for b in astar-bench motion-bench; do qemu-system-arm -machine lm3s6965evb -cpu cortex-m3 -nographic -icount shift=3,align=off,sleep=off -semihosting-config enable=on,target=native -kernel firmware/target/thumbv7m-none-eabi/release/$b; done
+
 # Regenerate golden files (insta snapshots, generated specs, fuzz seed corpora), then review
 # with `git diff`.
 bless:

@@ -12,8 +12,8 @@
 //! the core clock, which QEMU derives from guest (virtual) time, so under `-icount` a SysTick
 //! interval is a count of guest instructions, calibrated against a loop of a known number of
 //! instructions. The bench times each query and prints instructions, guest µs (instructions ×
-//! 8 ns, QEMU's clock) and µs on a 100 MHz LPC1769 counting one instruction as one cycle
-//! (instructions × 10 ns, a lower bound: loads, taken branches and flash wait states cost
+//! 8 ns, QEMU's clock) and µs on the IA's 120 MHz LPC1769 counting one instruction as one
+//! cycle (instructions / 120 µs, a lower bound: loads, taken branches and flash wait states cost
 //! more cycles on the real chip). RAM: the planner's size, and the stack's high-water mark (the stack
 //! is painted before the runs and scanned after). The image exits 0 when every query gave the
 //! expected kind of answer.
@@ -64,11 +64,11 @@ fn main() -> ! {
         m % 1000
     );
     let report = |name: &str, insn: u64, detail: &dyn core::fmt::Display| {
-        // 100 MHz, one instruction a cycle: 10 ns an instruction.
+        // The IA's LPC1769 at 120 MHz (DESIGN.md), one instruction a cycle.
         println!(
-            "{name}: {insn} instructions = {} us guest, >= {} us on a 100 MHz LPC1769 ({detail})",
+            "{name}: {insn} instructions = {} us guest, >= {} us on the IA's 120 MHz LPC1769 ({detail})",
             guest_us(insn),
-            insn / 100
+            insn / 120
         );
     };
 
