@@ -126,7 +126,13 @@ impl Ax12Server {
                 .clamp(Duration::from_micros(50), READ_TIMEOUT);
             port.set_timeout(wait).map_err(|e| vanished(e.into()))?;
             match port.read(&mut buf) {
-                Ok(0) => {}
+                // A read of nothing after poll said readable: the other end hung up.
+                Ok(0) => {
+                    return Err(vanished(std::io::Error::new(
+                        ErrorKind::UnexpectedEof,
+                        "hung up",
+                    )))
+                }
                 Ok(n) => self.on_read(&buf[..n], now_us()),
                 Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock) => {}
                 Err(e) if e.kind() == ErrorKind::Interrupted => {}

@@ -8,9 +8,11 @@
 //!   RS485 driver enable when the adapter wants it, the low-latency setting of USB adapters),
 //!   with errors that name the port and the fix;
 //! - [`ax12_server`]: the rig's AX-12 models (`emulators::Ax12Bus`) served on a port, so a
-//!   real MF board drives emulated servos (`rig ax12 --port PATH --ids 7,8`).
+//!   real MF board drives emulated servos (`rig ax12 --port PATH --ids 7,8`);
+//! - [`record`]: a bus trace captured from a port, in the QEMU runs' format (`rig record`).
 pub mod ax12_server;
 pub mod error;
+pub mod record;
 pub mod serial;
 
 pub use error::BenchError;

@@ -7,6 +7,7 @@ mod ax12_cmd;
 mod demo;
 mod firmware_dir;
 mod qemu_cmd;
+mod record_cmd;
 mod report_cmd;
 mod run_cmd;
 mod size;
@@ -38,6 +39,8 @@ enum Command {
     Size(size::SizeArgs),
     /// Serve emulated AX-12 servos on a serial port, for a real MF board on the bench.
     Ax12(ax12_cmd::Ax12Args),
+    /// Record the bus from a serial adapter into a run directory (trace, frames, reports).
+    Record(record_cmd::RecordArgs),
 }
 
 fn main() -> ExitCode {
@@ -57,6 +60,7 @@ fn main() -> ExitCode {
         Command::Tap(args) => tap::run(args),
         Command::Report(args) => report_cmd::run(args),
         Command::Ax12(args) => ax12_cmd::run(args),
+        Command::Record(args) => record_cmd::run(args),
     };
     match result {
         Ok(code) => code,
