@@ -10,6 +10,7 @@ mod io;
 #[cortex_m_rt::entry]
 fn main() -> ! {
     let mut buf = [0u8; 136];
+    io::runtime();
     loop {
         let b = io::rx();
         if let Some(slot) = buf.get_mut(b as usize) {

@@ -285,7 +285,7 @@ impl LocalServo {
 
 /// A servo as addressed by the IA: `board × 10 + local ID`, `10..=159`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub struct GlobalServoId(u8);
+pub struct GlobalServoId(pub(crate) u8);
 
 impl GlobalServoId {
     /// Smallest valid global ID (board 1, local 0).

@@ -9,6 +9,7 @@ use crate::frame::{
 };
 use crate::instructions::{Instruction, Message};
 use crate::wire::EncodeError;
+use stream_core::Input;
 
 /// A decoded (or to-be-encoded) frame.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -56,6 +57,8 @@ impl Frame {
     }
 
     /// Types a header and its payload.
+    // Boards: out of line, writing its result where the decoder's caller wants it.
+    #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
     pub fn from_parts(header: &RawHeader, payload: &[u8]) -> Result<Frame, DecodeError> {
         let dst = Address::new(header.dst).map_err(|_| DecodeError::InvalidAddress {
             field: "destination",
@@ -74,9 +77,15 @@ impl Frame {
             Instruction::from_code(header.instruction).ok_or(DecodeError::UnknownInstruction {
                 code: header.instruction,
             })?;
-        let message = Message::decode_payload(instruction, payload)
+        // The message is decoded in place (no copy of the largest variant).
+        let mut frame = Frame {
+            dst,
+            src,
+            message: Message::NothingToSend(crate::NothingToSend {}),
+        };
+        Message::decode_payload_into(instruction, payload, &mut frame.message)
             .map_err(|error| DecodeError::Malformed { instruction, error })?;
-        Ok(Frame { dst, src, message })
+        Ok(frame)
     }
 
     /// Decodes exactly one complete frame from `bytes` (no trailing bytes allowed).
@@ -137,9 +146,7 @@ pub fn encode(
         needed: crate::frame::OVERHEAD,
         available,
     };
-    let (head, body) = if out.len() >= HEADER_LEN {
-        out.split_at_mut(HEADER_LEN)
-    } else {
+    let Some((head, body)) = out.split_at_mut_checked(HEADER_LEN) else {
         return Err(too_small);
     };
     head.copy_from_slice(&[
@@ -214,26 +221,32 @@ impl Decoder {
         self.raw.stats()
     }
 
-    #[inline(always)]
-    fn map(r: Option<Result<RawFrameRef<'_>, DecodeError>>) -> Option<Result<Frame, DecodeError>> {
-        r.map(|r| r.and_then(|raw| Frame::from_ref(&raw)))
-    }
-
     /// Feeds one byte; see [`FrameDecoder::push`].
     #[inline]
     pub fn push(&mut self, byte: u8) -> Option<Result<Frame, DecodeError>> {
-        Self::map(self.raw.push(byte))
+        if self.raw.core_mut().push_fast(byte) {
+            return None;
+        }
+        self.step(Input::Byte(byte))
     }
 
     /// The line went idle; see [`FrameDecoder::idle`].
     pub fn idle(&mut self) -> Option<Result<Frame, DecodeError>> {
-        Self::map(self.raw.idle())
+        self.step(Input::Idle)
     }
 
     /// Further pending events; see [`FrameDecoder::poll`].
     #[inline]
     pub fn poll(&mut self) -> Option<Result<Frame, DecodeError>> {
-        Self::map(self.raw.poll())
+        self.step(Input::Poll)
+    }
+
+    /// Everything but the fast path of `push`: one copy of the typing on the boards.
+    #[cfg_attr(target_pointer_width = "64", inline)]
+    #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
+    fn step(&mut self, input: Input) -> Option<Result<Frame, DecodeError>> {
+        let r = self.raw.core_mut().step(input)?;
+        Some(r.and_then(|f| Frame::from_ref(&RawFrameRef(f))))
     }
 
     /// Feeds a slice and calls `f` for every event.

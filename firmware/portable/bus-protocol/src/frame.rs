@@ -313,12 +313,12 @@ pub(crate) fn seal(out: &mut [u8], len: usize) -> Result<usize, crate::EncodeErr
             needed: total,
             available,
         })?;
-    let (content, crc_bytes) = frame.split_at_mut(HEADER_LEN + len);
-    if let Some(l) = content.get_mut(5) {
+    if let Some(l) = frame.get_mut(5) {
         *l = len as u8;
     }
-    let crc = crc16(content).to_be_bytes();
-    for (d, s) in crc_bytes.iter_mut().zip(crc) {
+    let content = HEADER_LEN + len;
+    let crc = crc16(frame.get(..content).unwrap_or(&[])).to_be_bytes();
+    for (d, s) in frame.iter_mut().skip(content).zip(crc) {
         *d = s;
     }
     Ok(total)

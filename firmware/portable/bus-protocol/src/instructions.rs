@@ -17,7 +17,10 @@ use core::fmt;
 use heapless::Vec;
 
 use crate::address::{GlobalServoId, Nodes};
-use crate::wire::{wire_enum, EncodeError, Field, PayloadError, Reader, Writer};
+use crate::wire::{
+    values_in, wire_enum, EncodeError, Field, FieldShape, PayloadError, Reader, Shape, Values,
+    Writer, MAX_VALUES,
+};
 use crate::MAX_PAYLOAD;
 
 /// Description of one payload field, for the specification and for tools.
@@ -74,10 +77,14 @@ pub trait Payload: Sized {
     const MIN_LEN: usize;
     /// Maximum encoded length.
     const MAX_LEN: usize;
+    /// A fixed layout, as the table-driven decoder reads it ([`Reader::fields`]); empty for
+    /// the payloads with a hand-written decoder.
+    const FIELDS: &'static [FieldShape] = &[];
     /// Appends the payload bytes.
     fn encode(&self, w: &mut Writer<'_>) -> Result<(), EncodeError>;
-    /// Reads the payload; the caller checks that nothing is left.
-    fn decode(r: &mut Reader<'_>) -> Result<Self, PayloadError>;
+    /// Reads the payload; the caller checks with [`Reader::finish`] that no error was
+    /// recorded and nothing is left (on an error the value is a placeholder).
+    fn decode(r: &mut Reader<'_>) -> Self;
 }
 
 /// Test-only generator of arbitrary valid values (proptest).
@@ -112,9 +119,25 @@ macro_rules! payload_struct {
                 $( Field::put(&self.$fname, w)?; )*
                 Ok(())
             }
-            #[allow(unused_variables)]
-            fn decode(r: &mut Reader<'_>) -> Result<Self, PayloadError> {
-                Ok($name { $( $fname: <$fty as Field>::get(r, stringify!($fname))?, )* })
+            const FIELDS: &'static [FieldShape] = &[ $( FieldShape {
+                name: stringify!($fname),
+                shape: <$fty as Field>::SHAPE,
+            }, )* ];
+            fn decode(r: &mut Reader<'_>) -> Self {
+                Self::from_values(&r.fields(Self::FIELDS))
+            }
+        }
+
+        impl $name {
+            const _FITS: () = assert!(values_in(<$name as Payload>::FIELDS) <= MAX_VALUES);
+
+            /// The payload from the values of its layout (checked by [`Reader::fields`]).
+            #[allow(unused_variables, unused_mut, clippy::let_unit_value)]
+            #[inline(always)]
+            fn from_values(v: &Values) -> Self {
+                let () = Self::_FITS;
+                let mut k = 0;
+                $name { $( $fname: <$fty as Field>::from_values(v, &mut k), )* }
             }
         }
 
@@ -139,6 +162,17 @@ macro_rules! payload_struct {
     (custom $name:ident [$($doc:literal)*] { }) => {};
 }
 
+/// The decoding of one payload in `Message::decode_payload`: from the values already read
+/// for a fixed layout, with its hand-written decoder otherwise.
+macro_rules! payload_decode {
+    (fields $name:ident, $r:ident, $v:ident, $out:ident) => {
+        *$out = Message::$name($name::from_values(&$v))
+    };
+    (custom $name:ident, $r:ident, $v:ident, $out:ident) => {{
+        *$out = Message::$name(<$name as Payload>::decode(&mut $r));
+    }};
+}
+
 macro_rules! instructions {
     ( $(
         $(#[doc = $doc:literal])*
@@ -161,8 +195,32 @@ macro_rules! instructions {
             pub const ALL: &'static [Instruction] = &[ $( Instruction::$name, )* ];
 
             /// Decodes an instruction code; `None` if unknown.
+            // Hosts: a match (speed). Boards: a search of the table (flash).
+            #[cfg(target_pointer_width = "64")]
             pub const fn from_code(code: u8) -> Option<Instruction> {
+                Self::from_code_by_match(code)
+            }
+            /// Decodes an instruction code; `None` if unknown.
+            #[cfg(not(target_pointer_width = "64"))]
+            pub const fn from_code(code: u8) -> Option<Instruction> {
+                Self::from_code_by_search(code)
+            }
+
+            #[cfg_attr(not(any(test, target_pointer_width = "64")), allow(dead_code))]
+            pub(crate) const fn from_code_by_match(code: u8) -> Option<Instruction> {
                 match code { $( $code => Some(Instruction::$name), )* _ => None }
+            }
+
+            #[cfg_attr(all(not(test), target_pointer_width = "64"), allow(dead_code))]
+            pub(crate) const fn from_code_by_search(code: u8) -> Option<Instruction> {
+                let mut i = 0;
+                while i < Instruction::ALL.len() {
+                    if Instruction::ALL[i] as u8 == code {
+                        return Some(Instruction::ALL[i]);
+                    }
+                    i += 1;
+                }
+                None
             }
 
             /// The wire code.
@@ -171,6 +229,52 @@ macro_rules! instructions {
             /// The instruction's name.
             pub const fn name(self) -> &'static str {
                 match self { $( Instruction::$name => stringify!($name), )* }
+            }
+
+            /// Node kinds that may send it (`info().from`, without the rest of the row: a
+            /// board that routes on it carries a byte per instruction, not the table's texts).
+            pub const fn senders(self) -> Nodes {
+                match self { $( Instruction::$name => $from, )* }
+            }
+
+            /// Node kinds it may be addressed to, including `Nodes::BROADCAST` (`info().to`,
+            /// without the rest of the row).
+            pub const fn addressees(self) -> Nodes {
+                match self { $( Instruction::$name => $to, )* }
+            }
+
+            /// The fixed layout of its payload ([`Payload::FIELDS`]).
+            // Hosts: a match (inlined, resolved with the decoder's own match). Boards: the
+            // flat table, out of line, so that the decoder makes one call for every
+            // instruction.
+            #[cfg(target_pointer_width = "64")]
+            #[inline]
+            fn fields(self) -> &'static [FieldShape] {
+                self.fields_by_match()
+            }
+            #[cfg(not(target_pointer_width = "64"))]
+            #[inline(never)]
+            fn fields(self) -> &'static [FieldShape] {
+                self.fields_by_table()
+            }
+
+            #[cfg_attr(not(any(test, target_pointer_width = "64")), allow(dead_code))]
+            pub(crate) fn fields_by_match(self) -> &'static [FieldShape] {
+                match self { $( Instruction::$name => <$name as Payload>::FIELDS, )* }
+            }
+
+            #[cfg_attr(all(not(test), target_pointer_width = "64"), allow(dead_code))]
+            pub(crate) fn fields_by_table(self) -> &'static [FieldShape] {
+                let mut i = 0;
+                while let Some(&instruction) = Instruction::ALL.get(i) {
+                    if instruction as u8 == self as u8 {
+                        let (start, len) = FIELD_SPANS.get(i).copied().unwrap_or((0, 0));
+                        let (start, len) = (usize::from(start), usize::from(len));
+                        return ALL_FIELDS.get(start..start + len).unwrap_or(&[]);
+                    }
+                    i += 1;
+                }
+                &[]
             }
 
             /// Its row of the table.
@@ -205,6 +309,19 @@ macro_rules! instructions {
             doc: concat!($($doc, "\n"),*),
         }, )* ];
 
+        /// Every fixed layout in one table, in table order, a layout already in it stored
+        /// once (a board's decoder reads its instruction's slice: no per-instruction
+        /// pointers).
+        const PACKED: (
+            [FieldShape; FIELDS_TOTAL],
+            [(u8, u8); Instruction::ALL.len()],
+            usize,
+        ) = crate::wire::pack(&[ $( <$name as Payload>::FIELDS, )* ]);
+        const FIELDS_TOTAL: usize = crate::wire::total_len(&[ $( <$name as Payload>::FIELDS, )* ]);
+        static ALL_FIELDS: [FieldShape; PACKED.2] = crate::wire::prefix(&PACKED.0);
+        /// `(start, len)` of each instruction's layout in `ALL_FIELDS`, in table order.
+        static FIELD_SPANS: [(u8, u8); Instruction::ALL.len()] = PACKED.1;
+
         /// The whole instruction table, in table order (codes ascending).
         pub const INSTRUCTIONS: &[InstructionInfo] = INFO_TABLE;
 
@@ -234,10 +351,26 @@ macro_rules! instructions {
 
             /// Decodes the payload of instruction `instruction`. The whole payload must be used.
             pub fn decode_payload(instruction: Instruction, payload: &[u8]) -> Result<Message, PayloadError> {
-                let mut r = Reader::new(payload);
-                let m = match instruction { $( Instruction::$name => Message::$name(<$name as Payload>::decode(&mut r)?), )* };
-                r.finish()?;
+                let mut m = Message::NothingToSend(NothingToSend {});
+                Message::decode_payload_into(instruction, payload, &mut m)?;
                 Ok(m)
+            }
+
+            /// [`decode_payload`](Self::decode_payload) into `out` (a placeholder on an error):
+            /// each instruction writes its message in place.
+            // Boards: one copy, its fixed layouts read by one table-driven call.
+            #[cfg_attr(target_pointer_width = "64", inline)]
+            #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
+            pub fn decode_payload_into(
+                instruction: Instruction,
+                payload: &[u8],
+                out: &mut Message,
+            ) -> Result<(), PayloadError> {
+                let mut r = Reader::new(payload);
+                // Fixed layouts: one table-driven read, then construction without error paths.
+                let v = r.fields(instruction.fields());
+                match instruction { $( Instruction::$name => payload_decode!($kind $name, r, v, out), )* }
+                r.finish()
             }
         }
 
@@ -287,12 +420,24 @@ impl<T: Field + Copy + Default, const N: usize> Field for [T; N] {
         }
         f.write_str("]")
     }
-    fn get(r: &mut Reader<'_>, field: &'static str) -> Result<Self, PayloadError> {
+    fn get(r: &mut Reader<'_>, field: &'static str) -> Self {
         let mut out = [T::default(); N];
         for v in out.iter_mut() {
-            *v = T::get(r, field)?;
+            *v = T::get(r, field);
         }
-        Ok(out)
+        out
+    }
+    const SHAPE: Shape = Shape {
+        count: T::SHAPE.count * N as u8,
+        ..T::SHAPE
+    };
+    #[inline(always)]
+    fn from_values(v: &Values, k: &mut usize) -> Self {
+        let mut out = [T::default(); N];
+        for x in out.iter_mut() {
+            *x = T::from_values(v, k);
+        }
+        out
     }
 }
 
@@ -728,27 +873,29 @@ impl Payload for MoveServos {
         Ok(())
     }
 
-    fn decode(r: &mut Reader<'_>) -> Result<Self, PayloadError> {
-        let count = u8::get(r, "count")? as usize;
-        let time_ms = u16::get(r, "time_ms")?;
-        if count > MAX_MOVE_SERVOS || r.remaining() != count * 5 {
-            return Err(PayloadError::CountMismatch {
+    fn decode(r: &mut Reader<'_>) -> Self {
+        let count = u8::get(r, "count") as usize;
+        let time_ms = u16::get(r, "time_ms");
+        let mut servos = Vec::new();
+        if !r.failed() && (count > MAX_MOVE_SERVOS || r.remaining() != count * 5) {
+            r.fail(PayloadError::CountMismatch {
                 field: "count",
                 declared: count,
                 actual: r.remaining() / 5,
             });
         }
-        let mut servos = Vec::new();
-        for _ in 0..count {
-            let s = ServoMove {
-                id: GlobalServoId::get(r, "id")?,
-                destination: u16::get(r, "destination")?,
-                max_torque: u16::get(r, "max_torque")?,
-            };
-            // Cannot fail: count <= MAX_MOVE_SERVOS was checked above.
-            let _ = servos.push(s);
+        if !r.failed() {
+            for _ in 0..count {
+                let s = ServoMove {
+                    id: GlobalServoId::get(r, "id"),
+                    destination: u16::get(r, "destination"),
+                    max_torque: u16::get(r, "max_torque"),
+                };
+                // Cannot fail: count <= MAX_MOVE_SERVOS was checked above.
+                let _ = servos.push(s);
+            }
         }
-        Ok(MoveServos { time_ms, servos })
+        MoveServos { time_ms, servos }
     }
 }
 
@@ -831,22 +978,25 @@ impl Payload for LogChunk {
         w.bytes(&self.data)
     }
 
-    fn decode(r: &mut Reader<'_>) -> Result<Self, PayloadError> {
-        let chunk = u16::get(r, "chunk")?;
-        let offset = u32::get(r, "offset")?;
-        let total_len = u32::get(r, "total_len")?;
+    fn decode(r: &mut Reader<'_>) -> Self {
+        let chunk = u16::get(r, "chunk");
+        let offset = u32::get(r, "offset");
+        let total_len = u32::get(r, "total_len");
         let rest = r.rest();
-        let data = Vec::from_slice(rest).map_err(|_| PayloadError::CountMismatch {
-            field: "data",
-            declared: rest.len(),
-            actual: LOG_CHUNK_SIZE,
-        })?;
-        Ok(LogChunk {
+        let data = Vec::from_slice(rest).unwrap_or_else(|_| {
+            r.fail(PayloadError::CountMismatch {
+                field: "data",
+                declared: rest.len(),
+                actual: LOG_CHUNK_SIZE,
+            });
+            Vec::new()
+        });
+        LogChunk {
             chunk,
             offset,
             total_len,
             data,
-        })
+        }
     }
 }
 

@@ -475,3 +475,31 @@ proptest! {
         prop_assert_eq!(crate::frame::crc16_nibble(&bytes), CRC.checksum(&bytes));
     }
 }
+
+#[test]
+fn layout_table_matches_the_layouts() {
+    // The boards read the fixed layouts from the flat table, the hosts through a match.
+    for &i in Instruction::ALL {
+        assert_eq!(i.fields_by_table(), i.fields_by_match(), "{i}");
+    }
+}
+
+#[test]
+fn routing_matches_the_table() {
+    for info in INSTRUCTIONS {
+        assert_eq!(info.instruction.senders(), info.from, "{}", info.name);
+        assert_eq!(info.instruction.addressees(), info.to, "{}", info.name);
+    }
+}
+
+#[test]
+fn code_search_matches_the_codes() {
+    // The boards find instruction codes by a search of the table, the hosts by a match.
+    for code in 0..=u8::MAX {
+        assert_eq!(
+            Instruction::from_code_by_search(code),
+            Instruction::from_code_by_match(code),
+            "{code:#04x}"
+        );
+    }
+}

@@ -168,14 +168,20 @@ impl<'a> Writer<'a> {
 }
 
 /// Reads payload fields, never past the end.
+///
+/// The first error is kept (as `?` after every field would) and ends the reading: later reads
+/// return placeholders and record nothing; [`finish`](Self::finish) reports it. A payload
+/// decoder is then straight-line code, one call per field, with one error exit at the end:
+/// the boards carry a few bytes per field instead of an error path per field.
 pub struct Reader<'a> {
     data: &'a [u8],
+    error: Option<PayloadError>,
 }
 
 impl<'a> Reader<'a> {
     /// Reads from `data`.
     pub fn new(data: &'a [u8]) -> Self {
-        Reader { data }
+        Reader { data, error: None }
     }
 
     /// Bytes not read yet.
@@ -183,20 +189,50 @@ impl<'a> Reader<'a> {
         self.data.len()
     }
 
-    /// Takes `n` bytes.
-    pub fn take(&mut self, n: usize, field: &'static str) -> Result<&'a [u8], PayloadError> {
+    /// `true` once an error is recorded.
+    pub fn failed(&self) -> bool {
+        self.error.is_some()
+    }
+
+    /// Records `e`, unless an earlier error is recorded.
+    pub fn fail(&mut self, e: PayloadError) {
+        if self.error.is_none() {
+            self.error = Some(e);
+        }
+    }
+
+    /// A little-endian unsigned integer of `n` bytes (at most 4); 0 if it is missing (then
+    /// [`PayloadError::TooShort`] is recorded) or after an error.
+    // Boards: one shared copy, called once per field. Hosts: inlined (speed).
+    #[cfg_attr(target_pointer_width = "64", inline)]
+    #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
+    pub fn uint(&mut self, n: usize, field: &'static str) -> u32 {
+        if self.error.is_some() {
+            return 0;
+        }
         if n > self.data.len() {
-            return Err(PayloadError::TooShort { field });
+            self.fail(PayloadError::TooShort { field });
+            return 0;
         }
         let (head, tail) = self.data.split_at(n);
         self.data = tail;
-        Ok(head)
+        head.iter().rev().fold(0, |v, &b| v << 8 | u32::from(b))
     }
 
-    /// Takes exactly `N` bytes as an array.
-    pub fn array<const N: usize>(&mut self, field: &'static str) -> Result<[u8; N], PayloadError> {
-        let s = self.take(N, field)?;
-        s.try_into().map_err(|_| PayloadError::TooShort { field })
+    /// One byte that must lie in `lo..=hi` ([`PayloadError::InvalidValue`] otherwise); `lo` if
+    /// it is missing or invalid, or after an error.
+    #[cfg_attr(target_pointer_width = "64", inline)]
+    #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
+    pub fn byte_in(&mut self, field: &'static str, lo: u8, hi: u8) -> u8 {
+        let v = self.uint(1, field) as u8;
+        if self.error.is_none() && (lo..=hi).contains(&v) {
+            return v;
+        }
+        self.fail(PayloadError::InvalidValue {
+            field,
+            value: v.into(),
+        });
+        lo
     }
 
     /// Takes everything left.
@@ -206,8 +242,11 @@ impl<'a> Reader<'a> {
         r
     }
 
-    /// Fails if bytes are left.
+    /// The recorded error, or [`PayloadError::TrailingBytes`] if bytes are left.
     pub fn finish(&self) -> Result<(), PayloadError> {
+        if let Some(e) = self.error {
+            return Err(e);
+        }
         if self.data.is_empty() {
             Ok(())
         } else {
@@ -216,6 +255,228 @@ impl<'a> Reader<'a> {
             })
         }
     }
+}
+
+/// Most values a fixed payload layout holds (an array counts its elements).
+pub const MAX_VALUES: usize = 8;
+
+/// The raw values of a fixed payload layout, in wire order (see [`Reader::fields`]).
+pub type Values = [u32; MAX_VALUES];
+
+/// How a field type reads: `count` values of `size` bytes; a one-byte value must lie in
+/// `lo..=hi`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shape {
+    /// Bytes per value (1, 2 or 4).
+    pub size: u8,
+    /// Lowest valid value (one-byte values).
+    pub lo: u8,
+    /// Highest valid value (one-byte values).
+    pub hi: u8,
+    /// Number of values (arrays).
+    pub count: u8,
+}
+
+impl Shape {
+    /// One value of `size` bytes, any value valid.
+    pub const fn int(size: usize) -> Shape {
+        Shape {
+            size: size as u8,
+            lo: 0,
+            hi: 0xFF,
+            count: 1,
+        }
+    }
+
+    /// One byte in `lo..=hi`.
+    pub const fn byte_in(lo: u8, hi: u8) -> Shape {
+        Shape {
+            size: 1,
+            lo,
+            hi,
+            count: 1,
+        }
+    }
+}
+
+/// One field of a fixed payload layout, as the table-driven decoder reads it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FieldShape {
+    /// Field name (for errors).
+    pub name: &'static str,
+    /// Its shape.
+    pub shape: Shape,
+}
+
+/// Number of values a layout holds.
+pub const fn values_in(fields: &[FieldShape]) -> usize {
+    let mut n = 0;
+    let mut i = 0;
+    while i < fields.len() {
+        n += fields[i].shape.count as usize;
+        i += 1;
+    }
+    n
+}
+
+/// Total number of fields of `layouts`.
+pub(crate) const fn total_len(layouts: &[&[FieldShape]]) -> usize {
+    let mut n = 0;
+    let mut i = 0;
+    while i < layouts.len() {
+        n += layouts[i].len();
+        i += 1;
+    }
+    n
+}
+
+/// Same name and shape.
+const fn same_field(a: &FieldShape, b: &FieldShape) -> bool {
+    let (x, y) = (a.name.as_bytes(), b.name.as_bytes());
+    if x.len() != y.len()
+        || a.shape.size != b.shape.size
+        || a.shape.lo != b.shape.lo
+        || a.shape.hi != b.shape.hi
+        || a.shape.count != b.shape.count
+    {
+        return false;
+    }
+    let mut i = 0;
+    while i < x.len() {
+        if x[i] != y[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
+
+/// `layouts` in one table, a layout that already appears in it (a repeat, or a run of a
+/// longer one) stored once: `(table, (start, len) of each layout, fields used)`. `T` is the
+/// total without sharing ([`total_len`]), `N` the number of layouts.
+pub(crate) const fn pack<const T: usize, const N: usize>(
+    layouts: &[&[FieldShape]],
+) -> ([FieldShape; T], [(u8, u8); N], usize) {
+    assert!(
+        layouts.len() == N && T <= u8::MAX as usize,
+        "spans are bytes"
+    );
+    let mut table = [FieldShape {
+        name: "",
+        shape: Shape::int(1),
+    }; T];
+    let mut spans = [(0u8, 0u8); N];
+    let mut used = 0;
+    let mut i = 0;
+    while i < N {
+        let layout = layouts[i];
+        let len = layout.len();
+        // The first run of `table[..used]` equal to `layout`, if any.
+        let mut found = used;
+        let mut start = 0;
+        while len > 0 && start + len <= used {
+            let mut j = 0;
+            while j < len && same_field(&table[start + j], &layout[j]) {
+                j += 1;
+            }
+            if j == len {
+                found = start;
+                break;
+            }
+            start += 1;
+        }
+        if found == used {
+            let mut j = 0;
+            while j < len {
+                table[used + j] = layout[j];
+                j += 1;
+            }
+            used += len;
+        }
+        spans[i] = (found as u8, len as u8);
+        i += 1;
+    }
+    (table, spans, used)
+}
+
+/// The first `N` fields of `table`.
+pub(crate) const fn prefix<const N: usize, const T: usize>(
+    table: &[FieldShape; T],
+) -> [FieldShape; N] {
+    let mut out = [FieldShape {
+        name: "",
+        shape: Shape::int(1),
+    }; N];
+    let mut i = 0;
+    while i < N {
+        out[i] = table[i];
+        i += 1;
+    }
+    out
+}
+
+/// The value at `*k` of `v`, then `*k` moves on (a field's placeholder is 0).
+#[inline(always)]
+pub fn take_value(v: &Values, k: &mut usize) -> u32 {
+    let x = v.get(*k).copied().unwrap_or(0);
+    *k += 1;
+    x
+}
+
+impl Reader<'_> {
+    /// Reads the values of a fixed layout, in order, with the errors `?` after every field
+    /// would give (see [`Reader`]); a typed payload is then built from them without error
+    /// paths. One copy on the boards for every instruction.
+    #[cfg_attr(target_pointer_width = "64", inline)]
+    #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
+    pub fn fields(&mut self, fields: &[FieldShape]) -> Values {
+        let mut v = [0; MAX_VALUES];
+        let mut k = 0;
+        for f in fields {
+            let Shape {
+                size,
+                lo,
+                hi,
+                count,
+            } = f.shape;
+            for _ in 0..count {
+                let x = if size == 1 {
+                    self.byte_in(f.name, lo, hi).into()
+                } else {
+                    self.uint(size.into(), f.name)
+                };
+                if let Some(slot) = v.get_mut(k) {
+                    *slot = x;
+                }
+                k += 1;
+            }
+        }
+        v
+    }
+}
+
+/// The code range `(lowest, highest)` of an enum's `VALUES`, which must be contiguous (then a
+/// range check validates a code).
+pub(crate) const fn code_range(values: &[(u8, &str, &str)]) -> (u8, u8) {
+    assert!(!values.is_empty(), "an enum needs a value");
+    let (mut lo, mut hi) = (values[0].0, values[0].0);
+    let mut i = 1;
+    while i < values.len() {
+        let c = values[i].0;
+        if c < lo {
+            lo = c;
+        }
+        if c > hi {
+            hi = c;
+        }
+        i += 1;
+    }
+    // The codes are distinct (enum discriminants): as many as the range holds = contiguous.
+    assert!(
+        (hi - lo) as usize + 1 == values.len(),
+        "wire enum codes must be contiguous"
+    );
+    (lo, hi)
 }
 
 /// A fixed-size value with a wire representation. Implemented for the integer types, `bool`
@@ -231,8 +492,14 @@ pub trait Field: Sized {
     fn put(&self, w: &mut Writer<'_>) -> Result<(), EncodeError>;
     /// Formats the value in a trace line.
     fn fmt_trace(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result;
-    /// Reads the value; `field` names it in errors.
-    fn get(r: &mut Reader<'_>, field: &'static str) -> Result<Self, PayloadError>;
+    /// Reads the value; `field` names it in errors. On an error (recorded in `r`, see
+    /// [`Reader`]) the value is a placeholder.
+    fn get(r: &mut Reader<'_>, field: &'static str) -> Self;
+    /// How [`Reader::fields`] reads it.
+    const SHAPE: Shape;
+    /// The value from the raw values of [`Reader::fields`], from `v[*k]` on (then `*k` moves
+    /// past it); the values are valid for [`SHAPE`](Self::SHAPE).
+    fn from_values(v: &Values, k: &mut usize) -> Self;
 }
 
 macro_rules! int_field {
@@ -246,8 +513,14 @@ macro_rules! int_field {
             fn fmt_trace(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
                 fmt::Display::fmt(self, f)
             }
-            fn get(r: &mut Reader<'_>, field: &'static str) -> Result<Self, PayloadError> {
-                Ok(<$t>::from_le_bytes(r.array(field)?))
+            fn get(r: &mut Reader<'_>, field: &'static str) -> Self {
+                // Truncates to the type's width, two's complement for the signed ones.
+                r.uint(Self::SIZE, field) as $t
+            }
+            const SHAPE: Shape = Shape::int(Self::SIZE);
+            #[inline(always)]
+            fn from_values(v: &Values, k: &mut usize) -> Self {
+                take_value(v, k) as $t
             }
         }
     )*};
@@ -263,15 +536,13 @@ impl Field for bool {
     fn fmt_trace(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         fmt::Display::fmt(self, f)
     }
-    fn get(r: &mut Reader<'_>, field: &'static str) -> Result<Self, PayloadError> {
-        match u8::get(r, field)? {
-            0 => Ok(false),
-            1 => Ok(true),
-            v => Err(PayloadError::InvalidValue {
-                field,
-                value: v as u32,
-            }),
-        }
+    fn get(r: &mut Reader<'_>, field: &'static str) -> Self {
+        r.byte_in(field, 0, 1) != 0
+    }
+    const SHAPE: Shape = Shape::byte_in(0, 1);
+    #[inline(always)]
+    fn from_values(v: &Values, k: &mut usize) -> Self {
+        take_value(v, k) != 0
     }
 }
 
@@ -284,12 +555,14 @@ impl Field for crate::GlobalServoId {
     fn fmt_trace(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         fmt::Display::fmt(self, f)
     }
-    fn get(r: &mut Reader<'_>, field: &'static str) -> Result<Self, PayloadError> {
-        let v = u8::get(r, field)?;
-        crate::GlobalServoId::new(v).map_err(|_| PayloadError::InvalidValue {
-            field,
-            value: v as u32,
-        })
+    fn get(r: &mut Reader<'_>, field: &'static str) -> Self {
+        use crate::GlobalServoId as Id;
+        Id(r.byte_in(field, Id::MIN, Id::MAX))
+    }
+    const SHAPE: Shape = Shape::byte_in(crate::GlobalServoId::MIN, crate::GlobalServoId::MAX);
+    #[inline(always)]
+    fn from_values(v: &Values, k: &mut usize) -> Self {
+        crate::GlobalServoId(take_value(v, k) as u8)
     }
 }
 
@@ -310,6 +583,15 @@ macro_rules! wire_enum {
             /// Every value with its wire code and description, in code order.
             pub const VALUES: &'static [(u8, &'static str, &'static str)] =
                 &[ $( ($code, stringify!($variant), concat!($($vdoc),*)) ),* ];
+
+            /// Lowest and highest code (the codes are contiguous: checked at compile time).
+            const CODE_RANGE: (u8, u8) = $crate::wire::code_range(Self::VALUES);
+
+            /// The value of the lowest code (a decoder's placeholder).
+            const LOWEST: Self = match Self::from_code(Self::CODE_RANGE.0) {
+                Some(v) => v,
+                None => panic!("no value at the lowest code"),
+            };
 
             /// Decodes a wire code.
             pub const fn from_code(code: u8) -> Option<Self> {
@@ -346,11 +628,21 @@ macro_rules! wire_enum {
             fn fmt_trace(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
                 f.write_str(self.name())
             }
-            fn get(r: &mut $crate::wire::Reader<'_>, field: &'static str)
-                -> Result<Self, $crate::wire::PayloadError>
-            {
-                let v = <u8 as $crate::wire::Field>::get(r, field)?;
-                Self::from_code(v).ok_or($crate::wire::PayloadError::InvalidValue { field, value: v as u32 })
+            fn get(r: &mut $crate::wire::Reader<'_>, field: &'static str) -> Self {
+                let (lo, hi) = Self::CODE_RANGE;
+                match Self::from_code(r.byte_in(field, lo, hi)) {
+                    Some(v) => v,
+                    None => Self::LOWEST,
+                }
+            }
+            const SHAPE: $crate::wire::Shape =
+                $crate::wire::Shape::byte_in(Self::CODE_RANGE.0, Self::CODE_RANGE.1);
+            #[inline(always)]
+            fn from_values(v: &$crate::wire::Values, k: &mut usize) -> Self {
+                match Self::from_code($crate::wire::take_value(v, k) as u8) {
+                    Some(v) => v,
+                    None => Self::LOWEST,
+                }
             }
         }
     };

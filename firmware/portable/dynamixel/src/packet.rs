@@ -310,14 +310,21 @@ impl defmt::Format for EncodeError {
 
 /// Writes `FF FF id len code params chk` into `out`.
 pub fn encode_raw(id: u8, code: u8, params: &[u8], out: &mut [u8]) -> Result<usize, EncodeError> {
-    encode_parts(id, code, &[params], out)
+    encode_parts(id, code, &[], params, out)
 }
 
-fn encode_parts(id: u8, code: u8, parts: &[&[u8]], out: &mut [u8]) -> Result<usize, EncodeError> {
+/// Writes `FF FF id len code head… data… chk` into `out`: every packet's encoder, one copy.
+fn encode_parts(
+    id: u8,
+    code: u8,
+    head: &[u8],
+    data: &[u8],
+    out: &mut [u8],
+) -> Result<usize, EncodeError> {
     if id == 0xFF {
         return Err(EncodeError::InvalidId);
     }
-    let nparams: usize = parts.iter().map(|p| p.len()).sum();
+    let nparams = head.len() + data.len();
     if nparams > MAX_PARAMS {
         return Err(EncodeError::TooManyParams { len: nparams });
     }
@@ -328,21 +335,23 @@ fn encode_parts(id: u8, code: u8, parts: &[&[u8]], out: &mut [u8]) -> Result<usi
         available,
     })?;
     let len = (nparams + 2) as u8;
-    let (head, rest) = pkt.split_at_mut(5);
-    head.copy_from_slice(&[0xFF, 0xFF, id, len, code]);
-    let mut sum = id.wrapping_add(len).wrapping_add(code);
-    let mut pos = 0;
-    for part in parts {
-        if let Some(dst) = rest.get_mut(pos..pos + part.len()) {
-            dst.copy_from_slice(part);
-        }
-        for &b in *part {
+    let mut sum = 0u8;
+    for (i, d) in pkt.iter_mut().enumerate() {
+        let b = match i {
+            0 | 1 => 0xFF,
+            2 => id,
+            3 => len,
+            4 => code,
+            i => match head.get(i - 5) {
+                Some(&b) => b,
+                // The checksum byte is the last one (`data` ends one byte before it).
+                None => data.get(i - 5 - head.len()).copied().unwrap_or(!sum),
+            },
+        };
+        if i >= 2 {
             sum = sum.wrapping_add(b);
         }
-        pos += part.len();
-    }
-    if let Some(c) = rest.get_mut(pos) {
-        *c = !sum;
+        *d = b;
     }
     Ok(total)
 }
@@ -419,18 +428,15 @@ impl InstructionPacket {
     /// Encodes into `out`; returns the packet length.
     pub fn encode(&self, out: &mut [u8]) -> Result<usize, EncodeError> {
         let code = self.command.code() as u8;
-        match &self.command {
-            Command::Ping | Command::Action | Command::Reset => {
-                encode_parts(self.id, code, &[], out)
-            }
-            Command::Read { address, length } => {
-                encode_parts(self.id, code, &[&[*address, *length]], out)
-            }
+        // The parameters: up to two leading bytes, then the data.
+        let (head, n, data): ([u8; 2], usize, &[u8]) = match &self.command {
+            Command::Ping | Command::Action | Command::Reset => ([0; 2], 0, &[]),
+            Command::Read { address, length } => ([*address, *length], 2, &[]),
             Command::Write { address, data } | Command::RegWrite { address, data } => {
                 if data.is_empty() {
                     return Err(EncodeError::InvalidParams);
                 }
-                encode_parts(self.id, code, &[&[*address], data], out)
+                ([*address, 0], 1, data)
             }
             Command::SyncWrite {
                 address,
@@ -440,9 +446,10 @@ impl InstructionPacket {
                 if *length == 0 || data.len() % (*length as usize + 1) != 0 || data.is_empty() {
                     return Err(EncodeError::InvalidParams);
                 }
-                encode_parts(self.id, code, &[&[*address, *length], data], out)
+                ([*address, *length], 2, data)
             }
-        }
+        };
+        encode_parts(self.id, code, head.get(..n).unwrap_or(&[]), data, out)
     }
 
     /// Types a raw packet.
@@ -683,7 +690,7 @@ impl StatusPacket {
 
     /// Encodes into `out`; returns the packet length.
     pub fn encode(&self, out: &mut [u8]) -> Result<usize, EncodeError> {
-        encode_parts(self.id, self.error.bits(), &[&self.params], out)
+        encode_parts(self.id, self.error.bits(), &[], &self.params, out)
     }
 
     /// Types a raw packet.
@@ -692,6 +699,8 @@ impl StatusPacket {
     }
 
     /// Types an ID, an error byte and parameters.
+    // Boards: out of line, writing its result where the decoder's caller wants it.
+    #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
     pub fn from_parts(id: u8, code: u8, params: &[u8]) -> Result<Self, DecodeError> {
         if id == BROADCAST_ID {
             return Err(DecodeError::InvalidId { id });
@@ -983,26 +992,32 @@ macro_rules! typed_decoder {
                 <$out>::from_parts(p.id(), p.code(), p.params())
             }
 
-            #[inline(always)]
-            fn map(r: Option<Result<RawPacketRef<'_>, DecodeError>>) -> Option<Result<$out, DecodeError>> {
-                r.map(|r| r.and_then(Self::typed))
-            }
-
             /// Feeds one byte.
             #[inline]
             pub fn push(&mut self, byte: u8) -> Option<Result<$out, DecodeError>> {
-                Self::map(self.raw.push(byte))
+                if self.raw.core_mut().push_fast(byte) {
+                    return None;
+                }
+                self.step(stream_core::Input::Byte(byte))
             }
 
             /// The line went idle.
             pub fn idle(&mut self) -> Option<Result<$out, DecodeError>> {
-                Self::map(self.raw.idle())
+                self.step(stream_core::Input::Idle)
             }
 
             /// Further events revealed by the last input.
             #[inline]
             pub fn poll(&mut self) -> Option<Result<$out, DecodeError>> {
-                Self::map(self.raw.poll())
+                self.step(stream_core::Input::Poll)
+            }
+
+            /// Everything but the fast path of `push`: one copy of the typing on the boards.
+            #[cfg_attr(target_pointer_width = "64", inline)]
+            #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
+            fn step(&mut self, input: stream_core::Input) -> Option<Result<$out, DecodeError>> {
+                let r = self.raw.core_mut().step(input)?;
+                Some(r.and_then(|f| Self::typed(RawPacketRef(f))))
             }
 
             /// Feeds a slice and calls `f` for every event.

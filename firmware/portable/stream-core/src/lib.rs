@@ -303,6 +303,17 @@ impl<F: Framing, const N: usize> fmt::Debug for StreamDecoder<F, N> {
     }
 }
 
+/// What a decoder is told (see [`StreamDecoder::step`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Input {
+    /// A received byte that [`StreamDecoder::push_fast`] did not take.
+    Byte(u8),
+    /// The line went idle ([`StreamDecoder::idle`]).
+    Idle,
+    /// Further events of the last input ([`StreamDecoder::poll`]).
+    Poll,
+}
+
 /// What the decoder reports for one event.
 pub type Event<'a, F> = Result<Frame<'a, F>, <F as Framing>::Error>;
 
@@ -387,58 +398,58 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
     /// Feeds one received byte.
     #[inline(always)]
     pub fn push(&mut self, byte: u8) -> Option<Event<'_, F>> {
-        // The two fast paths (hunting for a sync, inside a frame) stay inline and tiny.
+        if self.push_fast(byte) {
+            return None;
+        }
+        self.step(Input::Byte(byte))
+    }
+
+    /// The fast paths of [`push`](Self::push) (hunting for a sync, inside a frame), inline and
+    /// tiny: `true` if `byte` is taken and there is nothing to report; otherwise nothing is
+    /// done and the byte must go to [`step`](Self::step) as [`Input::Byte`]. A typed layer
+    /// uses it to keep its own slow path in one place.
+    #[inline(always)]
+    pub fn push_fast(&mut self, byte: u8) -> bool {
         let st = &mut self.st;
         if st.end == 0 {
             if byte != F::SYNC0 {
                 st.base += 1;
                 st.stats.skipped += 1;
-                return None;
+                return true;
             }
         } else if st.end + 1 < st.need {
             if let Some(slot) = self.buf.get_mut(st.end) {
                 *slot = byte;
                 st.end += 1;
-                return None;
+                return true;
             }
         }
-        self.push_slow(byte)
-    }
-
-    // Hosts: out of line, the shared slow path inlined in it. Boards: the shared slow path
-    // is out of line, this glue is inlined.
-    #[cfg_attr(target_pointer_width = "64", inline(never))]
-    #[cfg_attr(not(target_pointer_width = "64"), inline)]
-    fn push_slow(&mut self, byte: u8) -> Option<Event<'_, F>> {
-        let r = self.st.push_slow(&mut self.buf, byte, &Self::PARAMS);
-        self.out(r)
+        false
     }
 
     /// Tells the decoder the line has been silent for the idle timeout: a partial frame is
     /// reported as [`FramingError::Truncated`]. Call [`poll`](Self::poll) afterwards until
     /// `None`.
     pub fn idle(&mut self) -> Option<Event<'_, F>> {
-        self.st.idle = true;
-        self.scan()
-    }
-
-    // Hosts: out of line, the shared slow path inlined in it. Boards: the shared slow path
-    // is out of line, this glue is inlined.
-    #[cfg_attr(target_pointer_width = "64", inline(never))]
-    #[cfg_attr(not(target_pointer_width = "64"), inline)]
-    fn scan(&mut self) -> Option<Event<'_, F>> {
-        let r = self.st.scan(&mut self.buf, &Self::PARAMS);
-        self.out(r)
+        self.step(Input::Idle)
     }
 
     /// Reports further events revealed by the last input, if any.
     #[inline]
     pub fn poll(&mut self) -> Option<Event<'_, F>> {
-        if self.st.idle || self.st.end >= self.st.need {
-            self.scan()
-        } else {
-            None
-        }
+        self.step(Input::Poll)
+    }
+
+    /// The slow path of [`push`](Self::push) (after [`push_fast`](Self::push_fast) declined
+    /// the byte), [`idle`](Self::idle) and [`poll`](Self::poll), in one function: a typed layer
+    /// that calls only this (and `push_fast`) converts events in one place.
+    // Hosts: out of line, the shared slow path inlined in it (direct calls to the framing's
+    // functions). Boards: the shared slow path is out of line, this glue is inlined.
+    #[cfg_attr(target_pointer_width = "64", inline(never))]
+    #[cfg_attr(not(target_pointer_width = "64"), inline)]
+    pub fn step(&mut self, input: Input) -> Option<Event<'_, F>> {
+        let r = self.st.step(&mut self.buf, input, &Self::PARAMS);
+        self.out(r)
     }
 
     /// Feeds a slice and calls `f` for every event.
@@ -495,10 +506,23 @@ impl State {
     }
 
     // On the boards the slow path is one shared copy (flash); on 64-bit hosts it is inlined
-    // into each framing's out-of-line `push_slow`, where the framing's functions become
-    // direct calls (speed).
+    // into each framing's out-of-line `step`, where the framing's functions become direct
+    // calls (speed).
     #[cfg_attr(target_pointer_width = "64", inline(always))]
     #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
+    fn step(&mut self, buf: &mut [u8], input: Input, p: &Params) -> Option<RawEvent> {
+        match input {
+            Input::Byte(byte) => self.push_slow(buf, byte, p),
+            Input::Idle => {
+                self.idle = true;
+                self.scan(buf, p)
+            }
+            Input::Poll if self.idle || self.end >= self.need => self.scan(buf, p),
+            Input::Poll => None,
+        }
+    }
+
+    #[inline(always)]
     fn push_slow(&mut self, buf: &mut [u8], byte: u8, p: &Params) -> Option<RawEvent> {
         self.idle = false;
         if self.end >= buf.len() {
@@ -554,7 +578,9 @@ impl State {
 
     /// Drops `n` live bytes; a scan is pending afterwards, unless nothing is left to scan
     /// (then `poll` has nothing to do before the next byte: it returns at once).
-    #[inline]
+    // Boards: one copy for the scan's five callers (flash).
+    #[cfg_attr(target_pointer_width = "64", inline)]
+    #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
     fn advance(&mut self, n: usize) {
         let live = self.end.saturating_sub(self.start);
         let n = n.min(live);
@@ -569,6 +595,8 @@ impl State {
         }
     }
 
+    #[cfg_attr(target_pointer_width = "64", inline)]
+    #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
     fn error(&mut self, e: FramingError, span_len: usize) -> Option<RawEvent> {
         self.last_span = Span {
             start: self.base,
@@ -581,6 +609,8 @@ impl State {
     }
 
     /// Nothing to decide before `rel` live bytes are there.
+    #[cfg_attr(target_pointer_width = "64", inline)]
+    #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
     fn wait(&mut self, buf: &mut [u8], rel: usize) -> Option<RawEvent> {
         if self.start + rel > buf.len() {
             self.compact(buf);
@@ -601,11 +631,12 @@ impl State {
                 return self.wait(buf, 1);
             };
             if b0 != p.sync0 {
-                let skip = data
-                    .iter()
-                    .skip(1)
-                    .position(|&b| b == p.sync0)
-                    .map_or(data.len(), |i| i + 1);
+                // Up to the next candidate sync byte (or everything).
+                let mut skip = 1;
+                while data.get(skip).is_some_and(|&b| b != p.sync0) {
+                    skip += 1;
+                }
+                let skip = skip.min(data.len());
                 self.stats.skipped += skip as u64;
                 self.advance(skip);
                 continue;
@@ -662,11 +693,15 @@ impl State {
             if let Err((computed, received)) = (p.verify)(frame) {
                 // A frame start inside the frame means another frame began before this one
                 // was complete (collision, or a sender that gave up mid-frame).
-                let inner = frame
-                    .windows(2)
-                    .skip(2)
-                    .position(|w| (p.resync_point)([w[0], w[1]]))
-                    .map(|i| i + 2);
+                let mut inner = None;
+                let mut i = 2;
+                while let (Some(&b0), Some(&b1)) = (frame.get(i), frame.get(i + 1)) {
+                    if (p.resync_point)([b0, b1]) {
+                        inner = Some(i);
+                        break;
+                    }
+                    i += 1;
+                }
                 let e = match inner {
                     Some(got) => FramingError::Truncated {
                         expected: Some(total),

@@ -122,10 +122,10 @@ impl MfBoard {
             other => {
                 // An order for MF boards that this state machine does not implement: refuse it
                 // when addressed to us (broadcasts are never answered).
-                let info = other.instruction().info();
+                let i = other.instruction();
                 if unicast
-                    && info.from.contains(NodeKind::Ia)
-                    && info.to.contains(NodeKind::MultiFunction)
+                    && i.senders().contains(NodeKind::Ia)
+                    && i.addressees().contains(NodeKind::MultiFunction)
                 {
                     Some(
                         Nack {
