@@ -238,6 +238,10 @@ impl Decoder {
     /// Further pending events; see [`FrameDecoder::poll`].
     #[inline]
     pub fn poll(&mut self) -> Option<Result<Frame, DecodeError>> {
+        // Hosts: the check inline (callers poll after every byte). Boards: `step` checks.
+        if cfg!(target_pointer_width = "64") && !self.raw.core().poll_due() {
+            return None;
+        }
         self.step(Input::Poll)
     }
 

@@ -129,6 +129,15 @@ macro_rules! payload_struct {
         }
 
         impl $name {
+            /// The payload read field by field: straight-line code, the hosts' decoder.
+            #[allow(unused_variables, dead_code)]
+            #[inline(always)]
+            fn decode_by_field(r: &mut Reader<'_>) -> Self {
+                $name { $( $fname: <$fty as Field>::get(r, stringify!($fname)), )* }
+            }
+        }
+
+        impl $name {
             const _FITS: () = assert!(values_in(<$name as Payload>::FIELDS) <= MAX_VALUES);
 
             /// The payload from the values of its layout (checked by [`Reader::fields`]).
@@ -167,6 +176,12 @@ macro_rules! payload_struct {
 macro_rules! payload_decode {
     (fields $name:ident, $r:ident, $v:ident, $out:ident) => {
         *$out = Message::$name($name::from_values(&$v))
+    };
+    (by_field fields $name:ident, $r:ident, $out:ident) => {
+        *$out = Message::$name($name::decode_by_field(&mut $r))
+    };
+    (by_field custom $name:ident, $r:ident, $out:ident) => {
+        *$out = Message::$name(<$name as Payload>::decode(&mut $r))
     };
     (custom $name:ident, $r:ident, $v:ident, $out:ident) => {{
         *$out = Message::$name(<$name as Payload>::decode(&mut $r));
@@ -358,10 +373,24 @@ macro_rules! instructions {
 
             /// [`decode_payload`](Self::decode_payload) into `out` (a placeholder on an error):
             /// each instruction writes its message in place.
-            // Boards: one copy, its fixed layouts read by one table-driven call.
+            // Hosts: field by field, straight-line code (speed). Boards: one copy, the fixed
+            // layouts read by one table-driven call (flash). A test checks they agree.
             #[cfg_attr(target_pointer_width = "64", inline)]
             #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
             pub fn decode_payload_into(
+                instruction: Instruction,
+                payload: &[u8],
+                out: &mut Message,
+            ) -> Result<(), PayloadError> {
+                #[cfg(target_pointer_width = "64")]
+                return Self::decode_by_field(instruction, payload, out);
+                #[cfg(not(target_pointer_width = "64"))]
+                return Self::decode_by_table(instruction, payload, out);
+            }
+
+            #[cfg_attr(all(not(test), target_pointer_width = "64"), allow(dead_code))]
+            #[inline(always)]
+            pub(crate) fn decode_by_table(
                 instruction: Instruction,
                 payload: &[u8],
                 out: &mut Message,
@@ -370,6 +399,18 @@ macro_rules! instructions {
                 // Fixed layouts: one table-driven read, then construction without error paths.
                 let v = r.fields(instruction.fields());
                 match instruction { $( Instruction::$name => payload_decode!($kind $name, r, v, out), )* }
+                r.finish()
+            }
+
+            #[cfg_attr(not(any(test, target_pointer_width = "64")), allow(dead_code))]
+            #[inline(always)]
+            pub(crate) fn decode_by_field(
+                instruction: Instruction,
+                payload: &[u8],
+                out: &mut Message,
+            ) -> Result<(), PayloadError> {
+                let mut r = Reader::new(payload);
+                match instruction { $( Instruction::$name => payload_decode!(by_field $kind $name, r, out), )* }
                 r.finish()
             }
         }

@@ -503,3 +503,40 @@ fn code_search_matches_the_codes() {
         );
     }
 }
+
+#[test]
+fn table_and_field_decoders_agree() {
+    // The boards decode payloads through the layout table, the hosts field by field: same
+    // messages, same errors, on every length up to past the maximum and many byte patterns.
+    let mut x = 0x2545_F491_4F6C_DD1Du64;
+    let mut next = || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        x as u8
+    };
+    for info in INSTRUCTIONS {
+        for len in 0..=(info.max_len + 2).min(MAX_PAYLOAD) {
+            for round in 0..64 {
+                let payload: std::vec::Vec<u8> = (0..len)
+                    .map(|_| match round % 4 {
+                        // Small values: valid enums, booleans and counts.
+                        0 => next() % 3,
+                        1 => next() % 24,
+                        _ => next(),
+                    })
+                    .collect();
+                let (mut a, mut b) = (
+                    Message::NothingToSend(NothingToSend {}),
+                    Message::NothingToSend(NothingToSend {}),
+                );
+                let ta = Message::decode_by_table(info.instruction, &payload, &mut a);
+                let tb = Message::decode_by_field(info.instruction, &payload, &mut b);
+                assert_eq!(ta, tb, "{} {payload:02x?}", info.name);
+                if ta.is_ok() {
+                    assert_eq!(a, b, "{} {payload:02x?}", info.name);
+                }
+            }
+        }
+    }
+}

@@ -1009,6 +1009,11 @@ macro_rules! typed_decoder {
             /// Further events revealed by the last input.
             #[inline]
             pub fn poll(&mut self) -> Option<Result<$out, DecodeError>> {
+                // Hosts: the check inline (callers poll after every byte). Boards: `step`
+                // checks.
+                if cfg!(target_pointer_width = "64") && !self.raw.core().poll_due() {
+                    return None;
+                }
                 self.step(stream_core::Input::Poll)
             }
 

@@ -437,7 +437,19 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
     /// Reports further events revealed by the last input, if any.
     #[inline]
     pub fn poll(&mut self) -> Option<Event<'_, F>> {
+        // Hosts: the check inline, the call only when due (callers poll after every byte).
+        // Boards: `step` checks (flash).
+        if cfg!(target_pointer_width = "64") && !self.poll_due() {
+            return None;
+        }
         self.step(Input::Poll)
+    }
+
+    /// `false` if [`poll`](Self::poll) has nothing to report: a check a typed layer can inline
+    /// before it calls [`step`](Self::step) with [`Input::Poll`].
+    #[inline(always)]
+    pub fn poll_due(&self) -> bool {
+        self.st.idle || self.st.end >= self.st.need
     }
 
     /// The slow path of [`push`](Self::push) (after [`push_fast`](Self::push_fast) declined
