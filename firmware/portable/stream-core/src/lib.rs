@@ -631,7 +631,8 @@ impl State {
         None
     }
 
-    #[cfg_attr(target_pointer_width = "64", inline)]
+    // Hosts: inlined into every framing's `step` (its functions become direct calls).
+    #[cfg_attr(target_pointer_width = "64", inline(always))]
     #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
     fn scan(&mut self, buf: &mut [u8], p: &Params) -> Option<RawEvent> {
         loop {
@@ -643,12 +644,22 @@ impl State {
                 return self.wait(buf, 1);
             };
             if b0 != p.sync0 {
-                // Up to the next candidate sync byte (or everything).
-                let mut skip = 1;
-                while data.get(skip).is_some_and(|&b| b != p.sync0) {
-                    skip += 1;
-                }
-                let skip = skip.min(data.len());
+                // Up to the next candidate sync byte (or everything): hosts with the
+                // iterator (speed), boards with a loop (flash).
+                #[cfg(target_pointer_width = "64")]
+                let skip = data
+                    .iter()
+                    .skip(1)
+                    .position(|&b| b == p.sync0)
+                    .map_or(data.len(), |i| i + 1);
+                #[cfg(not(target_pointer_width = "64"))]
+                let skip = {
+                    let mut skip = 1;
+                    while data.get(skip).is_some_and(|&b| b != p.sync0) {
+                        skip += 1;
+                    }
+                    skip.min(data.len())
+                };
                 self.stats.skipped += skip as u64;
                 self.advance(skip);
                 continue;
