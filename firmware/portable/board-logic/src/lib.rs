@@ -95,12 +95,58 @@
 //! every received AX-12 byte, so a transaction costs about one servo answer (its return delay
 //! plus the packet) and four AX-12s are written within a few ms of each other (the budget is
 //! 20 ms).
+//!
+//! ## Bus master ([`master`])
+//!
+//! [`master::Master`] is the IA board's side of the bus, shared by the IA firmware and the
+//! rig's emulated IA. It is driven by [`on_byte`](master::Master::on_byte) (every received
+//! byte, with its arrival time) and [`poll`](master::Master::poll) (often; at the latest at
+//! [`next_deadline_us`](master::Master::next_deadline_us)); it sends and reports through a
+//! [`MasterIo`](master::MasterIo) (the bus line, and [`MasterEvent`](master::MasterEvent)s
+//! for a log or a record). Times are µs on the caller's clock, as for the MF board.
+//!
+//! ### Product rules (decisions)
+//!
+//! - **Roster.** The master watches up to 16 addresses, in polling order: **expected**
+//!   boards (the rig's list) and **scanned** addresses (the IA firmware scans the MF range
+//!   1..=15 and the power board: the MF addresses come from their own switches).
+//! - **Discovery** first: every watched address is polled in turn (window
+//!   `discovery_window_us`; the boards found keep being polled) until each has answered once
+//!   or `discovery_us` has passed since the first `poll`. Expected boards still silent then are reported **absent**; scanned
+//!   addresses that never answered are left aside.
+//! - **Cycles** of `cycle_us` (the protocol's 10 ms) on a fixed grid from the end of
+//!   discovery: every board that has answered once, and every expected board, is polled in
+//!   turn with `Poll { budget }` (the protocol's 8), each poll as soon as the previous
+//!   exchange is over and the bus has been silent for the inter-frame silence (50 µs at
+//!   1 Mbaud); then the bus stays silent until the next cycle. A cycle that overruns starts
+//!   the next at once; wholly missed cycles are skipped. Every `probe_every_cycles` cycles one
+//!   never-seen scanned address is also polled (in turn), so a board booted late is found.
+//! - **Answer window.** The answer must start within `answer_window_us` (1 ms) of the
+//!   question's end on the wire (send time + its wire time; a byte is seen at its end, one
+//!   character after its start). A poll's answer ends with `NothingToSend` or when the
+//!   budget is used; an order's with its first frame; an answer that stops short ends after
+//!   the window of silence. Frames of the answer other than `NothingToSend` are handed to
+//!   the owner (`Received`). The latency reported is question end → answer start.
+//! - **Timeouts and presence.** No valid frame from the addressee by then (nothing, or only
+//!   broken frames) is a timeout; the next board is polled at once and the board is retried
+//!   at the next cycle. After `absent_after` (3) timeouts in a row a present board is
+//!   reported **absent**; it is still polled once per cycle and reported **back** when it
+//!   answers again. Any answer resets the count.
+//! - **Orders** are queued by the owner (typed frames, or raw bytes for fault injection) and
+//!   sent only between exchanges, after the silence, before the next poll. An order to one
+//!   board (a valid unicast frame) opens an exchange closed by its answer (`Ack`/`Nack` or
+//!   data); a broadcast, or bytes that are not one valid frame, are not answered.
+//! - **Broken and stray frames.** Broken frames are reported (`BadFrame`) and discarded; the
+//!   decoder resynchronises, so a good answer after garbage still counts. A valid frame
+//!   nobody asked for (outside an exchange, from another board) is reported `Stray` and
+//!   discarded; the master's own frames heard back (local echo) are ignored.
 #![no_std]
 #![warn(missing_docs)]
 
 #[cfg(test)]
 extern crate std;
 
+pub mod master;
 pub mod mf;
 
 #[cfg(test)]
