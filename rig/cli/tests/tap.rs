@@ -53,7 +53,7 @@ fn tap_prints_the_live_bus_of_a_running_scenario() {
     assert!(
         lines
             .iter()
-            .any(|l| l.contains("ia") && l.contains("Poll budget=1")),
+            .any(|l| l.contains("ia") && l.contains("Poll budget=8")),
         "{output}"
     );
     assert!(

@@ -1,21 +1,30 @@
-//! The emulated IA board: a scripted bus master.
+//! The emulated IA board: the firmware's own bus master (`board_logic::master::Master`) on
+//! the rig's bus, with the scenario's schedule of orders.
 //!
-//! It starts with **discovery**, as the real IA does at power-up: it polls every board of its
-//! list in turn, waiting up to [`DISCOVERY_ANSWER_TIMEOUT_NS`] for each answer, until each has
-//! answered once (or the discovery time is up: the silent ones are reported absent). That
-//! moment is the scenario's time zero: from then on it polls the boards in turn at a fixed
-//! period, waits for each answer up to its timeout, and sends the scenario's orders at their
-//! times, never while an exchange is open (only the IA speaks on its own initiative).
+//! Polling, answer windows, discovery, retries and presence are the master's (the same code
+//! the IA firmware runs; see `board_logic`'s documentation for the rules). This wrapper only
+//! adds what a scenario needs around it:
+//! - the master expects the boards of the spec's `poll` list; **discovery** polls them in
+//!   turn, waiting up to [`DISCOVERY_ANSWER_TIMEOUT_NS`] for each answer, until each has
+//!   answered once (or `discovery_ms` is up: the silent ones are reported absent). That
+//!   moment is the scenario's time zero;
+//! - from then on the master polls every board once per cycle (`poll_period_ms`), in turn,
+//!   then leaves the bus silent until the next cycle; the wrapper hands it the stimuli at
+//!   their times, and the master sends them between two exchanges, after the silence;
+//! - nothing new starts after the scenario's duration: once the last cycle and stimulus
+//!   are over the record says `finished`;
+//! - what happened goes to an [`IaRecord`] the runner reads; [`EmulatedIa::exchange_open`]
+//!   tells the lockstep runner when a board may be answering.
 //!
-//! Discovery also lets freshly booted QEMU boards warm up (their first answers can take a few
-//! milliseconds while QEMU translates code it has not run yet) without a late answer colliding
-//! with the next poll, so runs repeat frame for frame.
+//! The master counts in µs: the wrapper gives it each byte's wire end rounded up to the µs
+//! and wakes it on whole µs, so every wire time stays exact and runs repeat byte for byte.
+use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
+use board_logic::master::{Master, MasterConfig, MasterEvent, MasterIo, Question, Watch};
 use bus_hub::{Responder, RxChar};
-use bus_protocol::instructions::Poll;
-use bus_protocol::{Address, Decoder, Frame};
+use bus_protocol::Address;
 
 /// How long a discovery poll waits for its answer.
 pub const DISCOVERY_ANSWER_TIMEOUT_NS: u64 = 50_000_000;
@@ -31,52 +40,53 @@ pub struct IaRecord {
     pub discovery_timeouts: Vec<(u8, u64)>,
     /// Polls sent after discovery: (address, time).
     pub polls: Vec<(u8, u64)>,
-    /// Answers received: (address, poll time, first answer frame end).
+    /// Answers to those polls: (address, poll time, time the answer was complete).
     pub answers: Vec<(u8, u64, u64)>,
-    /// Polls after discovery that got no answer in time: (address, poll time).
+    /// Polls and orders after discovery that got no valid answer in time: (address, time
+    /// sent).
     pub timeouts: Vec<(u8, u64)>,
+    /// Boards the master reported absent after discovery (missed answers in a row):
+    /// (address, time).
+    pub went_absent: Vec<(u8, u64)>,
+    /// Absent boards that answered again: (address, time).
+    pub back: Vec<(u8, u64)>,
     /// When each stimulus went on the wire.
     pub stimuli_sent_ns: Vec<u64>,
+    /// Broken frames the master heard.
+    pub bad_frames: usize,
+    /// Valid frames nobody asked for.
+    pub stray_frames: usize,
     /// Every poll and stimulus scheduled before the end has been sent and the last exchange
     /// is over: the scenario is complete.
     pub finished: bool,
 }
 
-enum State {
-    Idle,
-    /// A poll to `address` sent at `sent_ns`, answer expected before `deadline_ns`.
-    Waiting {
-        address: u8,
-        sent_ns: u64,
-        deadline_ns: u64,
-    },
+/// The master's line and event sink for one call: bytes to drive now, events to record.
+#[derive(Default)]
+struct Io {
+    out: Vec<u8>,
+    events: Vec<MasterEvent>,
 }
 
-enum Phase {
-    /// Boards that have not answered yet; discovery ends at `until_ns` at the latest.
-    Discovery {
-        pending: Vec<u8>,
-        next: usize,
-        until_ns: u64,
-    },
-    /// The scenario runs; times of the schedule count from `t0_ns`.
-    Scenario { t0_ns: u64 },
+impl MasterIo for Io {
+    fn send(&mut self, bytes: &[u8]) {
+        self.out.extend_from_slice(bytes);
+    }
+    fn event(&mut self, event: MasterEvent) {
+        self.events.push(event);
+    }
 }
 
-/// The scripted master; a [`Responder`] for the bus hub.
+/// The emulated IA; a [`Responder`] for the bus hub.
 pub struct EmulatedIa {
-    poll: Vec<u8>,
-    next_poll: usize,
-    poll_period_ns: u64,
-    answer_timeout_ns: u64,
-    next_poll_ns: u64,
-    /// Orders still to send: (time ns after t0, bytes), in time order.
-    schedule: Vec<(u64, Vec<u8>)>,
+    master: Master,
+    /// Orders still to hand to the master: (time ns after t0, bytes), in time order.
+    schedule: VecDeque<(u64, Vec<u8>)>,
     /// Nothing new is sent from this long after t0 on (the scenario's duration).
     duration_ns: u64,
-    decoder: Decoder,
-    state: State,
-    phase: Phase,
+    t0_ns: Option<u64>,
+    /// The time of the call in progress, µs.
+    now_us: u64,
     /// Everything is sent and the last exchange is over.
     finished: bool,
     /// A question is out and its answer window open (see [`EmulatedIa::exchange_open`]).
@@ -84,34 +94,59 @@ pub struct EmulatedIa {
     record: Arc<Mutex<IaRecord>>,
 }
 
+/// Whole µs of a ns time, rounded up (a byte is seen no earlier than its end).
+fn us_up(ns: u64) -> u64 {
+    ns.div_ceil(1000)
+}
+
 impl EmulatedIa {
-    /// An IA that discovers `poll` for up to `discovery_ns`, then for `duration_ns` polls them
-    /// every `poll_period_ns` and sends `schedule` (time ns after discovery, bytes).
-    pub fn new(
-        poll: Vec<u8>,
+    /// The master configuration of a spec's emulated IA: the protocol's timing on `line`,
+    /// with the spec's cycle, answer window and discovery time, and the rig's 50 ms
+    /// discovery window (QEMU boards answer their first poll once booted).
+    pub fn config(
+        line: bus_protocol::LineConfig,
         poll_period_ns: u64,
         answer_timeout_ns: u64,
         discovery_ns: u64,
+        budget: u8,
+    ) -> MasterConfig {
+        let us = |ns: u64| u32::try_from(us_up(ns)).unwrap_or(u32::MAX);
+        MasterConfig {
+            line,
+            answer_window_us: us(answer_timeout_ns),
+            cycle_us: us(poll_period_ns).max(1),
+            budget,
+            discovery_window_us: us(DISCOVERY_ANSWER_TIMEOUT_NS),
+            discovery_us: us(discovery_ns),
+            // The spec lists the boards: nothing else to look for.
+            probe_every_cycles: 0,
+            ..MasterConfig::DEFAULT
+        }
+    }
+
+    /// An IA running `config` that expects the boards of `poll` (polled in that order),
+    /// and for `duration_ns` after discovery sends `schedule` (time ns after discovery,
+    /// bytes). Addresses that are not boards are ignored.
+    pub fn new(
+        config: MasterConfig,
+        poll: &[u8],
         duration_ns: u64,
         mut schedule: Vec<(u64, Vec<u8>)>,
         record: Arc<Mutex<IaRecord>>,
     ) -> Self {
         schedule.sort_by_key(|(t, _)| *t);
+        let mut master = Master::new(config);
+        for &a in poll {
+            if let Ok(address) = Address::new(a) {
+                let _ = master.watch(address, Watch::Expected);
+            }
+        }
         EmulatedIa {
-            phase: Phase::Discovery {
-                pending: poll.clone(),
-                next: 0,
-                until_ns: discovery_ns,
-            },
-            poll,
-            next_poll: 0,
-            poll_period_ns,
-            answer_timeout_ns,
-            next_poll_ns: 0,
-            schedule,
+            master,
+            schedule: schedule.into(),
             duration_ns,
-            decoder: Decoder::new(),
-            state: State::Idle,
+            t0_ns: None,
+            now_us: 0,
             finished: false,
             open: Arc::default(),
             record,
@@ -125,164 +160,112 @@ impl EmulatedIa {
         self.open.clone()
     }
 
-    fn set_idle(&mut self) {
-        self.state = State::Idle;
-        self.open.store(false, Ordering::Relaxed);
-    }
-
     fn record(&self) -> std::sync::MutexGuard<'_, IaRecord> {
         self.record.lock().unwrap_or_else(|e| e.into_inner())
     }
 
-    fn send_poll(&mut self, address: u8, now_ns: u64, timeout_ns: u64, out: &mut Vec<u8>) {
-        let Ok(dst) = Address::new(address) else {
-            return;
-        };
-        let frame = Frame::new(Address::IA, dst, Poll { budget: 1 });
-        out.extend_from_slice(&frame.to_bytes().expect("a poll fits"));
-        self.state = State::Waiting {
-            address,
-            sent_ns: now_ns,
-            deadline_ns: now_ns + timeout_ns,
-        };
-        self.open.store(true, Ordering::Relaxed);
-    }
-
-    /// Discovery step; returns `true` while discovery goes on.
-    fn discover(&mut self, now_ns: u64, out: &mut Vec<u8>) -> bool {
-        let Phase::Discovery {
-            pending,
-            next,
-            until_ns,
-        } = &mut self.phase
-        else {
-            return false;
-        };
-        if pending.is_empty() || now_ns >= *until_ns {
-            let absent = std::mem::take(pending);
-            self.phase = Phase::Scenario { t0_ns: now_ns };
-            self.next_poll_ns = now_ns;
+    /// Records what the master reported, and starts the scenario at the end of discovery.
+    fn absorb(&mut self, events: Vec<MasterEvent>) {
+        self.open
+            .store(self.master.exchange_open(), Ordering::Relaxed);
+        for event in events {
+            let ns = |us: u64| us * 1000;
+            let started = self.t0_ns.is_some();
             let mut r = self.record();
-            r.t0_ns = Some(now_ns);
-            r.absent = absent;
-            return false;
+            match event {
+                MasterEvent::DiscoveryDone { at_us, .. } => {
+                    r.t0_ns = Some(ns(at_us));
+                    drop(r);
+                    self.t0_ns = Some(ns(at_us));
+                    self.master
+                        .stop_cycles_at(at_us + self.duration_ns.div_ceil(1000));
+                }
+                MasterEvent::Polled {
+                    address,
+                    question: Question::Poll | Question::Probe,
+                    at_us,
+                } => r.polls.push((address.raw(), ns(at_us))),
+                MasterEvent::Answered {
+                    address,
+                    question: Question::Poll | Question::Probe,
+                    sent_us,
+                    ..
+                } => r
+                    .answers
+                    .push((address.raw(), ns(sent_us), ns(self.now_us.max(sent_us)))),
+                MasterEvent::Timeout {
+                    address,
+                    question,
+                    sent_us,
+                    ..
+                } => match question {
+                    Question::Discovery => r.discovery_timeouts.push((address.raw(), ns(sent_us))),
+                    _ => r.timeouts.push((address.raw(), ns(sent_us))),
+                },
+                MasterEvent::Absent { address, at_us, .. } => {
+                    if started {
+                        r.went_absent.push((address.raw(), ns(at_us)));
+                    } else {
+                        r.absent.push(address.raw());
+                    }
+                }
+                MasterEvent::Back { address, at_us } => r.back.push((address.raw(), ns(at_us))),
+                MasterEvent::OrderSent { at_us, .. } => r.stimuli_sent_ns.push(ns(at_us)),
+                MasterEvent::BadFrame { .. } => r.bad_frames += 1,
+                MasterEvent::Stray { .. } => r.stray_frames += 1,
+                _ => {}
+            }
         }
-        *next %= pending.len();
-        let address = pending[*next];
-        *next += 1;
-        self.send_poll(address, now_ns, DISCOVERY_ANSWER_TIMEOUT_NS, out);
-        true
     }
 }
 
 impl Responder for EmulatedIa {
     fn on_byte(&mut self, rx: RxChar, _now_ns: u64) {
-        let Some(result) = self.decoder.push(rx.byte) else {
-            return;
-        };
-        let State::Waiting {
-            address, sent_ns, ..
-        } = self.state
-        else {
-            return;
-        };
-        // With a budget of 1, the polled board's first frame ends the exchange; a bad frame
-        // ends it too (the trace records it) and the IA moves on at the next slot.
-        let from_polled = matches!(&result, Ok(frame) if frame.src.raw() == address);
-        if !(from_polled || result.is_err()) {
-            return;
-        }
-        self.set_idle();
-        match &mut self.phase {
-            Phase::Discovery { pending, .. } => {
-                if from_polled {
-                    pending.retain(|&a| a != address);
-                }
-            }
-            Phase::Scenario { .. } => self.record().answers.push((address, sent_ns, rx.end_ns)),
-        }
+        let mut io = Io::default();
+        let t = us_up(rx.end_ns);
+        self.now_us = t;
+        self.master.on_byte(rx.byte, t, &mut io);
+        self.absorb(io.events);
     }
 
     fn poll(&mut self, now_ns: u64, out: &mut Vec<u8>) {
-        if let State::Waiting {
-            address,
-            sent_ns,
-            deadline_ns,
-        } = self.state
-        {
-            if now_ns < deadline_ns {
-                return;
-            }
-            match self.phase {
-                Phase::Discovery { .. } => {
-                    self.record().discovery_timeouts.push((address, sent_ns))
+        let now_us = now_ns / 1000;
+        self.now_us = now_us;
+        if let Some(t0) = self.t0_ns {
+            // Everything *scheduled* before the end is sent, however late; nothing after it.
+            let end = t0 + self.duration_ns;
+            self.schedule.retain(|(at, _)| t0 + *at < end);
+            while self
+                .schedule
+                .front()
+                .is_some_and(|(at, _)| t0 + *at <= now_ns)
+            {
+                let (_, bytes) = self.schedule.pop_front().expect("checked");
+                if self.master.push_raw(&bytes).is_err() {
+                    tracing::warn!("emulated IA: order queue full, a stimulus is dropped");
                 }
-                Phase::Scenario { .. } => self.record().timeouts.push((address, sent_ns)),
             }
-            self.decoder.reset();
-            self.set_idle();
         }
-        if self.discover(now_ns, out) {
-            return;
-        }
-        let Phase::Scenario { t0_ns } = self.phase else {
-            return;
-        };
-        // Everything *scheduled* before the end is sent, however late the host runs, so the
-        // frame sequence does not depend on host timing; nothing after it.
-        let end = t0_ns + self.duration_ns;
-        self.schedule.retain(|(at, _)| t0_ns + *at < end);
-        let polls_done = self.poll.is_empty() || self.next_poll_ns >= end;
-        if polls_done && self.schedule.is_empty() {
+        let mut io = Io::default();
+        self.master.poll(now_us, &mut io);
+        out.extend_from_slice(&io.out);
+        self.absorb(io.events);
+        if self.t0_ns.is_some() && self.schedule.is_empty() && self.master.is_done(now_us) {
             self.finished = true;
             self.record().finished = true;
-            return;
         }
-        if let Some((at, _)) = self.schedule.first() {
-            if t0_ns + *at <= now_ns {
-                let (_, bytes) = self.schedule.remove(0);
-                out.extend_from_slice(&bytes);
-                self.record().stimuli_sent_ns.push(now_ns);
-                return;
-            }
-        }
-        if polls_done || now_ns < self.next_poll_ns {
-            return;
-        }
-        let address = self.poll[self.next_poll];
-        self.next_poll = (self.next_poll + 1) % self.poll.len();
-        // Polls keep a fixed schedule (not drifting with answer times), so runs repeat.
-        self.next_poll_ns += self.poll_period_ns / self.poll.len() as u64;
-        self.record().polls.push((address, now_ns));
-        let timeout = self.answer_timeout_ns;
-        self.send_poll(address, now_ns, timeout, out);
     }
 
     fn next_wakeup_ns(&self) -> Option<u64> {
         if self.finished {
             return None;
         }
-        let deadline = match self.state {
-            State::Waiting { deadline_ns, .. } => Some(deadline_ns),
-            State::Idle => None,
-        };
-        let (poll, order) = match self.phase {
-            // Discovery polls as soon as the bus is free.
-            Phase::Discovery { .. } => (deadline.is_none().then_some(0), None),
-            Phase::Scenario { t0_ns } => {
-                let end = t0_ns + self.duration_ns;
-                let poll =
-                    (!self.poll.is_empty() && self.next_poll_ns < end).then_some(self.next_poll_ns);
-                let order = self
-                    .schedule
-                    .first()
-                    .map(|(t, _)| t0_ns + *t)
-                    .filter(|&t| t < end);
-                // Once both are done, one more call (when idle) records `finished`.
-                let finish = (poll.is_none() && order.is_none() && deadline.is_none()).then_some(0);
-                (poll.or(finish), order)
-            }
-        };
-        [poll, order, deadline].into_iter().flatten().min()
+        let master = self.master.next_deadline_us().map(|us| us * 1000);
+        let order = self
+            .t0_ns
+            .and_then(|t0| self.schedule.front().map(|(at, _)| t0 + at));
+        // Once nothing is due, one more call records `finished`.
+        let finish = (master.is_none() && order.is_none()).then_some(0);
+        [master, order, finish].into_iter().flatten().min()
     }
 }

@@ -76,13 +76,16 @@ pub struct BusHealth {
     pub decode_errors: usize,
     /// Collisions counted by the hub.
     pub collisions: u64,
-    /// Polls without an answer in time (after discovery).
+    /// Polls without an answer in time (after discovery). With a QEMU board as master
+    /// (no emulated IA), read off the wire: unanswered questions to a board of the topology
+    /// after its first answer.
     pub timeouts: usize,
     /// Timeouts per polled address (only addresses that had some).
     pub timeouts_by_address: std::collections::BTreeMap<u8, usize>,
     /// Polls sent (after discovery).
     pub polls: usize,
-    /// Boards that never answered during the IA's discovery.
+    /// Boards that never answered during the IA's discovery (with a QEMU master: boards of
+    /// the topology that never answered it).
     pub absent: Vec<u8>,
     /// How long discovery took, ms (the scenario's time zero).
     pub discovery_ms: Option<f64>,
@@ -298,6 +301,32 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                         limit: 0.into(),
                     });
                 }
+            }
+            Expectation::Polled { node, max_gap_ms } => {
+                let starts: Vec<f64> = m
+                    .frames
+                    .iter()
+                    .filter(|f| &f.node == node && f.latency_us.is_some())
+                    .map(|f| f.start_us)
+                    .collect();
+                let end_us = m.clock.virtual_s * 1e6;
+                let gap_ms = starts.first().map(|_| {
+                    starts
+                        .windows(2)
+                        .map(|w| w[1] - w[0])
+                        .chain(starts.last().map(|&l| end_us - l))
+                        .fold(0.0f64, f64::max)
+                        / 1e3
+                });
+                assertions.push(Assertion {
+                    name: format!(
+                        "{node}: answers the bus master with no gap over {max_gap_ms} ms until the end ({} answers)",
+                        starts.len()
+                    ),
+                    passed: gap_ms.is_some_and(|g| g <= *max_gap_ms),
+                    measured: gap_ms.map_or(serde_json::Value::Null, |g| g.into()),
+                    limit: (*max_gap_ms).into(),
+                });
             }
             Expectation::Latency { node, max_us } => {
                 let stats = m

@@ -17,7 +17,8 @@ pub struct Scenario {
     /// What the scenario shows.
     #[serde(default)]
     pub description: String,
-    /// How long to run after every board has booted, ms.
+    /// How long to run, ms: after the emulated IA's discovery (its time zero), or, without
+    /// an emulated IA, from the boot.
     pub duration_ms: u64,
     /// Bus line settings.
     #[serde(default)]
@@ -61,7 +62,8 @@ fn default_baud() -> u32 {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum NodeSpec {
-    /// A firmware image booted in QEMU.
+    /// A firmware image booted in QEMU. One at address 0 (`firmware = "ia"`) is the bus
+    /// master; the spec then has no emulated IA (and no stimuli).
     Qemu {
         /// Node name (trace and report labels).
         name: String,
@@ -73,18 +75,28 @@ pub enum NodeSpec {
         #[serde(default)]
         jumpers: u8,
     },
-    /// The emulated IA board: a scripted bus master.
+    /// The emulated IA board: the firmware's bus master (`board_logic::master`) with the
+    /// scenario's stimuli.
     EmulatedIa {
         /// Node name.
         name: String,
-        /// Addresses it polls in turn.
+        /// The boards it expects, polled in this order once per cycle.
         poll: Vec<u8>,
-        /// Time between two polls, ms.
+        /// The poll cycle, ms: every board of `poll` is polled once per cycle, in turn (each
+        /// poll once the previous exchange is over and the bus has been silent for the
+        /// protocol's inter-frame silence), then the bus stays silent until the next cycle.
+        /// Default: the protocol's `POLL_CYCLE_US` (10 ms).
         #[serde(default = "default_poll_period")]
         poll_period_ms: u64,
-        /// How long it waits for an answer before counting a timeout, ms.
+        /// The answer window, ms: a board must start answering this long after the end of
+        /// the question, else it is a timeout (after the protocol's `ABSENT_AFTER_TIMEOUTS`
+        /// in a row the board is reported absent). Default: the protocol's 1 ms.
         #[serde(default = "default_answer_timeout")]
         answer_timeout_ms: u64,
+        /// Frames a polled board may answer with (`Poll::budget`). Default: the protocol's
+        /// `MAX_POLL_BUDGET` (8).
+        #[serde(default = "default_poll_budget")]
+        poll_budget: u8,
         /// Discovery: before the scenario starts the IA polls every board of `poll` (waiting
         /// up to 50 ms for each answer) until each has answered once, or this long has passed.
         /// Boards still silent then are reported absent, and the scenario starts anyway.
@@ -98,7 +110,11 @@ fn default_discovery() -> u64 {
 }
 
 fn default_poll_period() -> u64 {
-    10
+    u64::from(bus_protocol::timing::POLL_CYCLE_US) / 1000
+}
+
+fn default_poll_budget() -> u8 {
+    bus_protocol::timing::MAX_POLL_BUDGET
 }
 
 fn default_answer_timeout() -> u64 {
@@ -218,6 +234,15 @@ pub enum Expectation {
         node: String,
         /// Budget, µs.
         max_us: f64,
+    },
+    /// A board keeps answering the bus master: from its first answer to the end of the run,
+    /// never more than `max_gap_ms` without an answer on the wire (fails if the master stops
+    /// polling it, or it stops answering).
+    Polled {
+        /// The board.
+        node: String,
+        /// Longest time without an answer, ms.
+        max_gap_ms: f64,
     },
 }
 
@@ -388,6 +413,43 @@ impl Scenario {
                 }
             }
         }
+        let has_ia = self
+            .nodes
+            .iter()
+            .any(|n| matches!(n, NodeSpec::EmulatedIa { .. }));
+        if !has_ia && !self.stimuli.is_empty() {
+            return Err((
+                spans.stimulus(0),
+                "stimuli are sent by the emulated IA, and this topology has none (add a node with kind = \"emulated-ia\", or drop the stimuli)".to_string(),
+            ));
+        }
+        let masters = self
+            .nodes
+            .iter()
+            .filter(|n| match n {
+                NodeSpec::EmulatedIa { .. } => true,
+                NodeSpec::Qemu { address, .. } => *address == bus_protocol::Address::IA.raw(),
+            })
+            .count();
+        if masters > 1 {
+            return Err((
+                spans.node_name(0),
+                format!("{masters} bus masters (emulated IA nodes or QEMU boards at address 0): only one node may be the IA"),
+            ));
+        }
+        for (i, node) in self.nodes.iter().enumerate() {
+            if let NodeSpec::EmulatedIa { poll_budget, .. } = node {
+                if !(1..=bus_protocol::timing::MAX_POLL_BUDGET).contains(poll_budget) {
+                    return Err((
+                        spans.node_name(i),
+                        format!(
+                            "poll_budget = {poll_budget}: a Poll grants 1 to {} frames",
+                            bus_protocol::timing::MAX_POLL_BUDGET
+                        ),
+                    ));
+                }
+            }
+        }
         let mut names = std::collections::HashSet::new();
         for (i, node) in self.nodes.iter().enumerate() {
             if !names.insert(node.name()) {
@@ -479,7 +541,9 @@ impl Scenario {
                         ));
                     }
                 }
-                Expectation::Latency { node, .. } if !names.contains(node.as_str()) => {
+                Expectation::Latency { node, .. } | Expectation::Polled { node, .. }
+                    if !names.contains(node.as_str()) =>
+                {
                     return Err((
                         spans.expect_node(i),
                         format!("expectation {i}: no node named {node:?}"),
@@ -626,6 +690,53 @@ mod tests {
         let e = err("name = \"x\"\nduration_ms = 5\nnode = []\n\n[bus]\nbaudrate = 3\n");
         assert!(e.starts_with("specs/bad.toml:6:"), "{e}");
         assert!(e.contains("baudrate"), "{e}");
+    }
+
+    const QEMU_IA: &str =
+        "[[node]]\nkind = \"qemu\"\nname = \"ia\"\nfirmware = \"ia\"\naddress = 0\n";
+    const EMULATED_IA: &str = "[[node]]\nkind = \"emulated-ia\"\nname = \"master\"\npoll = [1]\n";
+
+    #[test]
+    fn the_ia_image_as_master_needs_no_emulated_ia_but_then_has_no_stimuli() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../specs/ia-master.toml");
+        let s = Scenario::load(&path).expect("parses");
+        assert!(s
+            .nodes
+            .iter()
+            .all(|n| !matches!(n, NodeSpec::EmulatedIa { .. })));
+        let e = err(&format!(
+            "name = \"x\"\nduration_ms = 5\n{QEMU_IA}[[stimulus]]\nat_ms = 1\nraw = \"00\"\n"
+        ));
+        assert!(e.contains("stimuli are sent by the emulated IA"), "{e}");
+    }
+
+    #[test]
+    fn one_bus_master_only() {
+        let e = err(&format!(
+            "name = \"x\"\nduration_ms = 5\n{EMULATED_IA}{QEMU_IA}"
+        ));
+        assert!(e.contains("2 bus masters"), "{e}");
+    }
+
+    #[test]
+    fn the_poll_budget_is_the_protocols() {
+        let text = format!("name = \"x\"\nduration_ms = 5\n{EMULATED_IA}");
+        let s = Scenario::parse(&text, Path::new("x.toml")).unwrap();
+        let NodeSpec::EmulatedIa {
+            poll_budget,
+            poll_period_ms,
+            answer_timeout_ms,
+            ..
+        } = &s.nodes[0]
+        else {
+            panic!()
+        };
+        assert_eq!(
+            (*poll_budget, *poll_period_ms, *answer_timeout_ms),
+            (8, 10, 1)
+        );
+        let e = err(&format!("{text}poll_budget = 9\n"));
+        assert!(e.contains("poll_budget = 9"), "{e}");
     }
 
     #[test]

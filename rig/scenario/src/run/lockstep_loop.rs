@@ -90,7 +90,7 @@ pub struct ClockFigures {
     /// Bytes dropped on a full transmit ring (never expected).
     pub tx_dropped: u64,
     /// Bytes lost because a board's UART receive FIFO was full (it does not read that UART:
-    /// the IA and power images do not listen to the bus yet).
+    /// the power image does not listen to the bus yet).
     pub rx_overruns: u64,
 }
 

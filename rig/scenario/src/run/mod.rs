@@ -89,7 +89,8 @@ impl std::fmt::Debug for RunOptions {
 /// Where a run is, for [`RunOptions::observer`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunProgress {
-    /// `false` while the IA discovers the boards (before time zero).
+    /// `false` while the emulated IA discovers the boards (before time zero; without an
+    /// emulated IA time zero is the boot).
     pub started: bool,
     /// Scenario time elapsed (virtual, after time zero), ms.
     pub elapsed_ms: u64,
@@ -169,7 +170,12 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
     let has_ia = setup.has_ia;
     let started = std::time::Instant::now();
     let mut progress = |t_ns: u64| {
-        let (t0, _) = setup::ia_state(&record);
+        // Without the emulated IA the scenario's time counts from the boot.
+        let t0 = if has_ia {
+            setup::ia_state(&record).0
+        } else {
+            Some(0)
+        };
         if let Some(observe) = &opts.observer {
             let wall = started.elapsed().as_secs_f64();
             observe(&RunProgress {

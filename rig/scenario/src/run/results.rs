@@ -41,6 +41,68 @@ pub fn wire_latency(frames: &[TraceFrame], master: &str) -> Vec<Option<f64>> {
     out
 }
 
+/// Every question of the bus master (`master`) on the wire, paired as [`wire_latency`]
+/// pairs them: (its index in `frames`, its destination, whether it was answered).
+pub fn wire_questions(frames: &[TraceFrame], master: &str) -> Vec<(usize, u8, bool)> {
+    let mut out: Vec<(usize, u8, bool)> = Vec::new();
+    let mut open: Option<usize> = None;
+    for (i, f) in frames.iter().enumerate() {
+        if f.node == master {
+            open = match (f.error, f.dst) {
+                (false, Some(d)) if d != Address::BROADCAST.raw() => {
+                    out.push((i, d, false));
+                    Some(out.len() - 1)
+                }
+                _ => None,
+            };
+            continue;
+        }
+        if let (Some(k), false, Some(src)) = (open, f.error, f.src) {
+            let (q, dst, _) = out[k];
+            if src == dst && f.start_us >= frames[q].end_us {
+                out[k].2 = true;
+                open = None;
+            }
+        }
+    }
+    out
+}
+
+/// Bus health read off the wire, for a run whose master is a QEMU board (no emulated IA
+/// keeps a record): polls are the master's `Poll` frames; a timeout is an unanswered
+/// question to a board of the topology once that board has answered (before, it may still be
+/// booting: the master's discovery); a board that never answered is absent. Questions to
+/// addresses where the topology has no board (the master scanning) are neither.
+fn wire_health(frames: &[TraceFrame], master: &str, boards: &[u8]) -> BusHealth {
+    let questions = wire_questions(frames, master);
+    let mut seen = std::collections::BTreeSet::new();
+    let mut timeouts: BTreeMap<u8, usize> = BTreeMap::new();
+    for &(_, dst, answered) in &questions {
+        if answered {
+            seen.insert(dst);
+        } else if boards.contains(&dst) && seen.contains(&dst) {
+            *timeouts.entry(dst).or_insert(0) += 1;
+        }
+    }
+    BusHealth {
+        frames: frames.iter().filter(|f| !f.error).count(),
+        decode_errors: frames.iter().filter(|f| f.error).count(),
+        collisions: 0,
+        timeouts: timeouts.values().sum(),
+        timeouts_by_address: timeouts,
+        polls: questions
+            .iter()
+            .filter(|(i, _, _)| frames[*i].text.starts_with("Poll"))
+            .count(),
+        absent: boards
+            .iter()
+            .copied()
+            .filter(|b| !seen.contains(b))
+            .collect(),
+        discovery_ms: None,
+    }
+}
+
 /// Answer latencies (µs, guest clock) from a board's `latency q_end=<µs> a_start=<µs>` lines:
 /// the board's own figure, a cross-check (parsed as the reports parse a log file).
 pub fn firmware_latency(logs: &[LogLine]) -> Vec<f64> {
@@ -68,12 +130,20 @@ pub(super) fn finish(
     let bus = &world.wires[0];
     let char_ns = bus.hub.chars_time_ns(1);
     let mut tr = trace::decode(&bus.events, &bus.names, char_ns);
-    let master = scenario
-        .nodes
-        .iter()
-        .find_map(|n| match n {
-            NodeSpec::EmulatedIa { name, .. } => Some(name.clone()),
-            _ => None,
+    // The bus master: the emulated IA, else a QEMU board at the IA's address.
+    let emulated = scenario.nodes.iter().find_map(|n| match n {
+        NodeSpec::EmulatedIa { name, .. } => Some(name.clone()),
+        _ => None,
+    });
+    let master = emulated
+        .clone()
+        .or_else(|| {
+            scenario.nodes.iter().find_map(|n| match n {
+                NodeSpec::Qemu { name, address, .. } if *address == Address::IA.raw() => {
+                    Some(name.clone())
+                }
+                _ => None,
+            })
         })
         .unwrap_or_default();
     let lat = wire_latency(&tr.frames, &master);
@@ -116,18 +186,33 @@ pub(super) fn finish(
         .lock()
         .unwrap_or_else(|e| e.into_inner())
         .clone();
-    let health = BusHealth {
-        frames: tr.frames.iter().filter(|f| !f.error).count(),
-        decode_errors: tr.frames.iter().filter(|f| f.error).count(),
-        collisions: bus.hub.stats().collisions,
-        timeouts: ia.timeouts.len(),
-        timeouts_by_address: ia.timeouts.iter().fold(BTreeMap::new(), |mut m, (a, _)| {
-            *m.entry(*a).or_insert(0) += 1;
-            m
-        }),
-        polls: ia.polls.len(),
-        absent: ia.absent.clone(),
-        discovery_ms: ia.t0_ns.map(|t| t as f64 / 1e6),
+    let health = if emulated.is_some() {
+        BusHealth {
+            frames: tr.frames.iter().filter(|f| !f.error).count(),
+            decode_errors: tr.frames.iter().filter(|f| f.error).count(),
+            collisions: bus.hub.stats().collisions,
+            timeouts: ia.timeouts.len(),
+            timeouts_by_address: ia.timeouts.iter().fold(BTreeMap::new(), |mut m, (a, _)| {
+                *m.entry(*a).or_insert(0) += 1;
+                m
+            }),
+            polls: ia.polls.len(),
+            absent: ia.absent.clone(),
+            discovery_ms: ia.t0_ns.map(|t| t as f64 / 1e6),
+        }
+    } else {
+        let boards: Vec<u8> = scenario
+            .nodes
+            .iter()
+            .filter_map(|n| match n {
+                NodeSpec::Qemu { name, address, .. } if *name != master => Some(*address),
+                _ => None,
+            })
+            .collect();
+        BusHealth {
+            collisions: bus.hub.stats().collisions,
+            ..wire_health(&tr.frames, &master, &boards)
+        }
     };
     let initial: Vec<(u8, u16)> = scenario.servos.iter().map(|s| (s.id, s.initial)).collect();
     let stimuli_sent_us: Vec<u64> = ia.stimuli_sent_ns.iter().map(|t| t / 1000).collect();
@@ -255,5 +340,38 @@ mod tests {
         assert_eq!(lat[6], None);
         assert_eq!(lat[7], Some(230.0));
         assert_eq!(lat.iter().flatten().count(), 2);
+        // The same pairing, seen from the questions.
+        assert_eq!(
+            wire_questions(&frames, "ia"),
+            vec![(0, 1, true), (4, 3, false), (5, 3, true)]
+        );
+    }
+
+    #[test]
+    fn with_a_qemu_master_health_is_read_off_the_wire() {
+        let poll = |dst: u8, t: f64| {
+            let mut f = frame("ia", 0, dst, t, t + 90.0);
+            f.text = "Poll budget=8".into();
+            f
+        };
+        let frames = [
+            // Board 1 not up yet: not a timeout. An empty address (7): not one either.
+            poll(1, 0.0),
+            poll(7, 1_200.0),
+            poll(1, 2_400.0),
+            frame("mf1", 1, 0, 2_510.0, 2_590.0),
+            poll(3, 2_700.0),
+            frame("mf3", 3, 0, 2_810.0, 2_890.0),
+            // Board 1 up, then silent: a timeout.
+            poll(1, 12_400.0),
+            poll(3, 13_600.0),
+            frame("mf3", 3, 0, 13_710.0, 13_790.0),
+        ];
+        let h = wire_health(&frames, "ia", &[1, 3, 16]);
+        assert_eq!(h.polls, 6);
+        assert_eq!(h.timeouts, 1);
+        assert_eq!(h.timeouts_by_address, BTreeMap::from([(1, 1)]));
+        assert_eq!(h.absent, vec![16], "the power board never answered");
+        assert_eq!(h.frames, 9);
     }
 }

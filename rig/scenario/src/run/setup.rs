@@ -81,14 +81,20 @@ pub(super) fn setup(
                 poll,
                 poll_period_ms,
                 answer_timeout_ms,
+                poll_budget,
                 discovery_ms,
             } => {
                 has_ia = true;
-                let ia = EmulatedIa::new(
-                    poll.clone(),
+                let config = EmulatedIa::config(
+                    bus_protocol::LineConfig::with_baud(scenario.bus.baud),
                     poll_period_ms * 1_000_000,
                     answer_timeout_ms * 1_000_000,
                     discovery_ms * 1_000_000,
+                    *poll_budget,
+                );
+                let ia = EmulatedIa::new(
+                    config,
+                    poll,
                     scenario.duration_ms * 1_000_000,
                     schedule.clone(),
                     record.clone(),
@@ -112,7 +118,8 @@ pub(super) fn setup(
         }
     }
     if !has_ia {
-        // Without the emulated IA nothing says when the boards may speak.
+        // Without the emulated IA (the master is a QEMU board, or there is none) nothing
+        // says when the boards may speak: every step is the plain quantum.
         world.lookahead.push(Box::new(move || bus_char_ns));
     }
     let bus = wire("bus".into(), scenario.bus.baud, &clock, nodes)?;
