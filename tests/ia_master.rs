@@ -3,7 +3,7 @@
 //! address range, finds the two MF images and polls them every cycle. The rig only watches
 //! the wire: every poll to a board is answered within the protocol's 1 ms window, measured
 //! on the wire; no bus error; both boards answer to the end of the run; the IA's own log
-//! says it found both and never lost one.
+//! says it found both and never lost one; a second run writes the same byte trace.
 use hil_suites::{run, spec};
 
 #[test]
@@ -62,4 +62,14 @@ fn the_ia_image_discovers_and_polls_two_mf_images_within_the_answer_window() {
     assert!(!log.contains("timeout address="), "{log}");
     let own = log.matches("answer address=").count();
     assert!(own >= 2 * 80, "the IA logged only {own} answers");
+
+    // Three QEMU boards, one of them the master, still repeat byte for byte.
+    let again = tmp.path().join("again");
+    let second = run(&scenario, &again, |_| {});
+    assert!(second.passed, "{}", rig_scenario::report::summary(&second));
+    let trace = |dir: &std::path::Path| std::fs::read(dir.join("trace.jsonl")).unwrap();
+    assert!(
+        trace(&out) == trace(&again),
+        "trace.jsonl differs between two runs"
+    );
 }
