@@ -354,7 +354,7 @@ pub fn render_run(run: &RunDir) -> String {
     if !b.absent.is_empty() {
         let _ = writeln!(
             h,
-            "<p class=\"warn\">Boards that never answered discovery: {}</p>",
+            "<p class=\"warn\">Boards absent (never answered the bus master): {}</p>",
             esc(&format!("{:?}", b.absent))
         );
     }

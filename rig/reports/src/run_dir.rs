@@ -130,7 +130,7 @@ pub struct BusHealth {
     pub timeouts: usize,
     /// Polls sent.
     pub polls: usize,
-    /// Boards that never answered discovery.
+    /// Boards that never answered the bus master.
     pub absent: Vec<u8>,
     /// How long discovery took, ms of run time: the scenario's time zero.
     pub discovery_ms: Option<f64>,

@@ -162,7 +162,7 @@ pub fn summarise(r: &Report) -> Summary {
     }
     if !b.absent.is_empty() {
         bus.push(format!(
-            "boards that never answered discovery: {:?}",
+            "boards absent (never answered the bus master): {:?}",
             b.absent
         ));
     }

@@ -335,6 +335,7 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                     passed: gap_ms.is_some_and(|g| g <= *max_gap_ms),
                     measured: gap_ms.map_or(serde_json::Value::Null, |g| g.into()),
                     limit: (*max_gap_ms).into(),
+                    unit: "ms",
                 });
             }
             Expectation::Latency { node, max_us } => {
