@@ -22,8 +22,9 @@ fn traffic() -> Vec<u8> {
     bytes
 }
 
-/// Starts `rig record` on the pty's other end; returns it once it holds the port.
-fn start(out: &Path) -> (TTYPort, std::process::Child) {
+/// Starts `rig record` on the pty's other end, waits until it holds the port, sends it
+/// [`traffic`] and gives it time to read it; returns the pty's end, the child and what was sent.
+fn start(out: &Path) -> (TTYPort, std::process::Child, Vec<u8>) {
     let (client, slave) = TTYPort::pair().unwrap();
     let path = slave.name().unwrap();
     drop(slave);
@@ -43,7 +44,11 @@ fn start(out: &Path) -> (TTYPort, std::process::Child) {
         assert!(Instant::now() < deadline, "rig record did not start");
         std::thread::sleep(Duration::from_millis(10));
     }
-    (client, child)
+    let mut client = client;
+    let sent = traffic();
+    client.write_all(&sent).unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    (client, child, sent)
 }
 
 fn lines(path: &Path) -> Vec<serde_json::Value> {
@@ -58,10 +63,7 @@ fn lines(path: &Path) -> Vec<serde_json::Value> {
 fn a_recording_decodes_like_a_qemu_run_and_ctrl_c_keeps_it() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("rec");
-    let (mut client, child) = start(&out);
-    let sent = traffic();
-    client.write_all(&sent).unwrap();
-    std::thread::sleep(Duration::from_millis(200));
+    let (_client, child, sent) = start(&out);
     // SAFETY: signalling our own child.
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
     let done = child.wait_with_output().unwrap();
@@ -111,10 +113,7 @@ fn a_recording_decodes_like_a_qemu_run_and_ctrl_c_keeps_it() {
 fn a_port_that_goes_away_ends_the_recording_with_what_was_heard() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("rec");
-    let (mut client, child) = start(&out);
-    let sent = traffic();
-    client.write_all(&sent).unwrap();
-    std::thread::sleep(Duration::from_millis(200));
+    let (client, child, sent) = start(&out);
     drop(client); // The adapter is unplugged.
     let done = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&done.stderr);

@@ -150,4 +150,6 @@ pub mod master;
 pub mod mf;
 
 #[cfg(test)]
+mod test_util;
+#[cfg(test)]
 mod tests;

@@ -6,7 +6,7 @@ use std::vec::Vec;
 
 use bus_protocol::{
     Address, Decoder, Frame, Message, MoveServos, Nack, NackCode, NothingToSend, Poll, ServoFault,
-    ServoStatus, Stop, MAX_FRAME,
+    ServoStatus, Stop,
 };
 use dynamixel::{
     addr, moving_speed_for, units::move_time_ms, Command, ErrorFlags, InstructionPacket,
@@ -15,18 +15,9 @@ use emulators::{Ax12, Ax12Bus};
 use proptest::prelude::*;
 
 use crate::mf::*;
+use crate::test_util::{bytes_of, mf};
 
 const T0: u64 = 10_000;
-
-fn mf(n: u8) -> Address {
-    Address::multi_function(n).unwrap()
-}
-
-fn bytes_of(src: Address, dst: Address, msg: impl Into<Message>) -> Vec<u8> {
-    let mut buf = [0u8; MAX_FRAME];
-    let n = Frame::new(src, dst, msg).encode(&mut buf).unwrap();
-    buf[..n].to_vec()
-}
 
 /// The seed's `Move_3_Servos(12, 12546, 0, 17, 512, 200, 38, 125, 300, 1000)`, broadcast.
 fn seed_frame() -> Vec<u8> {

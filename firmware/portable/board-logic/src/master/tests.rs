@@ -12,16 +12,7 @@ use bus_protocol::{
 
 use super::*;
 use crate::mf::{Ax12Port, MfBoard, MfConfig, ServoPwm};
-
-fn mf(n: u8) -> Address {
-    Address::multi_function(n).unwrap()
-}
-
-fn bytes_of(src: Address, dst: Address, msg: impl Into<Message>) -> Vec<u8> {
-    let mut buf = [0u8; MAX_FRAME];
-    let n = Frame::new(src, dst, msg).encode(&mut buf).unwrap();
-    buf[..n].to_vec()
-}
+use crate::test_util::{bytes_of, mf};
 
 fn nothing_from(a: Address) -> Vec<u8> {
     bytes_of(a, Address::IA, NothingToSend {})
