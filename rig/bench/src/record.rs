@@ -58,6 +58,14 @@ pub enum RecordError {
         /// Where they are.
         dir: PathBuf,
     },
+    /// The run directory holds another run's files, which the reports would mix in.
+    #[error("{dir} holds another run ({what}): choose another --out, or remove it")]
+    OtherRun {
+        /// The run directory.
+        dir: PathBuf,
+        /// What is there.
+        what: String,
+    },
     /// A file could not be written.
     #[error("{path}: {source}")]
     Write {
@@ -91,6 +99,18 @@ pub fn record(
         let path = path.to_path_buf();
         move |source| RecordError::Write { path, source }
     };
+    // A recording has no servos and no firmware logs: files of another run would show in its
+    // report as its own.
+    let foreign: Vec<&str> = ["servos.csv", "logs"]
+        .into_iter()
+        .filter(|f| out.join(f).exists())
+        .collect();
+    if !foreign.is_empty() {
+        return Err(RecordError::OtherRun {
+            dir: out.to_path_buf(),
+            what: foreign.join(", "),
+        });
+    }
     std::fs::create_dir_all(out).map_err(write_err(out))?;
     let trace_path = out.join("trace.jsonl");
     let mut trace = BufWriter::new(File::create(&trace_path).map_err(write_err(&trace_path))?);

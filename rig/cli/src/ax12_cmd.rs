@@ -48,6 +48,16 @@ fn parse_position(s: &str) -> Result<(u8, u16), String> {
 }
 
 pub fn run(args: Ax12Args) -> Result<ExitCode, String> {
+    if let Some((_, id)) = args
+        .ids
+        .iter()
+        .enumerate()
+        .find(|(k, id)| args.ids[..*k].contains(id))
+    {
+        return Err(format!(
+            "--ids: servo {id} is listed twice (two servos with one ID would answer together)"
+        ));
+    }
     if let Some((id, _)) = args.positions.iter().find(|(id, _)| !args.ids.contains(id)) {
         return Err(format!(
             "--position {id}=...: servo {id} is not in --ids {:?}",

@@ -103,4 +103,12 @@ fn a_missing_port_or_a_bad_position_is_refused() {
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("servo 9 is not in --ids [7]"), "{err}");
+
+    let out = rig()
+        .args(["ax12", "--port", "/dev/null", "--ids", "7,8,7"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("servo 7 is listed twice"), "{err}");
 }

@@ -129,3 +129,20 @@ fn a_port_that_goes_away_ends_the_recording_with_what_was_heard() {
     assert_eq!(lines(&out.join("trace.jsonl")).len(), sent.len());
     assert!(out.join("frames.jsonl").exists() && out.join("bus.vcd").exists());
 }
+
+#[test]
+fn a_directory_of_another_run_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("servos.csv"), "t_us,id,position\n").unwrap();
+    let (_client, slave) = TTYPort::pair().unwrap();
+    let path = slave.name().unwrap();
+    drop(slave);
+    let out = Command::new(env!("CARGO_BIN_EXE_rig"))
+        .args(["record", "--port", &path, "--out"])
+        .arg(tmp.path())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("holds another run (servos.csv)"), "{err}");
+}
