@@ -146,3 +146,92 @@ fn enable_rs485(port: &TTYPort) -> std::io::Result<()> {
     }
     Ok(())
 }
+
+/// A serial port of this machine, as `rig bench list` shows it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PortInfo {
+    /// The device (`/dev/ttyUSB0`).
+    pub path: PathBuf,
+    /// Its stable name under `/dev/serial/by-id/`, if udev made one (USB adapters).
+    pub by_id: Option<PathBuf>,
+    /// What it is: `USB 0403:6001 FTDI FT232R USB UART (serial A10K)`, `PCI`, `unknown`.
+    pub kind: String,
+}
+
+/// The serial ports of this machine (from sysfs), with their stable names.
+pub fn ports() -> Result<Vec<PortInfo>, serialport::Error> {
+    let by_id: Vec<(PathBuf, PathBuf)> = std::fs::read_dir("/dev/serial/by-id")
+        .map(|dir| {
+            dir.filter_map(Result::ok)
+                .filter_map(|e| {
+                    let link = e.path();
+                    std::fs::canonicalize(&link).ok().map(|dev| (dev, link))
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let mut ports: Vec<PortInfo> = serialport::available_ports()?
+        .into_iter()
+        .map(|p| {
+            let path = PathBuf::from(&p.port_name);
+            PortInfo {
+                by_id: by_id
+                    .iter()
+                    .find(|(dev, _)| *dev == path)
+                    .map(|(_, link)| link.clone()),
+                kind: kind_of(&p.port_type),
+                path,
+            }
+        })
+        .collect();
+    ports.sort_by(|a, b| a.path.cmp(&b.path));
+    Ok(ports)
+}
+
+/// `USB 0403:6001 FTDI FT232R USB UART (serial A10K)`, `PCI`, `Bluetooth`, `unknown`.
+pub fn kind_of(t: &serialport::SerialPortType) -> String {
+    match t {
+        serialport::SerialPortType::UsbPort(u) => {
+            let mut s = format!("USB {:04x}:{:04x}", u.vid, u.pid);
+            for part in [&u.manufacturer, &u.product].into_iter().flatten() {
+                s.push(' ');
+                s.push_str(part);
+            }
+            if let Some(serial) = &u.serial_number {
+                s.push_str(&format!(" (serial {serial})"));
+            }
+            s
+        }
+        serialport::SerialPortType::PciPort => "PCI".into(),
+        serialport::SerialPortType::BluetoothPort => "Bluetooth".into(),
+        serialport::SerialPortType::Unknown => "unknown".into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_usb_adapter_is_named_by_its_ids_and_strings() {
+        let usb = serialport::SerialPortType::UsbPort(serialport::UsbPortInfo {
+            vid: 0x0403,
+            pid: 0x6001,
+            serial_number: Some("A10K".into()),
+            manufacturer: Some("FTDI".into()),
+            product: Some("FT232R USB UART".into()),
+        });
+        assert_eq!(
+            kind_of(&usb),
+            "USB 0403:6001 FTDI FT232R USB UART (serial A10K)"
+        );
+        assert_eq!(kind_of(&serialport::SerialPortType::PciPort), "PCI");
+    }
+
+    #[test]
+    fn every_listed_port_exists() {
+        for p in ports().expect("sysfs lists the ports") {
+            assert!(p.path.exists(), "{p:?}");
+        }
+    }
+}

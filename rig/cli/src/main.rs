@@ -4,6 +4,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod ax12_cmd;
+mod bench_cmd;
 mod demo;
 mod firmware_dir;
 mod qemu_cmd;
@@ -41,6 +42,8 @@ enum Command {
     Ax12(ax12_cmd::Ax12Args),
     /// Record the bus from a serial adapter into a run directory (trace, frames, reports).
     Record(record_cmd::RecordArgs),
+    /// What a bench can use on this machine (`rig bench list`: the serial ports).
+    Bench(bench_cmd::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -61,6 +64,7 @@ fn main() -> ExitCode {
         Command::Report(args) => report_cmd::run(args),
         Command::Ax12(args) => ax12_cmd::run(args),
         Command::Record(args) => record_cmd::run(args),
+        Command::Bench(args) => bench_cmd::run(args),
     };
     match result {
         Ok(code) => code,

@@ -112,3 +112,23 @@ fn a_missing_port_or_a_bad_position_is_refused() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("servo 7 is listed twice"), "{err}");
 }
+
+#[test]
+fn bench_list_shows_ports_that_exist() {
+    let out = rig().args(["bench", "list"]).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.starts_with("serial ports:\n"), "{text}");
+    for line in text
+        .lines()
+        .skip(1)
+        .filter(|l| l.trim_start().starts_with('/'))
+    {
+        let path = line.split_whitespace().next().unwrap();
+        assert!(std::path::Path::new(path).exists(), "{line}");
+    }
+}
