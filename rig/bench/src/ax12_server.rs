@@ -8,7 +8,6 @@
 //!
 //! Half-duplex adapters hear their own transmission: with `echo` the server drops, from what it
 //! reads, the bytes it has just written.
-use std::collections::VecDeque;
 use std::io::ErrorKind;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -17,6 +16,7 @@ use std::time::{Duration, Instant};
 use emulators::Ax12Bus;
 use serialport::SerialPort;
 
+use crate::echo::EchoFilter;
 use crate::serial::READ_TIMEOUT;
 use crate::BenchError;
 
@@ -38,8 +38,7 @@ pub struct ServeStats {
 /// The AX-12 models on one port.
 pub struct Ax12Server {
     bus: Ax12Bus,
-    echo: bool,
-    expected_echo: VecDeque<u8>,
+    echo: EchoFilter,
     stats: ServeStats,
 }
 
@@ -48,8 +47,7 @@ impl Ax12Server {
     pub fn new(bus: Ax12Bus, echo: bool) -> Self {
         Ax12Server {
             bus,
-            echo,
-            expected_echo: VecDeque::new(),
+            echo: EchoFilter::new(echo),
             stats: ServeStats::default(),
         }
     }
@@ -61,24 +59,16 @@ impl Ax12Server {
 
     /// What was done so far.
     pub fn stats(&self) -> ServeStats {
-        self.stats
+        ServeStats {
+            echo_dropped: self.echo.dropped,
+            echo_mismatches: self.echo.mismatches,
+            ..self.stats
+        }
     }
 
     /// Bytes read from the port whose last one arrived at `now_us`.
     pub fn on_read(&mut self, bytes: &[u8], now_us: u64) {
-        let mut fresh = Vec::with_capacity(bytes.len());
-        for &b in bytes {
-            match self.expected_echo.pop_front() {
-                Some(e) if e == b => self.stats.echo_dropped += 1,
-                Some(_) => {
-                    // Not our echo: the line was driven by someone else; stop expecting it.
-                    self.stats.echo_mismatches += 1;
-                    self.expected_echo.clear();
-                    fresh.push(b);
-                }
-                None => fresh.push(b),
-            }
-        }
+        let fresh = self.echo.filter(bytes);
         self.stats.bytes_in += fresh.len() as u64;
         if !fresh.is_empty() {
             self.bus.on_bytes(&fresh, now_us);
@@ -93,9 +83,7 @@ impl Ax12Server {
             self.stats.bytes_out += out.len() as u64;
             // Each status packet starts FF FF.
             self.stats.replies += out.windows(2).filter(|w| w == &[0xFF, 0xFF]).count() as u64;
-            if self.echo {
-                self.expected_echo.extend(out.iter().copied());
-            }
+            self.echo.sent(&out);
         }
         out
     }
@@ -144,6 +132,6 @@ impl Ax12Server {
                 port.flush().map_err(vanished)?;
             }
         }
-        Ok(self.stats)
+        Ok(self.stats())
     }
 }

@@ -9,10 +9,13 @@
 //!   with errors that name the port and the fix;
 //! - [`ax12_server`]: the rig's AX-12 models (`emulators::Ax12Bus`) served on a port, so a
 //!   real MF board drives emulated servos (`rig ax12 --port PATH --ids 7,8`);
+//! - [`serial_node`]: a bus-hub node on a port (a real board behind a USB-RS485 adapter);
 //! - [`record`]: a bus trace captured from a port, in the QEMU runs' format (`rig record`).
 pub mod ax12_server;
+pub mod echo;
 pub mod error;
 pub mod record;
 pub mod serial;
+pub mod serial_node;
 
 pub use error::BenchError;

@@ -1,0 +1,124 @@
+//! A bus node on a serial port: a real board behind a USB-RS485 adapter, in a hub on host time
+//! (`bus_hub::Hub::new`, the monotonic clock), as a QEMU board is behind a Unix socket.
+//!
+//! Bytes the board drives are read from the port and driven on the bus when the hub reads
+//! them; what the other nodes drive is written to the port a burst at a time. An RS485 adapter
+//! hears its own transmission: with `echo` that copy is dropped ([`EchoFilter`]). A port that
+//! fails (unplugged) is reported as [`NodeError::Disconnected`], so the hub carries on without
+//! it and the trace so far is kept.
+use std::collections::VecDeque;
+use std::io::{ErrorKind, Read, Write};
+use std::os::fd::{AsRawFd, RawFd};
+use std::time::Duration;
+
+use bus_hub::{BusNode, NodeError, RxChar};
+use serialport::{SerialPort, TTYPort};
+
+use crate::echo::EchoFilter;
+
+/// The most characters held back waiting for the end of a burst (a frame is at most 128).
+const BURST_MAX: usize = 256;
+
+/// A hub node on an open serial port.
+pub struct SerialNode {
+    name: String,
+    port: TTYPort,
+    echo: EchoFilter,
+    out: VecDeque<u8>,
+    holding: bool,
+    buf: Box<[u8; 1024]>,
+}
+
+impl SerialNode {
+    /// The node `name` on `port` (from [`crate::serial::open`]); `echo`: the adapter hears its
+    /// own transmission.
+    pub fn new(name: impl Into<String>, mut port: TTYPort, echo: bool) -> Result<Self, NodeError> {
+        let name = name.into();
+        // Reads never wait: the hub waits in epoll on the port's descriptor.
+        port.set_timeout(Duration::ZERO)
+            .map_err(|e| NodeError::Io {
+                node: name.clone(),
+                action: "setting the port's timeout",
+                source: e.into(),
+            })?;
+        Ok(SerialNode {
+            name,
+            port,
+            echo: EchoFilter::new(echo),
+            out: VecDeque::new(),
+            holding: false,
+            buf: Box::new([0; 1024]),
+        })
+    }
+
+    /// Echoed bytes dropped so far.
+    pub fn echo_dropped(&self) -> u64 {
+        self.echo.dropped
+    }
+
+    fn gone(&self, action: &str, e: std::io::Error) -> NodeError {
+        NodeError::Disconnected {
+            node: self.name.clone(),
+            reason: format!("{action} the serial port: {e}"),
+        }
+    }
+
+    fn flush_out(&mut self) -> Result<(), NodeError> {
+        if self.out.is_empty() {
+            return Ok(());
+        }
+        let bytes: Vec<u8> = self.out.drain(..).collect();
+        // The port's write waits (its own timeout) for room: a burst is a few hundred bytes.
+        self.port
+            .write_all(&bytes)
+            .and_then(|()| self.port.flush())
+            .map_err(|e| self.gone("writing to", e))?;
+        self.echo.sent(&bytes);
+        Ok(())
+    }
+}
+
+impl BusNode for SerialNode {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn poll_tx(&mut self, _now_ns: u64, out: &mut Vec<u8>) -> Result<(), NodeError> {
+        if !self.holding {
+            self.flush_out()?;
+        }
+        loop {
+            match self.port.read(&mut self.buf[..]) {
+                // Readable but nothing to read: the other end hung up.
+                Ok(0) => {
+                    return Err(self.gone(
+                        "reading",
+                        std::io::Error::new(ErrorKind::UnexpectedEof, "hung up"),
+                    ))
+                }
+                Ok(n) => {
+                    let fresh = self.echo.filter(&self.buf[..n]);
+                    out.extend_from_slice(&fresh);
+                }
+                Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock) => {
+                    return Ok(())
+                }
+                Err(e) if e.kind() == ErrorKind::Interrupted => {}
+                Err(e) => return Err(self.gone("reading", e)),
+            }
+        }
+    }
+
+    fn deliver(&mut self, rx: RxChar, _now_ns: u64) -> Result<(), NodeError> {
+        self.out.push_back(rx.byte);
+        self.holding = rx.more_follows && self.out.len() < BURST_MAX;
+        if self.holding {
+            return Ok(());
+        }
+        self.flush_out()
+    }
+
+    fn raw_fd(&self) -> Option<RawFd> {
+        Some(self.port.as_raw_fd())
+    }
+}
