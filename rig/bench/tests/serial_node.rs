@@ -30,10 +30,8 @@ fn board(mut end: TTYPort, stop: Arc<AtomicBool>) -> std::thread::JoinHandle<()>
         let mut mf = MfBoard::new(Address::new(1).unwrap(), MfConfig::DEFAULT);
         let mut buf = [0u8; 64];
         while !stop.load(Ordering::Relaxed) {
-            let n = match end.read(&mut buf) {
-                Ok(n) => n,
-                Err(_) => 0,
-            };
+            // A timeout reads nothing.
+            let n: usize = end.read(&mut buf).unwrap_or_default();
             for &b in &buf[..n] {
                 let out = mf.on_bus_byte(b, t0.elapsed().as_micros() as u64);
                 if let Some(answer) = out.answer {
