@@ -1,7 +1,7 @@
 //! `specs/ia-master.toml`: the IA image itself is the bus master in QEMU. Its firmware runs
 //! board-logic's bus master (the one the emulated IA wraps) on its bus UART: it scans the
 //! address range, finds the two MF images and polls them every cycle. The rig only watches
-//! the wire: every poll to a board is answered within the protocol's 1 ms window, measured
+//! the wire: every poll to a board is answered within the 500 µs latency budget, measured
 //! on the wire; no bus error; both boards answer to the end of the run; the IA's own log
 //! says it found both and never lost one; a second run writes the same byte trace.
 use hil_suites::{run, spec};
@@ -21,7 +21,7 @@ fn the_ia_image_discovers_and_polls_two_mf_images_within_the_answer_window() {
         let l = &report.latency[node];
         assert_eq!(l.clock, "virtual");
         assert!(l.count >= 80, "{node}: only {} answers\n{summary}", l.count);
-        assert!(l.max_us < 1000.0, "{node}: {} µs\n{summary}", l.max_us);
+        assert!(l.max_us < 500.0, "{node}: {} µs\n{summary}", l.max_us);
     }
     // Every question the IA put to a board was answered, and paired on the wire.
     let frames = std::fs::read_to_string(out.join("frames.jsonl")).unwrap();

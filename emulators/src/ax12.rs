@@ -845,6 +845,11 @@ impl Ax12Bus {
 
     /// Every reply due by `now_us`, concatenated in due order (empty if none).
     pub fn poll(&mut self, now_us: u64) -> Vec<u8> {
+        self.poll_packets(now_us).concat()
+    }
+
+    /// Every reply due by `now_us`, one status packet each, in due order.
+    pub fn poll_packets(&mut self, now_us: u64) -> Vec<Vec<u8>> {
         self.check_idle(now_us);
         let mut due: Vec<(u64, usize, Vec<u8>)> = Vec::new();
         for (i, s) in self.slots.iter_mut().enumerate().filter(|(_, s)| !s.absent) {
@@ -855,7 +860,7 @@ impl Ax12Bus {
             }
         }
         due.sort_by_key(|(t, i, _)| (*t, *i));
-        let mut out = Vec::new();
+        let mut out = Vec::with_capacity(due.len());
         for (_, _, mut reply) in due {
             let id = reply.get(2).copied().unwrap_or(0);
             if let Some(k) = self.faults.iter().position(|(fid, _)| *fid == id) {
@@ -869,7 +874,7 @@ impl Ax12Bus {
                     }
                 }
             }
-            out.extend_from_slice(&reply);
+            out.push(reply);
         }
         out
     }

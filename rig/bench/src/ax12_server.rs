@@ -78,13 +78,11 @@ impl Ax12Server {
     /// Steps the servos to `now_us`; returns the status packets due by then (to write at once).
     pub fn due(&mut self, now_us: u64) -> Vec<u8> {
         self.bus.step(now_us);
-        let out = self.bus.poll(now_us);
-        if !out.is_empty() {
-            self.stats.bytes_out += out.len() as u64;
-            // Each status packet starts FF FF.
-            self.stats.replies += out.windows(2).filter(|w| w == &[0xFF, 0xFF]).count() as u64;
-            self.echo.sent(&out);
-        }
+        let packets = self.bus.poll_packets(now_us);
+        self.stats.replies += packets.len() as u64;
+        let out = packets.concat();
+        self.stats.bytes_out += out.len() as u64;
+        self.echo.sent(&out);
         out
     }
 

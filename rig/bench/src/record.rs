@@ -148,8 +148,7 @@ pub fn record(
                     });
                 }
                 let names = [NODE.to_string()];
-                let rows = rig_scenario::trace::decode(&events[first..], &names, char_ns);
-                for row in &rows.bytes {
+                for row in &rig_scenario::trace::bytes(&events[first..], &names) {
                     serde_json::to_writer(&mut trace, row)
                         .map_err(|e| write_err(&trace_path)(e.into()))?;
                     trace.write_all(b"\n").map_err(write_err(&trace_path))?;

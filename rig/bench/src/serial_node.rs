@@ -6,26 +6,21 @@
 //! hears its own transmission: with `echo` that copy is dropped ([`EchoFilter`]). A port that
 //! fails (unplugged) is reported as [`NodeError::Disconnected`], so the hub carries on without
 //! it and the trace so far is kept.
-use std::collections::VecDeque;
 use std::io::{ErrorKind, Read, Write};
 use std::os::fd::{AsRawFd, RawFd};
 use std::time::Duration;
 
-use bus_hub::{BusNode, NodeError, RxChar};
+use bus_hub::{BurstQueue, BusNode, NodeError, RxChar};
 use serialport::{SerialPort, TTYPort};
 
 use crate::echo::EchoFilter;
-
-/// The most characters held back waiting for the end of a burst (a frame is at most 128).
-const BURST_MAX: usize = 256;
 
 /// A hub node on an open serial port.
 pub struct SerialNode {
     name: String,
     port: TTYPort,
     echo: EchoFilter,
-    out: VecDeque<u8>,
-    holding: bool,
+    out: BurstQueue,
     buf: Box<[u8; 1024]>,
 }
 
@@ -45,8 +40,7 @@ impl SerialNode {
             name,
             port,
             echo: EchoFilter::new(echo),
-            out: VecDeque::new(),
-            holding: false,
+            out: BurstQueue::default(),
             buf: Box::new([0; 1024]),
         })
     }
@@ -64,17 +58,20 @@ impl SerialNode {
     }
 
     fn flush_out(&mut self) -> Result<(), NodeError> {
-        if self.out.is_empty() {
+        if self.out.out.is_empty() {
             return Ok(());
         }
-        let bytes: Vec<u8> = self.out.drain(..).collect();
         // The port's write waits (its own timeout) for room: a burst is a few hundred bytes.
-        self.port
-            .write_all(&bytes)
-            .and_then(|()| self.port.flush())
-            .map_err(|e| self.gone("writing to", e))?;
-        self.echo.sent(&bytes);
-        Ok(())
+        let (a, b) = self.out.out.as_slices();
+        let written = self
+            .port
+            .write_all(a)
+            .and_then(|()| self.port.write_all(b))
+            .and_then(|()| self.port.flush());
+        self.echo.sent(a);
+        self.echo.sent(b);
+        self.out.out.clear();
+        written.map_err(|e| self.gone("writing to", e))
     }
 }
 
@@ -84,7 +81,7 @@ impl BusNode for SerialNode {
     }
 
     fn poll_tx(&mut self, _now_ns: u64, out: &mut Vec<u8>) -> Result<(), NodeError> {
-        if !self.holding {
+        if !self.out.holding() {
             self.flush_out()?;
         }
         loop {
@@ -110,12 +107,10 @@ impl BusNode for SerialNode {
     }
 
     fn deliver(&mut self, rx: RxChar, _now_ns: u64) -> Result<(), NodeError> {
-        self.out.push_back(rx.byte);
-        self.holding = rx.more_follows && self.out.len() < BURST_MAX;
-        if self.holding {
-            return Ok(());
+        if self.out.push(rx) {
+            self.flush_out()?;
         }
-        self.flush_out()
+        Ok(())
     }
 
     fn raw_fd(&self) -> Option<RawFd> {

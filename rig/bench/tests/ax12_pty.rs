@@ -16,6 +16,9 @@ use serialport::{SerialPort, TTYPort};
 /// A server on the pty's slave side, opened by path as `rig ax12 --port` opens an adapter.
 struct Bench {
     client: TTYPort,
+    /// Bytes the client wrote, status packets it heard.
+    sent: u64,
+    heard: u64,
     stop: Arc<AtomicBool>,
     server: Option<std::thread::JoinHandle<Result<Ax12Server, BenchError>>>,
 }
@@ -46,6 +49,8 @@ impl Bench {
         });
         Bench {
             client,
+            sent: 0,
+            heard: 0,
             stop,
             server: Some(server),
         }
@@ -54,6 +59,7 @@ impl Bench {
     /// Sends `bytes`; returns the status packets heard within `listen`.
     fn ask_raw(&mut self, bytes: &[u8], listen: Duration) -> Vec<StatusPacket> {
         self.client.write_all(bytes).unwrap();
+        self.sent += bytes.len() as u64;
         let mut decoder = StatusDecoder::new();
         let mut got = Vec::new();
         let deadline = Instant::now() + listen;
@@ -73,6 +79,7 @@ impl Bench {
                 Err(e) => panic!("client read: {e}"),
             }
         }
+        self.heard += got.len() as u64;
         got
     }
 
@@ -168,9 +175,11 @@ fn a_dynamixel_client_on_the_other_end_sees_the_e_manuals_servos() {
         .is_empty());
     assert_eq!(bench.ask(&InstructionPacket::ping(7)).len(), 1);
 
+    let (sent, heard) = (bench.sent, bench.heard);
     let server = bench.stop();
     let stats = server.stats();
-    assert!(stats.replies >= 10 && stats.bytes_in > 50, "{stats:?}");
+    assert_eq!(stats.bytes_in, sent, "{stats:?}");
+    assert_eq!(stats.replies, heard, "{stats:?}");
     assert_eq!(stats.echo_dropped, 0);
 }
 

@@ -84,6 +84,7 @@ mod wire;
 pub use clock::{Clock, ManualClock, MonotonicClock};
 pub use hub::{Hub, HubConfig, HubError, HubStats, NodeStats, RunEnd, StepReport};
 pub use node::{BusNode, NodeError, NodeOptions, RxChar};
+pub use nodes::burst::BurstQueue;
 pub use nodes::fake::{FakeHandle, FakeNode, Received};
 pub use nodes::responder::{Responder, ResponderNode};
 pub use nodes::unix::{accept_within, listen, SocketSetupError, UnixSocketNode};

@@ -89,27 +89,35 @@ pub struct Trace {
     pub frames: Vec<TraceFrame>,
 }
 
-/// Decodes the bus's `events` per sending node. A silence of the protocol's idle timeout
-/// (4 characters) ends a frame in progress, as it does in every receiver.
-pub fn decode(events: &[WireEvent], names: &[String], char_ns: u64) -> Trace {
-    let name = |id: bus_hub::NodeId| {
-        names
-            .get(id.0 as usize)
-            .cloned()
-            .unwrap_or_else(|| format!("node{}", id.0))
-    };
-    let bytes = events
+/// The name of node `id` in `names` (`node<id>` when it has none).
+fn node_name(names: &[String], id: bus_hub::NodeId) -> String {
+    names
+        .get(id.0 as usize)
+        .cloned()
+        .unwrap_or_else(|| format!("node{}", id.0))
+}
+
+/// The trace rows of the bus's `events` (no decoding: what `trace.jsonl` holds).
+pub fn bytes(events: &[WireEvent], names: &[String]) -> Vec<TraceByte> {
+    events
         .iter()
         .map(|e| TraceByte {
             wire: "bus".into(),
-            node: name(e.node),
+            node: node_name(names, e.node),
             byte: e.byte,
             line: e.line,
             start_us: e.start_ns as f64 / 1e3,
             end_us: e.end_ns as f64 / 1e3,
             collided: e.flags.collided(),
         })
-        .collect();
+        .collect()
+}
+
+/// Decodes the bus's `events` per sending node. A silence of the protocol's idle timeout
+/// (4 characters) ends a frame in progress, as it does in every receiver.
+pub fn decode(events: &[WireEvent], names: &[String], char_ns: u64) -> Trace {
+    let name = |id: bus_hub::NodeId| node_name(names, id);
+    let bytes = bytes(events, names);
     // Per sending node: its decoder and every event it drove, indexed by stream offset so
     // that a frame's span (as the decoder reports it) maps back to wire times.
     let mut per_node: Vec<(Decoder, Vec<&WireEvent>)> = Vec::new();

@@ -1,6 +1,5 @@
 //! A node behind a Unix stream socket (QEMU's `-chardev socket` for a board's bus UART).
 
-use std::collections::VecDeque;
 use std::io::{self, Read, Write};
 use std::os::unix::io::{AsRawFd, RawFd};
 use std::os::unix::net::{UnixListener, UnixStream};
@@ -8,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use crate::node::{BusNode, NodeError, RxChar};
+use crate::nodes::burst::BurstQueue;
 
 /// Errors while setting up a Unix socket node.
 #[derive(Debug, thiserror::Error)]
@@ -94,14 +94,9 @@ pub fn accept_within(
 pub struct UnixSocketNode {
     name: String,
     stream: UnixStream,
-    out: VecDeque<u8>,
-    /// `out` ends inside a burst: hold it until the burst ends (see [`RxChar::more_follows`]).
-    holding: bool,
+    out: BurstQueue,
     buf: Box<[u8; 4096]>,
 }
-
-/// The most characters held back waiting for the end of a burst (a frame is at most 128).
-const BURST_MAX: usize = 256;
 
 impl UnixSocketNode {
     /// Wraps a connected stream (it is switched to non-blocking mode).
@@ -117,8 +112,7 @@ impl UnixSocketNode {
         Ok(Self {
             name,
             stream,
-            out: VecDeque::new(),
-            holding: false,
+            out: BurstQueue::default(),
             buf: Box::new([0; 4096]),
         })
     }
@@ -142,8 +136,8 @@ impl UnixSocketNode {
     }
 
     fn flush_out(&mut self) -> Result<(), NodeError> {
-        while !self.out.is_empty() {
-            let (a, _) = self.out.as_slices();
+        while !self.out.out.is_empty() {
+            let (a, _) = self.out.out.as_slices();
             match self.stream.write(a) {
                 Ok(0) => {
                     return Err(NodeError::Disconnected {
@@ -152,7 +146,7 @@ impl UnixSocketNode {
                     })
                 }
                 Ok(n) => {
-                    self.out.drain(..n);
+                    self.out.out.drain(..n);
                 }
                 Err(e) if e.kind() == io::ErrorKind::WouldBlock => return Ok(()),
                 Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
@@ -169,7 +163,7 @@ impl BusNode for UnixSocketNode {
     }
 
     fn poll_tx(&mut self, _now_ns: u64, out: &mut Vec<u8>) -> Result<(), NodeError> {
-        if !self.holding {
+        if !self.out.holding() {
             self.flush_out()?;
         }
         loop {
@@ -191,12 +185,10 @@ impl BusNode for UnixSocketNode {
     /// Passes bytes on a burst at a time: QEMU then raises one RX interrupt per frame rather
     /// than one per byte, and each guest wake-up costs host time that guest time does not see.
     fn deliver(&mut self, rx: RxChar, _now_ns: u64) -> Result<(), NodeError> {
-        self.out.push_back(rx.byte);
-        self.holding = rx.more_follows && self.out.len() < BURST_MAX;
-        if self.holding {
-            return Ok(());
+        if self.out.push(rx) {
+            self.flush_out()?;
         }
-        self.flush_out()
+        Ok(())
     }
 
     fn raw_fd(&self) -> Option<RawFd> {
