@@ -43,7 +43,14 @@ fn SysTick() {
     TICKS.fetch_add(1, Ordering::Relaxed);
 }
 
-/// Microseconds since the time base started (the tick count wraps after 497 days).
+/// The last value [`now_us`] returned (read and written with interrupts masked).
+static mut LAST_US: u64 = 0;
+
+/// Microseconds since the time base started (the tick count wraps after 497 days). Never
+/// less than the value it returned before: where the wrap's pending flag lags the counter's
+/// reload (QEMU without `-icount`, whose SysTick interrupt is raised by a host timer after the
+/// counter already reads as reloaded) the reading would step back by up to a tick; it holds
+/// instead. On the chips the flag and the reload are one event and the hold never acts.
 pub fn now_us() -> u64 {
     let reload = RELOAD.load(Ordering::Relaxed);
     if reload == 0 {
@@ -59,7 +66,13 @@ pub fn now_us() -> u64 {
         }
         let elapsed = u64::from(reload - current.min(reload));
         let q32 = u64::from(US_PER_CYCLE_Q32.load(Ordering::Relaxed));
-        u64::from(ticks) * u64::from(TICK_US) + ((elapsed * q32) >> 32)
+        let now = u64::from(ticks) * u64::from(TICK_US) + ((elapsed * q32) >> 32);
+        // SAFETY: accessed only here, with interrupts masked: no other access can interleave.
+        unsafe {
+            let last = &mut *core::ptr::addr_of_mut!(LAST_US);
+            *last = (*last).max(now);
+            *last
+        }
     })
 }
 

@@ -10,8 +10,12 @@
 //! - [`ax12_server`]: the rig's AX-12 models (`emulators::Ax12Bus`) served on a port, so a
 //!   real MF board drives emulated servos (`rig ax12 --port PATH --ids 7,8`);
 //! - [`serial_node`]: a bus-hub node on a port (a real board behind a USB-RS485 adapter);
-//! - [`record`]: a bus trace captured from a port, in the QEMU runs' format (`rig record`).
+//! - [`record`]: a bus trace captured from a port, in the QEMU runs' format (`rig record`);
+//! - [`bench_file`] and [`connect`]: a spec's boards placed on the bench (`rig run SPEC
+//!   --bench BENCH.toml`), or rehearsed in QEMU behind pseudo-terminals.
 pub mod ax12_server;
+pub mod bench_file;
+pub mod connect;
 pub mod echo;
 pub mod error;
 pub mod record;

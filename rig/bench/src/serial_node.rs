@@ -6,6 +6,12 @@
 //! hears its own transmission: with `echo` that copy is dropped ([`EchoFilter`]). A port that
 //! fails (unplugged) is reported as [`NodeError::Disconnected`], so the hub carries on without
 //! it and the trace so far is kept.
+//!
+//! An adapter hands the rig a frame in pieces (USB packets, its latency timer; a pty, QEMU's
+//! writes), though the board sent it back to back. With [`SerialNode::with_reassembly`] the
+//! node holds what it read until the port has been quiet that long, and drives it as one
+//! burst, so the trace shows the frame whole; its start is then stamped when it is released,
+//! late by the adapter's delay plus the gap, which a run on the bench reports.
 use std::io::{ErrorKind, Read, Write};
 use std::os::fd::{AsRawFd, RawFd};
 use std::time::Duration;
@@ -22,6 +28,10 @@ pub struct SerialNode {
     echo: EchoFilter,
     out: BurstQueue,
     buf: Box<[u8; 1024]>,
+    /// Bytes read and held back, and when the last of them was read (run time, ns).
+    held: Vec<u8>,
+    last_read_ns: u64,
+    reassembly_ns: u64,
 }
 
 impl SerialNode {
@@ -42,7 +52,17 @@ impl SerialNode {
             echo: EchoFilter::new(echo),
             out: BurstQueue::default(),
             buf: Box::new([0; 1024]),
+            held: Vec::new(),
+            last_read_ns: 0,
+            reassembly_ns: 0,
         })
+    }
+
+    /// Holds what the port hands over until it has been quiet for `gap_ns`, then drives it
+    /// as one burst (see the module documentation). 0, the default, drives bytes as read.
+    pub fn with_reassembly(mut self, gap_ns: u64) -> Self {
+        self.reassembly_ns = gap_ns;
+        self
     }
 
     /// Echoed bytes dropped so far.
@@ -54,6 +74,30 @@ impl SerialNode {
         NodeError::Disconnected {
             node: self.name.clone(),
             reason: format!("{action} the serial port: {e}"),
+        }
+    }
+
+    /// Reads everything the port has into `held` (echo dropped), without waiting.
+    fn read_port(&mut self) -> Result<(), NodeError> {
+        loop {
+            match self.port.read(&mut self.buf[..]) {
+                // Readable but nothing to read: the other end hung up.
+                Ok(0) => {
+                    return Err(self.gone(
+                        "reading",
+                        std::io::Error::new(ErrorKind::UnexpectedEof, "hung up"),
+                    ))
+                }
+                Ok(n) => {
+                    let fresh = self.echo.filter(&self.buf[..n]);
+                    self.held.extend_from_slice(&fresh);
+                }
+                Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock) => {
+                    return Ok(())
+                }
+                Err(e) if e.kind() == ErrorKind::Interrupted => {}
+                Err(e) => return Err(self.gone("reading", e)),
+            }
         }
     }
 
@@ -80,30 +124,20 @@ impl BusNode for SerialNode {
         &self.name
     }
 
-    fn poll_tx(&mut self, _now_ns: u64, out: &mut Vec<u8>) -> Result<(), NodeError> {
+    fn poll_tx(&mut self, now_ns: u64, out: &mut Vec<u8>) -> Result<(), NodeError> {
         if !self.out.holding() {
             self.flush_out()?;
         }
-        loop {
-            match self.port.read(&mut self.buf[..]) {
-                // Readable but nothing to read: the other end hung up.
-                Ok(0) => {
-                    return Err(self.gone(
-                        "reading",
-                        std::io::Error::new(ErrorKind::UnexpectedEof, "hung up"),
-                    ))
-                }
-                Ok(n) => {
-                    let fresh = self.echo.filter(&self.buf[..n]);
-                    out.extend_from_slice(&fresh);
-                }
-                Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock) => {
-                    return Ok(())
-                }
-                Err(e) if e.kind() == ErrorKind::Interrupted => {}
-                Err(e) => return Err(self.gone("reading", e)),
-            }
+        let before = self.held.len();
+        let read = self.read_port();
+        if self.held.len() > before {
+            self.last_read_ns = now_ns;
         }
+        // Bytes read before an error still go on the wire.
+        if read.is_err() || now_ns >= self.last_read_ns.saturating_add(self.reassembly_ns) {
+            out.append(&mut self.held);
+        }
+        read
     }
 
     fn deliver(&mut self, rx: RxChar, _now_ns: u64) -> Result<(), NodeError> {
@@ -111,6 +145,10 @@ impl BusNode for SerialNode {
             self.flush_out()?;
         }
         Ok(())
+    }
+
+    fn next_wakeup_ns(&self) -> Option<u64> {
+        (!self.held.is_empty()).then(|| self.last_read_ns.saturating_add(self.reassembly_ns))
     }
 
     fn raw_fd(&self) -> Option<RawFd> {

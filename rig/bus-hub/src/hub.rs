@@ -237,6 +237,15 @@ impl Hub {
             .is_some_and(|s| s.connected)
     }
 
+    /// The fds of the connected nodes that have one (to wait on from outside the hub).
+    pub fn node_fds(&self) -> Vec<std::os::fd::RawFd> {
+        self.slots
+            .iter()
+            .filter(|s| s.connected)
+            .filter_map(|s| s.node.raw_fd())
+            .collect()
+    }
+
     /// Counters.
     pub fn stats(&self) -> HubStats {
         HubStats {

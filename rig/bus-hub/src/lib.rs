@@ -88,6 +88,7 @@ pub use nodes::burst::BurstQueue;
 pub use nodes::fake::{FakeHandle, FakeNode, Received};
 pub use nodes::responder::{Responder, ResponderNode};
 pub use nodes::unix::{accept_within, listen, SocketSetupError, UnixSocketNode};
+pub use wait::Waiter;
 pub use wire::{
     FrameFormat, NodeEvent, NodeEventKind, NodeId, NullSink, Parity, RecordingSink, WireEvent,
     WireFlags, WireSink,

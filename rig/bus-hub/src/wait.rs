@@ -17,7 +17,9 @@ use crate::hub::{HubConfig, HubError};
 
 const TIMER_TOKEN: u64 = u64::MAX;
 
-pub(crate) struct Waiter {
+/// Waits on node fds and a deadline (see the module documentation); a hub's own run loop uses
+/// it, and so does a runner that steps several hubs on host time.
+pub struct Waiter {
     epoll: Epoll,
     timer: TimerFd,
     registered: Vec<RawFd>,
@@ -29,7 +31,8 @@ fn os(action: &'static str) -> impl FnOnce(nix::Error) -> HubError {
 }
 
 impl Waiter {
-    pub(crate) fn new() -> Result<Self, HubError> {
+    /// A waiter watching nothing yet.
+    pub fn new() -> Result<Self, HubError> {
         if let Err(e) = nix::sys::prctl::set_timerslack(1) {
             tracing::warn!(error = %e, "cannot set timer slack to 1 ns; deadlines may be late");
         }
@@ -51,7 +54,8 @@ impl Waiter {
         })
     }
 
-    pub(crate) fn register(&mut self, fd: RawFd, token: u64) -> Result<(), HubError> {
+    /// Watches `fd` for input. The fd must stay open while it is registered.
+    pub fn register(&mut self, fd: RawFd, token: u64) -> Result<(), HubError> {
         // SAFETY: the fd belongs to a node owned by the hub, which outlives this waiter (the
         // waiter lives only inside `Hub::run_until`, which borrows the hub mutably).
         let bfd = unsafe { BorrowedFd::borrow_raw(fd) };
@@ -62,7 +66,8 @@ impl Waiter {
         Ok(())
     }
 
-    pub(crate) fn deregister(&mut self, fd: RawFd) {
+    /// Stops watching `fd`.
+    pub fn deregister(&mut self, fd: RawFd) {
         if let Some(pos) = self.registered.iter().position(|&f| f == fd) {
             self.registered.swap_remove(pos);
             // SAFETY: as in `register`; the node (and its fd) is still owned by the hub.
@@ -74,7 +79,7 @@ impl Waiter {
     }
 
     /// Waits until `deadline_ns` (run time of `clock`), a node fd is readable, or the idle cap.
-    pub(crate) fn wait_real(
+    pub fn wait_real(
         &mut self,
         clock: &dyn Clock,
         deadline_ns: Option<u64>,

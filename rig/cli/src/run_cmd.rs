@@ -8,6 +8,8 @@ use std::io::IsTerminal;
 use std::sync::Arc;
 
 use indicatif::{ProgressBar, ProgressStyle};
+use rig_bench::bench_file::BenchFile;
+use rig_bench::connect::connect;
 use rig_scenario::{Observer, Report, RunOptions, RunProgress, Scenario};
 
 use crate::firmware_dir::firmware_dir;
@@ -37,36 +39,55 @@ pub struct RunArgs {
     /// Write JUnit XML (one test suite per run, one test case per expectation) to this file.
     #[arg(long)]
     pub junit: Option<PathBuf>,
+    /// Run on the bench: this file places the spec's boards on serial adapters (or rehearses
+    /// them in QEMU behind pseudo-terminals). The run is then on the host clock.
+    #[arg(long, value_name = "BENCH.toml", conflicts_with = "quantum_us")]
+    pub bench: Option<PathBuf>,
 }
 
 /// What `once` takes from the arguments.
 #[derive(Clone, Copy)]
-pub struct Tuning {
+pub struct Tuning<'a> {
     /// See [`RunArgs::quantum_us`].
     pub quantum_us: Option<u64>,
     /// See [`RunArgs::stuck_after_s`].
     pub stuck_after_s: u64,
+    /// See [`RunArgs::bench`].
+    pub bench: Option<&'a BenchFile>,
 }
 
-impl Default for Tuning {
+impl Default for Tuning<'_> {
     fn default() -> Self {
         Tuning {
             quantum_us: None,
             stuck_after_s: 10,
+            bench: None,
         }
     }
 }
 
 pub fn run(args: RunArgs) -> Result<ExitCode, String> {
     let scenario = Scenario::load(&args.spec).map_err(|e| e.to_string())?;
-    print_warnings(&scenario);
     let stop = StopFlag::install()?;
     let out_dir = args
         .out
         .unwrap_or_else(|| PathBuf::from("runs").join(&scenario.name));
+    let bench = match &args.bench {
+        Some(path) => {
+            let bench = BenchFile::load(path).map_err(|e| e.to_string())?;
+            bench.check_against(&scenario).map_err(|e| e.to_string())?;
+            Some(bench)
+        }
+        None => None,
+    };
+    match &bench {
+        Some(bench) => print_warnings(&bench.adapt(&scenario)),
+        None => print_warnings(&scenario),
+    }
     let tuning = Tuning {
         quantum_us: args.quantum_us,
         stuck_after_s: args.stuck_after_s,
+        bench: bench.as_ref(),
     };
     let junit = |dirs: &[PathBuf]| -> Result<(), String> {
         if let Some(file) = &args.junit {
@@ -169,7 +190,18 @@ pub fn once(
         }),
         ..opts
     };
-    let result = rig_scenario::run(scenario, &opts).map_err(|e| e.to_string());
+    let result = match tuning.bench {
+        None => rig_scenario::run(scenario, &opts).map_err(|e| e.to_string()),
+        Some(bench) => {
+            let scenario = bench.adapt(scenario);
+            connect(&scenario, bench, &opts.firmware_dir)
+                .map_err(|e| e.to_string())
+                .and_then(|boards| {
+                    rig_scenario::run::run_on_host(&scenario, &opts, boards)
+                        .map_err(|e| e.to_string())
+                })
+        }
+    };
     if let Some(bar) = bar {
         bar.finish_and_clear();
     }

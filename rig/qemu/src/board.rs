@@ -24,6 +24,10 @@ pub enum Timing {
     /// `align=off,sleep=off`: guest time runs as fast as QEMU executes and jumps over idle
     /// periods. For firmware-only runs.
     FreeRunning,
+    /// No `-icount`: guest time is host time and instructions run as fast as QEMU translates
+    /// them, as a real board runs on its own crystal. For boards standing in for hardware on
+    /// the bench, where the rig runs on host time too (they idle with `wfi`).
+    HostClock,
     /// `align=off,sleep=off` with the rig's lockstep plugin: the vCPU runs only as far as the
     /// rig grants ([`QemuBoard::take_lockstep`]), so guest time, instructions × 8 ns, is the
     /// rig's one virtual clock. Needs QEMU >= 9.2.
@@ -31,11 +35,12 @@ pub enum Timing {
 }
 
 impl Timing {
-    /// The `-icount` option for this mode.
+    /// The `-icount` option for this mode (`none` for [`Timing::HostClock`]).
     pub fn icount(self) -> &'static str {
         match self {
             Timing::Realtime => "shift=3,align=on,sleep=on",
             Timing::FreeRunning | Timing::Lockstep => "shift=3,align=off,sleep=off",
+            Timing::HostClock => "none",
         }
     }
 }
@@ -62,6 +67,10 @@ pub struct BoardConfig {
     pub timing: Timing,
     /// The QEMU binary; `None` looks up `qemu-system-arm` on `PATH`.
     pub qemu: Option<PathBuf>,
+    /// UARTs (indexed by [`Uart`]) on a pseudo-terminal instead of a Unix socket: the board
+    /// then looks like a real one behind a serial adapter ([`QemuBoard::pty`] names the
+    /// device to open). Not with [`Timing::Lockstep`], whose UARTs are the rig's.
+    pub pty: [bool; 3],
 }
 
 impl BoardConfig {
@@ -72,6 +81,7 @@ impl BoardConfig {
             straps: Straps::default(),
             timing: Timing::default(),
             qemu: None,
+            pty: [false; 3],
         }
     }
 }
@@ -120,6 +130,12 @@ pub enum QemuError {
     /// The shared-memory region for the lockstep barrier could not be created.
     #[error("lockstep shared memory: {0}")]
     Region(#[from] lockstep::RegionError),
+    /// A pseudo-terminal UART was asked for under lockstep timing.
+    #[error("UART{uart} cannot be a pseudo-terminal under lockstep timing (the lockstep plugin carries the UARTs)")]
+    PtyUnderLockstep {
+        /// Which UART.
+        uart: usize,
+    },
     /// QEMU did not connect its UART sockets in time.
     #[error("QEMU did not connect UART{uart} within {secs} s")]
     ConnectTimeout {
@@ -149,6 +165,7 @@ pub struct QemuBoard {
     name: String,
     child: Child,
     uarts: [Option<UnixStream>; 3],
+    ptys: [Option<PathBuf>; 3],
     logs: Receiver<LogLine>,
     link_events: Receiver<FromBoard>,
     started: Instant,
@@ -193,12 +210,14 @@ impl QemuBoard {
             "none",
             "-semihosting-config",
             "enable=on,target=native",
-            "-icount",
         ]
         .iter()
         .map(|s| s.to_string())
         .collect();
-        args.push(config.timing.icount().to_string());
+        if config.timing != Timing::HostClock {
+            args.push("-icount".into());
+            args.push(config.timing.icount().to_string());
+        }
         let region = if config.timing == Timing::Lockstep {
             crate::plugin::check_qemu(&qemu)?;
             let plugin = crate::plugin::find_plugin()?;
@@ -209,13 +228,27 @@ impl QemuBoard {
         } else {
             None
         };
+        let mut ptys: [Option<PathBuf>; 3] = [None, None, None];
         for uart in 0..3 {
+            if config.pty[uart] {
+                if config.timing == Timing::Lockstep {
+                    return Err(QemuError::PtyUnderLockstep { uart });
+                }
+                // QEMU allocates the pseudo-terminal and links it here (QEMU >= 9.0).
+                let path = rundir.join(&format!("uart{uart}.pty"));
+                args.push("-chardev".into());
+                args.push(format!("pty,id=uart{uart},path={}", path.display()));
+                args.push("-serial".into());
+                args.push(format!("chardev:uart{uart}"));
+                ptys[uart] = Some(path);
+                continue;
+            }
             let path = rundir.join(&format!("uart{uart}.sock"));
             let listener = UnixListener::bind(&path).map_err(io(format!("binding {path:?}")))?;
             listener
                 .set_nonblocking(true)
                 .map_err(io("configuring a UART socket"))?;
-            listeners.push(listener);
+            listeners.push((uart, listener));
             args.push("-chardev".into());
             args.push(format!("socket,id=uart{uart},path={}", path.display()));
             args.push("-serial".into());
@@ -248,8 +281,8 @@ impl QemuBoard {
         tracing::debug!(board = %config.name, pid = child.id(), "QEMU started");
 
         let mut uarts: [Option<UnixStream>; 3] = [None, None, None];
-        for (uart, listener) in listeners.iter().enumerate() {
-            match accept(listener, &mut child, uart) {
+        for (uart, listener) in listeners {
+            match accept(&listener, &mut child, uart) {
                 Ok(stream) => uarts[uart] = Some(stream),
                 Err(e) => {
                     let _ = child.kill();
@@ -258,10 +291,19 @@ impl QemuBoard {
                 }
             }
         }
+        for (uart, path) in ptys.iter().enumerate() {
+            let Some(path) = path else { continue };
+            if let Err(e) = wait_for_pty(path, &mut child, uart) {
+                let _ = child.kill();
+                let _ = child.wait();
+                return Err(e);
+            }
+        }
         let mut board = QemuBoard {
             name: config.name.clone(),
             child,
             uarts,
+            ptys,
             logs: mpsc::channel().1,
             link_events: mpsc::channel().1,
             started,
@@ -271,18 +313,20 @@ impl QemuBoard {
             rundir,
         };
         // Under lockstep the I/O link is the caller's, in virtual time like the other UARTs.
-        if config.timing != Timing::Lockstep {
+        if config.timing != Timing::Lockstep && !config.pty[Uart::Link as usize] {
             let link = board.uarts[Uart::Link as usize]
                 .take()
                 .expect("the link is connected");
             let (link_tx, link_rx) = mpsc::channel();
             board.link_events = link_rx;
             let straps = config.straps;
+            // QEMU sleeps through a `wfi` in real time only when guest time tracks host time.
+            let wfi = matches!(config.timing, Timing::Realtime | Timing::HostClock);
             link.set_nonblocking(false)
                 .map_err(io("configuring the I/O link socket"))?;
             std::thread::Builder::new()
                 .name(format!("{}-link", config.name))
-                .spawn(move || serve_link(link, straps, link_tx))
+                .spawn(move || serve_link(link, straps, wfi, link_tx))
                 .map_err(io("starting the I/O link thread"))?;
         }
 
@@ -336,6 +380,12 @@ impl QemuBoard {
     /// Decoded log lines, as they arrive.
     pub fn logs(&self) -> &Receiver<LogLine> {
         &self.logs
+    }
+
+    /// The pseudo-terminal of a UART configured with [`BoardConfig::pty`]: a link to the
+    /// `/dev/pts/N` device, to open as a serial port.
+    pub fn pty(&self, uart: Uart) -> Option<&std::path::Path> {
+        self.ptys[uart as usize].as_deref()
     }
 
     /// Takes a UART's socket (blocking mode) for the caller to drive; `None` if already taken.
@@ -409,6 +459,23 @@ fn exit_of(status: ExitStatus) -> Exit {
     }
 }
 
+/// Why QEMU exited during start-up, from what it printed.
+fn early_exit(child: &mut Child, status: ExitStatus) -> QemuError {
+    let mut stderr = String::new();
+    if let Some(mut err) = child.stderr.take() {
+        let _ = err.read_to_string(&mut stderr);
+    }
+    let stderr = stderr
+        .lines()
+        .filter(|l| !QEMU_NOISE.contains(&l.trim()))
+        .collect::<Vec<_>>()
+        .join("; ");
+    if let Some(e) = crate::plugin::explain_plugin_failure(&stderr) {
+        return e;
+    }
+    QemuError::ExitedEarly { status, stderr }
+}
+
 /// Accepts QEMU's connection on one UART socket, watching for QEMU dying meanwhile.
 fn accept(
     listener: &UnixListener,
@@ -423,19 +490,7 @@ fn accept(
             Err(e) => return Err(io(format!("accepting UART{uart}"))(e)),
         }
         if let Ok(Some(status)) = child.try_wait() {
-            let mut stderr = String::new();
-            if let Some(mut err) = child.stderr.take() {
-                let _ = err.read_to_string(&mut stderr);
-            }
-            let stderr = stderr
-                .lines()
-                .filter(|l| !QEMU_NOISE.contains(&l.trim()))
-                .collect::<Vec<_>>()
-                .join("; ");
-            if let Some(e) = crate::plugin::explain_plugin_failure(&stderr) {
-                return Err(e);
-            }
-            return Err(QemuError::ExitedEarly { status, stderr });
+            return Err(early_exit(child, status));
         }
         if Instant::now() > deadline {
             return Err(QemuError::ConnectTimeout {
@@ -447,11 +502,29 @@ fn accept(
     }
 }
 
+/// Waits for QEMU to link a UART's pseudo-terminal at `path`, watching for QEMU dying.
+fn wait_for_pty(path: &std::path::Path, child: &mut Child, uart: usize) -> Result<(), QemuError> {
+    let deadline = Instant::now() + CONNECT_TIMEOUT;
+    while std::fs::symlink_metadata(path).is_err() {
+        if let Ok(Some(status)) = child.try_wait() {
+            return Err(early_exit(child, status));
+        }
+        if Instant::now() > deadline {
+            return Err(QemuError::ConnectTimeout {
+                uart,
+                secs: CONNECT_TIMEOUT.as_secs(),
+            });
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    Ok(())
+}
+
 /// Plays the board's pins on the I/O link: answers each `Hello` (the board has just reset and
 /// configured its UART) with the straps, and forwards every message. Sending the straps only
 /// when asked matters: QEMU's PL011 drops its FIFO when the firmware configures the UART, so
 /// bytes sent before that would be lost.
-fn serve_link(mut link: UnixStream, straps: Straps, events: Sender<FromBoard>) {
+fn serve_link(mut link: UnixStream, straps: Straps, wfi: bool, events: Sender<FromBoard>) {
     let mut decoder = io_link::Decoder::<FromBoard>::new();
     let mut buf = [0u8; 256];
     loop {
@@ -465,6 +538,13 @@ fn serve_link(mut link: UnixStream, straps: Straps, events: Sender<FromBoard>) {
                     if let FromBoard::Hello { kind } = &msg {
                         tracing::debug!(?kind, ?straps, "board said hello: sending straps");
                         let mut out = [0u8; io_link::MAX_FRAME];
+                        if wfi {
+                            let frame = io_link::encode(&ToBoard::IdleWithWfi, &mut out)
+                                .expect("IdleWithWfi fits MAX_FRAME");
+                            if link.write_all(frame).is_err() {
+                                return;
+                            }
+                        }
                         let frame = io_link::encode(&ToBoard::Straps(straps), &mut out)
                             .expect("a Straps message fits MAX_FRAME");
                         if link.write_all(frame).is_err() {

@@ -395,7 +395,20 @@ pub fn render_run(run: &RunDir) -> String {
         h,
         "<script type=\"application/json\" id=\"run-data\">{json}</script>\n<script>\n{JS}</script>\n</body>\n</html>\n"
     );
-    h
+    on_its_clock(h, &summary::clock_word(r))
+}
+
+/// The page says `virtual clock` where the run's figures are on it; a run on the host clock
+/// (the bench, a recording) gets its own clock named everywhere instead.
+fn on_its_clock(page: String, clock: &str) -> String {
+    if clock == "virtual clock" {
+        return page;
+    }
+    page.replace(
+        "Times: virtual time (the one clock of the boards, the lines, the plant and the trace)",
+        "Times: host time (the rig's clock for the lines, the plant and the trace; each board keeps its own)",
+    )
+    .replace("virtual clock", clock)
 }
 
 fn expectations_section(h: &mut String, run: &RunDir) {
@@ -448,7 +461,7 @@ fn summary_section(h: &mut String, run: &RunDir) {
         let _ = writeln!(
             h,
             "<h3{class}>{}</h3>\n<ul class=\"summary\">",
-            esc(section.title)
+            esc(&section.title)
         );
         for line in &section.lines {
             let _ = writeln!(h, "<li>{}</li>", esc(line));
@@ -810,6 +823,7 @@ fn stats(samples: &[f64]) -> Option<Latency> {
 
 fn latency_section(h: &mut String, run: &RunDir, exchanges: &[Exchange]) {
     let r = &run.report;
+    let clock = summary::clock_word(r);
     h.push_str("<section id=\"latency\">\n<h2>Answer latency</h2>\n");
     let mut nodes: Vec<String> = r.latency.keys().cloned().collect();
     for x in exchanges {
@@ -858,7 +872,7 @@ fn latency_section(h: &mut String, run: &RunDir, exchanges: &[Exchange]) {
             .collect();
         // The runner's figures when it gave them, else the same figures from the files.
         if let Some(l) = r.latency.get(node).cloned().or_else(|| stats(&wire)) {
-            row(h, "wire", node, summary::WIRE_LATENCY, &l);
+            row(h, "wire", node, &summary::wire_latency(&clock), &l);
         }
         if let Some(l) = r
             .firmware_latency
@@ -881,7 +895,11 @@ fn latency_section(h: &mut String, run: &RunDir, exchanges: &[Exchange]) {
         if !wire.is_empty() {
             histogram(
                 h,
-                &format!("{node}: {} answers {}", wire.len(), summary::WIRE_LATENCY),
+                &format!(
+                    "{node}: {} answers {}",
+                    wire.len(),
+                    summary::wire_latency(&clock)
+                ),
                 "wire",
                 &wire,
                 budget,

@@ -152,7 +152,7 @@ fn suite(w: &mut XmlWriter, r: &Report) -> Result<(), Error> {
             empty(
                 w,
                 "property",
-                &[("name", section.title), ("value", &xml_text(line))],
+                &[("name", &section.title), ("value", &xml_text(line))],
             )?;
         }
     }

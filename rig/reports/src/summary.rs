@@ -10,7 +10,7 @@ use crate::run_dir::{Assertion, Latency, Report};
 #[derive(Debug, Clone, PartialEq)]
 pub struct Section {
     /// Its title, as the terminal and the report print it.
-    pub title: &'static str,
+    pub title: String,
     /// One sentence per line.
     pub lines: Vec<String>,
 }
@@ -26,8 +26,10 @@ pub struct Summary {
 
 /// Title of the expectations section (the report shows it as its table).
 pub const EXPECTATIONS: &str = "Expectations";
-/// Title of the arrivals section.
-pub const ARRIVALS: &str = "Servo arrivals (ms after the order went on the wire, virtual clock)";
+/// Title of the arrivals section, on the run's `clock` ([`clock_word`]).
+pub fn arrivals_title(clock: &str) -> String {
+    format!("Servo arrivals (ms after the order went on the wire, {clock})")
+}
 /// Title of the latency section.
 pub const LATENCY: &str = "Answer latency (question end to answer start, µs)";
 /// Title of the bus section.
@@ -39,8 +41,17 @@ pub const WARNINGS: &str = "Warnings";
 /// Title of the faults section.
 pub const FAULTS: &str = "Boards that left the run";
 
-/// What latency figures measured on the wire are called.
-pub const WIRE_LATENCY: &str = "on the wire (virtual clock)";
+/// What latency figures measured on the wire are called, on the run's `clock`.
+pub fn wire_latency(clock: &str) -> String {
+    format!("on the wire ({clock})")
+}
+
+/// The run's clock as figures name it: `virtual clock` (the lockstep), `host clock` (the
+/// bench, recordings).
+pub fn clock_word(r: &Report) -> String {
+    let clock = r.clock.as_ref().map_or("", |c| c.clock.as_str());
+    format!("{} clock", if clock.is_empty() { "virtual" } else { clock })
+}
 /// What latency figures a board measured itself are called.
 pub const OWN_LATENCY: &str = "by its own timer (guest clock)";
 
@@ -105,9 +116,13 @@ pub fn summarise(r: &Report) -> Summary {
         r.assertions.len()
     );
     let mut sections = Vec::new();
-    let mut push = |title: &'static str, lines: Vec<String>| {
+    let clock = clock_word(r);
+    let mut push = |title: &str, lines: Vec<String>| {
         if !lines.is_empty() {
-            sections.push(Section { title, lines });
+            sections.push(Section {
+                title: title.to_string(),
+                lines,
+            });
         }
     };
 
@@ -117,7 +132,7 @@ pub fn summarise(r: &Report) -> Summary {
         r.assertions.iter().map(assertion_line).collect(),
     );
     push(
-        ARRIVALS,
+        &arrivals_title(&clock),
         r.arrivals()
             .iter()
             .flat_map(|order| {
@@ -142,7 +157,11 @@ pub fn summarise(r: &Report) -> Summary {
     let mut latency = Vec::new();
     for node in nodes {
         if let Some(l) = r.latency.get(node) {
-            latency.push(format!("{node} {WIRE_LATENCY}: {}", latency_figures(l)));
+            latency.push(format!(
+                "{node} {}: {}",
+                wire_latency(&clock),
+                latency_figures(l)
+            ));
         }
         if let Some(l) = r.firmware_latency.get(node) {
             latency.push(format!("{node} {OWN_LATENCY}: {}", latency_figures(l)));
@@ -157,7 +176,7 @@ pub fn summarise(r: &Report) -> Summary {
     )];
     if let Some(ms) = b.discovery_ms {
         bus.push(format!(
-            "discovery took {ms:.1} ms (virtual clock): the scenario's time zero"
+            "discovery took {ms:.1} ms ({clock}): the scenario's time zero"
         ));
     }
     if !b.absent.is_empty() {
@@ -168,7 +187,16 @@ pub fn summarise(r: &Report) -> Summary {
     }
     push(BUS, bus);
 
-    if let Some(c) = &r.clock {
+    if let Some(c) = r.clock.as_ref().filter(|c| c.clock == "host") {
+        // The bench, a recording: the boards' clocks cannot be stopped; the rig stamps what
+        // it reads when it reads it.
+        let mut line =
+            "the host clock for the lines and the plant; each board keeps its own".to_string();
+        if let Some(v) = c.virtual_s {
+            let _ = write!(line, ": {:.1} ms of run time", v * 1e3);
+        }
+        push(CLOCK, vec![line]);
+    } else if let Some(c) = &r.clock {
         let mut line = format!(
             "one {} clock for the boards, the lines and the plant",
             c.clock
@@ -204,19 +232,19 @@ pub fn summarise(r: &Report) -> Summary {
         FAULTS,
         r.faults
             .iter()
-            .map(|(node, fate)| format!("{node}: {}", fate_text(fate)))
+            .map(|(node, fate)| format!("{node}: {}", fate_text(fate, &clock)))
             .collect(),
     );
     Summary { headline, sections }
 }
 
 /// `died at 120.0 ms (virtual clock): signal 9`, from a `faults` entry of `report.json`.
-fn fate_text(fate: &serde_json::Value) -> String {
+fn fate_text(fate: &serde_json::Value, clock: &str) -> String {
     let kind = fate.get("kind").and_then(|k| k.as_str()).unwrap_or("left");
     let at = fate
         .get("at_ms")
         .and_then(|t| t.as_f64())
-        .map_or(String::new(), |t| format!(" at {t:.1} ms (virtual clock)"));
+        .map_or(String::new(), |t| format!(" at {t:.1} ms ({clock})"));
     let rest: Vec<String> = fate
         .as_object()
         .into_iter()
@@ -324,7 +352,7 @@ mod tests {
         let r = report(serde_json::json!({"scenario": "s", "passed": true}));
         let s = summarise(&r);
         assert_eq!(s.headline, "s: PASSED, 0 of 0 expectations held");
-        let titles: Vec<&str> = s.sections.iter().map(|s| s.title).collect();
+        let titles: Vec<&str> = s.sections.iter().map(|s| s.title.as_str()).collect();
         assert_eq!(titles, [BUS]);
     }
 }

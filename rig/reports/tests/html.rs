@@ -101,17 +101,24 @@ fn the_page_says_what_the_terminal_says() {
             }
             continue;
         }
-        assert!(page.contains(&esc(section.title)), "{}", section.title);
+        assert!(page.contains(&esc(&section.title)), "{}", section.title);
         for line in &section.lines {
             assert!(page.contains(&esc(line)), "{line}");
             checked += 1;
         }
     }
-    let titles: Vec<&str> = summary.sections.iter().map(|s| s.title).collect();
+    let titles: Vec<&str> = summary.sections.iter().map(|s| s.title.as_str()).collect();
     use rig_reports::summary::*;
     assert_eq!(
         titles,
-        [WARNINGS, EXPECTATIONS, ARRIVALS, LATENCY, BUS, CLOCK]
+        [
+            WARNINGS,
+            EXPECTATIONS,
+            &arrivals_title("virtual clock"),
+            LATENCY,
+            BUS,
+            CLOCK
+        ]
     );
     assert!(checked > 15, "{checked} lines");
 }

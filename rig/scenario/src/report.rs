@@ -343,10 +343,11 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                     .latency
                     .get(node)
                     .cloned()
-                    .and_then(|v| Latency::of("virtual", v));
+                    .and_then(|v| Latency::of(m.clock.clock, v));
                 assertions.push(Assertion {
                     name: format!(
-                        "{node}: answer latency < {max_us} µs (virtual clock, on the wire)"
+                        "{node}: answer latency < {max_us} µs ({} clock, on the wire)",
+                        m.clock.clock
                     ),
                     passed: stats.as_ref().is_some_and(|s| s.max_us < *max_us),
                     measured: stats
@@ -363,7 +364,7 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
             .filter_map(|(node, samples)| Latency::of(clock, samples).map(|l| (node, l)))
             .collect()
     };
-    let latency = stats("virtual", m.latency);
+    let latency = stats(m.clock.clock, m.latency);
     let firmware_latency = stats("guest", m.firmware_latency);
     Report {
         scenario: scenario.name.clone(),

@@ -82,6 +82,10 @@ impl Board {
             while let Some(byte) = self.link.read() {
                 match decoder.push(byte) {
                     Some(Ok(ToBoard::Straps(straps))) => return straps,
+                    Some(Ok(ToBoard::IdleWithWfi)) => {
+                        IDLE_WITH_WFI.store(true, core::sync::atomic::Ordering::Relaxed);
+                        defmt::info!("idle with wfi: the rig runs on the host clock");
+                    }
                     Some(Err(e)) => defmt::warn!("I/O link: {}", e),
                     None => {}
                 }
@@ -121,7 +125,13 @@ impl Board {
     }
 }
 
+/// Set when the rig said [`ToBoard::IdleWithWfi`]: its clock is the host's.
+static IDLE_WITH_WFI: core::sync::atomic::AtomicBool = core::sync::atomic::AtomicBool::new(false);
+
 /// Waits until an interrupt has been taken, as `wfi` does on the real chips.
+///
+/// With a rig on the host clock ([`ToBoard::IdleWithWfi`]) it is a `wfi`: QEMU sleeps in real
+/// time until the next interrupt, as the chip would.
 ///
 /// Under QEMU with `-icount shift=3,sleep=off` (the rig's lockstep clock), a `wfi` makes QEMU
 /// jump its virtual clock to the next timer deadline without executing instructions, so the
@@ -132,6 +142,10 @@ impl Board {
 /// was realigned: neither can be all ones). The loop is three instructions reading RAM.
 #[inline(always)]
 pub fn wait_for_interrupt() {
+    if IDLE_WITH_WFI.load(core::sync::atomic::Ordering::Relaxed) {
+        cortex_m::asm::wfi();
+        return;
+    }
     // SAFETY: the word below SP is free (Arm has no red zone: interrupts stack there anyway);
     // the loop touches no other memory.
     unsafe {

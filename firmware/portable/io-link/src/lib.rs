@@ -68,6 +68,12 @@ pub enum ToBoard {
     /// The strap pins, sent once after the board says [`FromBoard::Hello`] (or unprompted as
     /// soon as the link connects; the board waits for it at boot).
     Straps(Straps),
+    /// Sent before the straps by a rig whose clock is the host's (a QEMU board standing in for
+    /// hardware on the bench): the board may idle with `wfi`, as a real chip does, since QEMU
+    /// then sleeps through idle time in real time. Without it (the rig's lockstep clock, where
+    /// a `wfi` would make QEMU jump guest time past the instruction count) the board idles by
+    /// polling.
+    IdleWithWfi,
 }
 
 /// Messages from the board to the rig.
@@ -212,6 +218,11 @@ mod tests {
             let msg = FromBoard::Pwm { pulses };
             prop_assert_eq!(round_trip(&msg), msg);
         }
+    }
+
+    #[test]
+    fn idle_with_wfi_round_trip() {
+        assert_eq!(round_trip(&ToBoard::IdleWithWfi), ToBoard::IdleWithWfi);
     }
 
     #[test]

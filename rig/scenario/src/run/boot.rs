@@ -12,7 +12,8 @@ use crate::spec::{NodeSpec, Scenario};
 /// How long QEMU may take to load the plugin and reach its first barrier (wall time).
 const FIRST_BARRIER: Duration = Duration::from_secs(15);
 
-fn resolve_firmware(dir: &Path, firmware: &str) -> PathBuf {
+/// The ELF a spec node's `firmware` names: a path as given, or an image name (`mf`) in `dir`.
+pub fn resolve_firmware(dir: &Path, firmware: &str) -> PathBuf {
     if firmware.contains('/') || firmware.ends_with(".elf") {
         PathBuf::from(firmware)
     } else {

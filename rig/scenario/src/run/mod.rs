@@ -6,7 +6,12 @@
 //! - [`results`]: trace, latency on the wire, report, files.
 //!
 //! Wall time changes no result: a loaded host only makes a run slower.
+//!
+//! On the bench ([`run_on_host`]) the boards' clocks cannot be stopped: the caller connects
+//! them ([`host::HostBoards`]), the same world is built around them on the host clock, and
+//! [`host`]'s loop replaces the lockstep one. The results phase is the same.
 mod boot;
+pub mod host;
 mod link;
 pub mod lockstep_loop;
 mod qemu_line;
@@ -19,10 +24,11 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::Duration;
 
+pub use boot::resolve_firmware;
 pub use lockstep_loop::{ClockFigures, Fate};
 
 use crate::report::Report;
-use crate::spec::Scenario;
+use crate::spec::{NodeSpec, Scenario};
 
 /// How to run.
 #[derive(Clone)]
@@ -138,6 +144,12 @@ pub enum RunError {
         /// Why.
         message: String,
     },
+    /// A spec node has no board on the bench.
+    #[error("node {node} is not connected: map it to a board in the bench file (`[board.{node}]` with a `port`, or `qemu = true` to rehearse with QEMU)")]
+    NotConnected {
+        /// The node.
+        node: String,
+    },
     /// The bus hub failed.
     #[error("bus hub: {0}")]
     Hub(String),
@@ -163,34 +175,12 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
         source,
     })?;
     let mut boards = boot::boot(scenario, opts)?;
-    let mut setup = setup::setup(scenario, opts, &mut boards)?;
-    let duration_ns = scenario.duration_ms * 1_000_000;
+    let mut setup = setup::setup(scenario, opts, setup::Boards::Lockstep(&boards))?;
     let quantum_ns = opts.quantum_ns.unwrap_or(setup.char_ns_min).max(1);
-    let record = setup.record.clone();
-    let has_ia = setup.has_ia;
     let started = std::time::Instant::now();
-    let mut progress = |t_ns: u64| {
-        // Without the emulated IA the scenario's time counts from the boot.
-        let t0 = if has_ia {
-            setup::ia_state(&record).0
-        } else {
-            Some(0)
-        };
-        if let Some(observe) = &opts.observer {
-            let wall = started.elapsed().as_secs_f64();
-            observe(&RunProgress {
-                started: t0.is_some(),
-                elapsed_ms: t0.map_or(0, |t0| t_ns.saturating_sub(t0) / 1_000_000),
-                duration_ms: scenario.duration_ms,
-                real_time_factor: if wall > 0.0 {
-                    t_ns as f64 / 1e9 / wall
-                } else {
-                    0.0
-                },
-            });
-        }
-    };
-    let mut finished_at = None;
+    let ending_p = Ending::new(scenario, &setup);
+    let mut progress = |t_ns: u64| ending_p.progress(opts, started, t_ns);
+    let mut ending = Ending::new(scenario, &setup);
     let (end, clock) = lockstep_loop::run(
         &mut boards,
         &mut setup.world,
@@ -201,19 +191,12 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
             interrupt: opts.interrupt.as_deref(),
             progress: &mut progress,
         },
-        |world| {
-            let now = world.now_ns();
-            let (t0, finished) = setup::ia_state(&record);
-            if !has_ia {
-                return now >= duration_ns;
-            }
-            if finished && finished_at.is_none() {
-                finished_at = Some(now);
-            }
-            let end_ns = t0.map_or(u64::MAX, |t0| t0 + duration_ns);
-            finished_at.is_some_and(|f| now >= f.max(end_ns) + GRACE_NS)
-        },
+        |world| ending.done(world.now_ns()),
     );
+    let boards = boards
+        .into_iter()
+        .map(|mut b| results::Finished::stop_qemu(b.name, &mut b.qemu, b.logs, b.fate))
+        .collect();
     results::finish(
         scenario,
         opts,
@@ -222,4 +205,125 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
         clock,
         end == lockstep_loop::End::Interrupted,
     )
+}
+
+/// Runs `scenario` around boards the caller connected (a bench: see [`host`]), on the host
+/// clock; writes the same run directory as [`run`]. Every QEMU node of the spec must be among
+/// `host.boards`.
+pub fn run_on_host(
+    scenario: &Scenario,
+    opts: &RunOptions,
+    mut host: host::HostBoards,
+) -> Result<Report, RunError> {
+    let out = |name: &str| opts.out_dir.join(name);
+    std::fs::create_dir_all(out("logs")).map_err(|source| RunError::Output {
+        path: out("logs"),
+        source,
+    })?;
+    for node in &scenario.nodes {
+        if let NodeSpec::Qemu { name, .. } = node {
+            if !host.boards.iter().any(|b| &b.name == name) {
+                return Err(RunError::NotConnected { node: name.clone() });
+            }
+        }
+    }
+    let mut boards = std::mem::take(&mut host.boards);
+    let clock = bus_hub::MonotonicClock::new();
+    let mut setup = setup::setup(scenario, opts, setup::Boards::Host(&mut host))?;
+    let started = std::time::Instant::now();
+    let ending_p = Ending::new(scenario, &setup);
+    let mut progress = |t_ns: u64| ending_p.progress(opts, started, t_ns);
+    let mut ending = Ending::new(scenario, &setup);
+    let (end, clock) = host::run(
+        &mut boards,
+        &mut setup.world,
+        host::HostCoordination {
+            clock,
+            interrupt: opts.interrupt.as_deref(),
+            progress: &mut progress,
+        },
+        |world| ending.done(world.now_ns()),
+    )?;
+    let boards = boards
+        .into_iter()
+        .map(|b| match b.qemu {
+            Some(mut qemu) => results::Finished::stop_qemu(b.name, &mut qemu, b.logs, b.fate),
+            None => results::Finished {
+                name: b.name,
+                logs: None,
+                fate: b.fate,
+            },
+        })
+        .collect();
+    results::finish(
+        scenario,
+        opts,
+        boards,
+        setup,
+        clock,
+        end == lockstep_loop::End::Interrupted,
+    )
+}
+
+/// When a scenario is over, and how far it got, whichever loop runs it.
+struct Ending {
+    record: Arc<std::sync::Mutex<crate::ia::IaRecord>>,
+    has_ia: bool,
+    duration_ns: u64,
+    duration_ms: u64,
+    finished_at: Option<u64>,
+}
+
+impl Ending {
+    fn new(scenario: &Scenario, setup: &setup::Setup) -> Self {
+        Ending {
+            record: setup.record.clone(),
+            has_ia: setup.has_ia,
+            duration_ns: scenario.duration_ms * 1_000_000,
+            duration_ms: scenario.duration_ms,
+            finished_at: None,
+        }
+    }
+
+    /// Time zero: the emulated IA's end of discovery, else the boot.
+    fn t0(&self) -> Option<u64> {
+        if self.has_ia {
+            setup::ia_state(&self.record).0
+        } else {
+            Some(0)
+        }
+    }
+
+    /// Whether the run is over at `now`: the duration after time zero, and the emulated IA's
+    /// last exchange, then [`GRACE_NS`].
+    fn done(&mut self, now: u64) -> bool {
+        let (t0, finished) = setup::ia_state(&self.record);
+        if !self.has_ia {
+            return now >= self.duration_ns;
+        }
+        if finished && self.finished_at.is_none() {
+            self.finished_at = Some(now);
+        }
+        let end_ns = t0.map_or(u64::MAX, |t0| t0 + self.duration_ns);
+        self.finished_at
+            .is_some_and(|f| now >= f.max(end_ns) + GRACE_NS)
+    }
+
+    fn progress(&self, opts: &RunOptions, started: std::time::Instant, t_ns: u64) {
+        let Some(observe) = &opts.observer else {
+            return;
+        };
+        let t0 = self.t0();
+        let wall = started.elapsed().as_secs_f64();
+        observe(&RunProgress {
+            started: t0.is_some(),
+            elapsed_ms: t0.map_or(0, |t0| t_ns.saturating_sub(t0) / 1_000_000),
+            duration_ms: self.duration_ms,
+            real_time_factor: if wall > 0.0 {
+                t_ns as f64 / 1e9 / wall
+            } else {
+                0.0
+            },
+        });
+    }
 }

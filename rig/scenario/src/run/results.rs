@@ -8,7 +8,7 @@ use std::time::Duration;
 use bus_protocol::Address;
 use rig_qemu::LogLine;
 
-use super::lockstep_loop::{Board, ClockFigures};
+use super::lockstep_loop::{ClockFigures, Fate};
 use super::setup::Setup;
 use super::{RunError, RunOptions};
 use crate::report::{self, BusHealth, LineInfo, Measured, Report};
@@ -110,22 +110,45 @@ pub fn firmware_latency(logs: &[LogLine]) -> Vec<f64> {
     rig_reports::run_dir::guest_latencies(&messages)
 }
 
+/// A board once the run is over, whichever backend ran it.
+pub(super) struct Finished {
+    /// Node name.
+    pub name: String,
+    /// Its log, when the rig could read one (QEMU boards); a bench board's log is its own.
+    pub logs: Option<Vec<LogLine>>,
+    /// Set when it left the run early.
+    pub fate: Option<Fate>,
+}
+
+impl Finished {
+    /// Stops `qemu` and keeps every log line it still had (after `logs`, those already read).
+    pub fn stop_qemu(
+        name: String,
+        qemu: &mut rig_qemu::QemuBoard,
+        mut logs: Vec<LogLine>,
+        fate: Option<Fate>,
+    ) -> Finished {
+        qemu.stop();
+        while let Ok(line) = qemu.logs().recv_timeout(Duration::from_millis(100)) {
+            logs.push(line);
+        }
+        Finished {
+            name,
+            logs: Some(logs),
+            fate,
+        }
+    }
+}
+
 pub(super) fn finish(
     scenario: &Scenario,
     opts: &RunOptions,
-    mut boards: Vec<Board>,
+    boards: Vec<Finished>,
     setup: Setup,
     clock: ClockFigures,
     interrupted: bool,
 ) -> Result<Report, RunError> {
     let out = |name: &str| opts.out_dir.join(name);
-    // Stop everything, keep every log line.
-    for b in &mut boards {
-        b.qemu.stop();
-        while let Ok(line) = b.qemu.logs().recv_timeout(Duration::from_millis(100)) {
-            b.logs.push(line);
-        }
-    }
     let world = setup.world;
     let bus = &world.wires[0];
     let char_ns = bus.hub.chars_time_ns(1);
@@ -156,7 +179,7 @@ pub(super) fn finish(
     }
     let firmware: BTreeMap<String, Vec<f64>> = boards
         .iter()
-        .map(|b| (b.name.clone(), firmware_latency(&b.logs)))
+        .filter_map(|b| Some((b.name.clone(), firmware_latency(b.logs.as_ref()?))))
         .collect();
 
     // Every byte of every line, in wire-end order.
@@ -245,13 +268,13 @@ pub(super) fn finish(
         },
     );
     for b in &boards {
-        let booted = b.logs.iter().any(|l| l.message.starts_with("boot "));
+        let Some(logs) = &b.logs else { continue };
+        let booted = logs.iter().any(|l| l.message.starts_with("boot "));
         if !booted {
             report.assertions.push(report::Assertion {
                 name: format!("{}: booted (logged its boot line)", b.name),
                 passed: false,
-                measured: b
-                    .logs
+                measured: logs
                     .iter()
                     .map(|l| l.message.clone())
                     .collect::<Vec<_>>()
@@ -276,7 +299,8 @@ pub(super) fn finish(
     }
     write_file(&out("servos.csv"), &csv)?;
     for b in &boards {
-        let text: String = b.logs.iter().map(|l| format!("{l}\n")).collect();
+        let Some(logs) = &b.logs else { continue };
+        let text: String = logs.iter().map(|l| format!("{l}\n")).collect();
         write_file(&out(&format!("logs/{}.log", b.name)), &text)?;
     }
     let json = serde_json::to_string_pretty(&report).expect("report serialises");

@@ -1,4 +1,5 @@
-//! Phase 2: the world around the booted boards, on one virtual clock.
+//! Phase 2: the world around the boards, on one clock: the virtual one around QEMU boards in
+//! lockstep, or host time around boards the caller connected (see [`super::host`]).
 use std::sync::{Arc, Mutex};
 
 use bus_hub::{BusNode, Hub, HubConfig, ManualClock, ResponderNode};
@@ -6,6 +7,7 @@ use bus_protocol::instructions::MoveServos;
 use bus_protocol::{Address, Frame};
 use rig_qemu::Straps;
 
+use super::host::HostBoards;
 use super::link::LinkPeer;
 use super::lockstep_loop::Board;
 use super::qemu_line::QemuLine;
@@ -58,10 +60,18 @@ fn wire(
     })
 }
 
+/// The boards the world is built around.
+pub(super) enum Boards<'a> {
+    /// QEMU boards in lockstep: the world plays their bus, AX-12 and link UARTs.
+    Lockstep(&'a [Board]),
+    /// Boards on host time: their bus nodes, and the AX-12 buses the rig serves.
+    Host(&'a mut HostBoards),
+}
+
 pub(super) fn setup(
     scenario: &Scenario,
     opts: &RunOptions,
-    boards: &mut [Board],
+    boards: Boards<'_>,
 ) -> Result<Setup, RunError> {
     let clock = ManualClock::new();
     let plant = Arc::new(Mutex::new(Plant::new(&scenario.servos)));
@@ -112,29 +122,63 @@ pub(super) fn setup(
                 nodes.push(Box::new(ResponderNode::new(name.clone(), ia)));
             }
             NodeSpec::Qemu { name, .. } => {
-                let b = boards.iter().find(|b| &b.name == name).expect("booted");
-                nodes.push(Box::new(QemuLine::new(name.clone(), b.lines[0].clone())));
+                if let Boards::Lockstep(boards) = &boards {
+                    let b = boards.iter().find(|b| &b.name == name).expect("booted");
+                    nodes.push(Box::new(QemuLine::new(name.clone(), b.lines[0].clone())));
+                }
             }
         }
     }
+    let boards = match boards {
+        Boards::Lockstep(boards) => boards,
+        Boards::Host(host) => {
+            // One node per port: boards sharing an adapter share a node.
+            nodes.append(&mut host.bus);
+            let bus = wire("bus".into(), scenario.bus.baud, &clock, nodes)?;
+            let (announcement, fabric) = publish(&mut world, scenario, bus);
+            for (board, node) in std::mem::take(&mut host.ax12) {
+                let address = node_address(scenario, &board);
+                let servos = plant
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .ax12_bus(address);
+                world.wires.push(wire(
+                    format!("ax12:{board}"),
+                    AUX_BAUD,
+                    &clock,
+                    vec![node, Box::new(ResponderNode::new("ax12", servos))],
+                )?);
+            }
+            let char_ns_min = world
+                .wires
+                .iter()
+                .map(|w| w.hub.chars_time_ns(1))
+                .min()
+                .unwrap_or(10_000);
+            super::boot::say(
+                opts,
+                format!(
+                    "running {} for {} ms on the host clock",
+                    scenario.name, scenario.duration_ms
+                ),
+            );
+            return Ok(Setup {
+                world,
+                record,
+                has_ia,
+                char_ns_min,
+                _announcement: announcement,
+                _fabric: fabric,
+            });
+        }
+    };
     if !has_ia {
         // Without the emulated IA (the master is a QEMU board, or there is none) nothing
         // says when the boards may speak: every step is the plain quantum.
         world.lookahead.push(Box::new(move || bus_char_ns));
     }
     let bus = wire("bus".into(), scenario.bus.baud, &clock, nodes)?;
-    // Publish the live bus for `rig tap`; a run works without it.
-    let fabric = fabric::RunName::new(&scenario.name)
-        .ok()
-        .and_then(|run| fabric::Fabric::open(&run, "hub").ok());
-    let announcement = fabric
-        .as_ref()
-        .and_then(|f| f.announce_run(&bus.names, bus.baud).ok());
-    world.publisher = fabric
-        .as_ref()
-        .and_then(|f| fabric::WirePublisherSink::new(f).ok())
-        .map(|p| Box::new(p) as Box<dyn bus_hub::WireSink>);
-    world.wires.push(bus);
+    let (announcement, fabric) = publish(&mut world, scenario, bus);
 
     // Each board's AX-12 bus (its aux UART) and I/O link.
     for b in boards.iter() {
@@ -215,6 +259,40 @@ pub(super) fn setup(
         _announcement: announcement,
         _fabric: fabric,
     })
+}
+
+/// Adds the bus to the world and publishes it live for `rig tap` (a run works without it).
+fn publish(
+    world: &mut World,
+    scenario: &Scenario,
+    bus: Wire,
+) -> (Option<fabric::RunAnnouncement>, Option<fabric::Fabric>) {
+    let fabric = fabric::RunName::new(&scenario.name)
+        .ok()
+        .and_then(|run| fabric::Fabric::open(&run, "hub").ok());
+    let announcement = fabric
+        .as_ref()
+        .and_then(|f| f.announce_run(&bus.names, bus.baud).ok());
+    world.publisher = fabric
+        .as_ref()
+        .and_then(|f| fabric::WirePublisherSink::new(f).ok())
+        .map(|p| Box::new(p) as Box<dyn bus_hub::WireSink>);
+    world.wires.push(bus);
+    (announcement, fabric)
+}
+
+/// The address of the spec's QEMU node `name` (0 if there is none: the caller checked).
+fn node_address(scenario: &Scenario, name: &str) -> u8 {
+    scenario
+        .nodes
+        .iter()
+        .find_map(|n| match n {
+            NodeSpec::Qemu {
+                name: n, address, ..
+            } if n == name => Some(*address),
+            _ => None,
+        })
+        .unwrap_or(0)
 }
 
 /// The scenario's stimuli as bytes from the IA, at their times (ns after discovery).

@@ -107,26 +107,7 @@ impl World {
                 break;
             }
             self.clock.set_ns(due);
-            let mut busy = false;
-            for (i, w) in self.wires.iter_mut().enumerate() {
-                let mut rec = Rec {
-                    events: &mut w.events,
-                    node_events: &mut w.node_events,
-                };
-                let report = match (i, self.publisher.as_mut()) {
-                    (0, Some(p)) => {
-                        let mut both = (&mut rec, p);
-                        w.hub.step(&mut both as &mut dyn WireSink)
-                    }
-                    _ => w.hub.step(&mut rec),
-                };
-                busy |= report.scheduled > 0 || report.delivered > 0;
-            }
-            if due >= self.next_sample_ns {
-                self.sample(due);
-                self.next_sample_ns = due - due % SAMPLE_NS + SAMPLE_NS;
-                busy = true;
-            }
+            let busy = self.step_all(due);
             // Something that asked to run now and did nothing must not stall time.
             if !busy && self.next_deadline() <= due {
                 if due + 1 > t_ns {
@@ -136,6 +117,32 @@ impl World {
             }
         }
         self.clock.set_ns(t_ns);
+    }
+
+    /// Steps every line at the clock's time `now`, and samples the plant when due; whether
+    /// anything happened.
+    fn step_all(&mut self, now: u64) -> bool {
+        let mut busy = false;
+        for (i, w) in self.wires.iter_mut().enumerate() {
+            let mut rec = Rec {
+                events: &mut w.events,
+                node_events: &mut w.node_events,
+            };
+            let report = match (i, self.publisher.as_mut()) {
+                (0, Some(p)) => {
+                    let mut both = (&mut rec, p);
+                    w.hub.step(&mut both as &mut dyn WireSink)
+                }
+                _ => w.hub.step(&mut rec),
+            };
+            busy |= report.scheduled > 0 || report.delivered > 0;
+        }
+        if now >= self.next_sample_ns {
+            self.sample(now);
+            self.next_sample_ns = now - now % SAMPLE_NS + SAMPLE_NS;
+            busy = true;
+        }
+        busy
     }
 
     fn sample(&mut self, now_ns: u64) {

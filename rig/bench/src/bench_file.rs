@@ -1,0 +1,423 @@
+//! The bench file: which hardware plays which node of a spec, so one scenario file runs
+//! unchanged in QEMU (`rig run SPEC`) or on the bench (`rig run SPEC --bench BENCH.toml`).
+//!
+//! ```toml
+//! # An MF board behind a USB-RS485 adapter; the rig serves its AX-12s on a second adapter.
+//! [board.mf1]
+//! port = "/dev/serial/by-id/usb-FTDI_USB-RS485_Cable_FT1234-if00-port0"
+//! echo = true               # the adapter hears its own transmission (default false)
+//! rts_driver_enable = false # RTS drives the transceiver (kernel RS485 mode; default false)
+//! ax12_port = "/dev/ttyUSB1"
+//! ax12_echo = true
+//!
+//! # Rehearsal without hardware: the spec's image in QEMU behind pseudo-terminals, opened as
+//! # the adapters would be.
+//! [board.mf3]
+//! qemu = true
+//! ```
+//!
+//! Boards on the same `port` share one adapter: the bus is one RS485 line, as on the robot.
+//!
+//! ```toml
+//! # The adapters' round trip, which the robot's bus does not have: how long the emulated IA
+//! # waits for an answer on the bench (default 5 ms; the spec's window if that is longer).
+//! [bus]
+//! answer_timeout_ms = 5
+//! # An adapter hands over a frame in pieces: the rig joins what arrives with gaps shorter
+//! # than this before putting it on its wire (default 300 µs).
+//! reassembly_us = 300
+//! ```
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use rig_scenario::spec::NodeSpec;
+use rig_scenario::Scenario;
+use serde::Deserialize;
+
+/// A parsed and checked bench file.
+#[derive(Debug, Clone)]
+pub struct BenchFile {
+    /// Where it was read from.
+    pub path: PathBuf,
+    /// Its boards, by spec node name.
+    pub boards: BTreeMap<String, BenchBoard>,
+    /// The `[bus]` table.
+    pub bus: BenchBus,
+    text: String,
+    spans: BTreeMap<String, usize>,
+}
+
+/// One board on the bench.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BenchBoard {
+    /// Its bus adapter.
+    pub port: Option<PathBuf>,
+    /// The bus adapter hears its own transmission (the rig drops the copy).
+    #[serde(default)]
+    pub echo: bool,
+    /// RTS drives the RS485 transceiver's driver enable.
+    #[serde(default)]
+    pub rts_driver_enable: bool,
+    /// The rig serves the spec's AX-12 models of this board on this port.
+    pub ax12_port: Option<PathBuf>,
+    /// The AX-12 adapter hears its own transmission.
+    #[serde(default)]
+    pub ax12_echo: bool,
+    /// Rehearse: the spec's image in QEMU behind pseudo-terminals, free of the lockstep.
+    #[serde(default)]
+    pub qemu: bool,
+}
+
+/// The bus on the bench.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BenchBus {
+    /// How long the emulated IA waits for an answer, ms (at least the spec's window): a USB
+    /// adapter holds bytes back in both directions (its latency timer, 1 ms in low-latency
+    /// mode), which the robot's bus does not.
+    #[serde(default = "default_answer_timeout")]
+    pub answer_timeout_ms: u64,
+    /// Pieces of what a port hands over, read less than this apart, are one burst (µs); see
+    /// [`crate::serial_node::SerialNode::with_reassembly`].
+    #[serde(default = "default_reassembly")]
+    pub reassembly_us: u64,
+}
+
+impl Default for BenchBus {
+    fn default() -> Self {
+        BenchBus {
+            answer_timeout_ms: default_answer_timeout(),
+            reassembly_us: default_reassembly(),
+        }
+    }
+}
+
+fn default_reassembly() -> u64 {
+    300
+}
+
+fn default_answer_timeout() -> u64 {
+    5
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Raw {
+    #[serde(default)]
+    board: BTreeMap<String, toml::Spanned<BenchBoard>>,
+    #[serde(default)]
+    bus: BenchBus,
+}
+
+/// Why a bench file is refused.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchFileError {
+    /// It cannot be read.
+    #[error("cannot read bench file {path}: {source}")]
+    Unreadable {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Syntax, an unknown key, a wrong type, or a rule broken (see the message).
+    #[error("{path}:{line}:{column}: {message}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// What is wrong, and the fix.
+        message: String,
+    },
+}
+
+impl BenchFile {
+    /// Reads and checks `path`.
+    pub fn load(path: &Path) -> Result<BenchFile, BenchFileError> {
+        let text = std::fs::read_to_string(path).map_err(|source| BenchFileError::Unreadable {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        BenchFile::parse(&text, path)
+    }
+
+    /// Parses bench-file text; `path` names it in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<BenchFile, BenchFileError> {
+        let raw: Raw = toml::from_str(text).map_err(|e| {
+            let at = e.span().map_or(0, |s| s.start);
+            invalid(path, text, at, e.message().trim().to_string())
+        })?;
+        if raw.bus.answer_timeout_ms == 0 {
+            let at = text.find("answer_timeout_ms").unwrap_or(0);
+            return Err(invalid(
+                path,
+                text,
+                at,
+                "`answer_timeout_ms` must be at least 1 ms".to_string(),
+            ));
+        }
+        let mut file = BenchFile {
+            path: path.to_path_buf(),
+            boards: BTreeMap::new(),
+            bus: raw.bus,
+            text: text.to_string(),
+            spans: BTreeMap::new(),
+        };
+        for (name, entry) in raw.board {
+            let at = entry.span().start;
+            let board = entry.into_inner();
+            let problem = match (&board.port, board.qemu) {
+                (Some(_), true) => Some("has both `port` and `qemu = true`: a board is either behind an adapter or rehearsed in QEMU"),
+                (None, false) => Some("names no hardware: give its bus adapter (`port = \"/dev/ttyUSB0\"`) or rehearse it (`qemu = true`)"),
+                (None, true) if board.ax12_port.is_some() => Some("is rehearsed in QEMU, whose AX-12 bus the rig serves itself: drop `ax12_port`"),
+                _ => None,
+            };
+            if let Some(problem) = problem {
+                return Err(invalid(path, text, at, format!("board {name} {problem}")));
+            }
+            file.spans.insert(name.clone(), at);
+            file.boards.insert(name, board);
+        }
+        file.check_shared_ports()?;
+        Ok(file)
+    }
+
+    /// Boards sharing an adapter must agree on how it works.
+    fn check_shared_ports(&self) -> Result<(), BenchFileError> {
+        let mut by_port: BTreeMap<&Path, (&str, &BenchBoard)> = BTreeMap::new();
+        for (name, b) in &self.boards {
+            let Some(port) = &b.port else { continue };
+            match by_port.get(port.as_path()) {
+                Some((first, a))
+                    if (a.echo, a.rts_driver_enable) != (b.echo, b.rts_driver_enable) =>
+                {
+                    return Err(self.invalid_at(
+                        name,
+                        format!(
+                            "board {name} shares {} with board {first} but sets `echo` or `rts_driver_enable` differently: one adapter works one way",
+                            port.display()
+                        ),
+                    ));
+                }
+                Some(_) => {}
+                None => {
+                    by_port.insert(port, (name, b));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks the file against `scenario`: every board plays a board node of the spec, and
+    /// every board node of the spec is on the bench.
+    pub fn check_against(&self, scenario: &Scenario) -> Result<(), BenchFileError> {
+        let boards: Vec<&str> = scenario
+            .nodes
+            .iter()
+            .filter_map(|n| match n {
+                NodeSpec::Qemu { name, .. } => Some(name.as_str()),
+                _ => None,
+            })
+            .collect();
+        for name in self.boards.keys() {
+            if !boards.contains(&name.as_str()) {
+                return Err(self.invalid_at(
+                    name,
+                    format!(
+                        "board {name} is not a board of scenario {} (its boards: {})",
+                        scenario.name,
+                        boards.join(", ")
+                    ),
+                ));
+            }
+        }
+        if let Some(missing) = boards.iter().find(|b| !self.boards.contains_key(**b)) {
+            return Err(invalid(
+                &self.path,
+                &self.text,
+                0,
+                format!(
+                    "scenario {} has board {missing}, which the bench file does not place: add `[board.{missing}]` with its `port` (or `qemu = true`)",
+                    scenario.name
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// `scenario` as it runs on this bench: the emulated IA waits [`BenchBus::answer_timeout_ms`]
+    /// for an answer if the spec's window is shorter, and a warning says so.
+    pub fn adapt(&self, scenario: &Scenario) -> Scenario {
+        let mut s = scenario.clone();
+        let bench_ms = self.bus.answer_timeout_ms;
+        for node in &mut s.nodes {
+            if let NodeSpec::EmulatedIa {
+                name,
+                answer_timeout_ms,
+                ..
+            } = node
+            {
+                if *answer_timeout_ms < bench_ms {
+                    s.warnings.push(format!(
+                        "{}: on the bench {name} waits up to {bench_ms} ms for an answer (the spec says {answer_timeout_ms} ms): the adapters' round trip, `[bus] answer_timeout_ms`",
+                        self.path.display()
+                    ));
+                    *answer_timeout_ms = bench_ms;
+                }
+            }
+        }
+        s
+    }
+
+    fn invalid_at(&self, board: &str, message: String) -> BenchFileError {
+        let at = self.spans.get(board).copied().unwrap_or(0);
+        invalid(&self.path, &self.text, at, message)
+    }
+}
+
+fn invalid(path: &Path, text: &str, at: usize, message: String) -> BenchFileError {
+    let before = &text[..at.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before
+        .rfind('\n')
+        .map_or(before.len(), |nl| before.len() - nl - 1)
+        + 1;
+    BenchFileError::Invalid {
+        path: path.to_path_buf(),
+        line,
+        column,
+        message,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err(text: &str) -> String {
+        BenchFile::parse(text, Path::new("bench.toml"))
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn a_board_behind_an_adapter_and_a_rehearsed_one() {
+        let f = BenchFile::parse(
+            "[board.mf1]\nport = \"/dev/ttyUSB0\"\necho = true\nax12_port = \"/dev/ttyUSB1\"\n\n[board.mf3]\nqemu = true\n",
+            Path::new("bench.toml"),
+        )
+        .unwrap();
+        assert_eq!(f.boards.len(), 2);
+        let mf1 = &f.boards["mf1"];
+        assert_eq!(mf1.port.as_deref(), Some(Path::new("/dev/ttyUSB0")));
+        assert!(mf1.echo && !mf1.rts_driver_enable && !mf1.qemu);
+        assert_eq!(mf1.ax12_port.as_deref(), Some(Path::new("/dev/ttyUSB1")));
+        assert!(f.boards["mf3"].qemu);
+    }
+
+    #[test]
+    fn bad_entries_are_refused_with_their_place_and_the_fix() {
+        assert_eq!(
+            err("[board.mf1]\nbaud = 9600\n"),
+            "bench.toml:2:1: unknown field `baud`, expected one of `port`, `echo`, `rts_driver_enable`, `ax12_port`, `ax12_echo`, `qemu`"
+        );
+        let e = err("\n[board.mf1]\necho = true\n");
+        assert!(
+            e.starts_with("bench.toml:2:1: board mf1 names no hardware"),
+            "{e}"
+        );
+        assert!(e.contains("port = "), "{e}");
+        let e = err("[board.mf1]\nport = \"/dev/ttyUSB0\"\nqemu = true\n");
+        assert!(e.contains("both `port` and `qemu = true`"), "{e}");
+        let e = err("[board.mf1]\nqemu = true\nax12_port = \"/dev/ttyUSB1\"\n");
+        assert!(e.contains("drop `ax12_port`"), "{e}");
+    }
+
+    #[test]
+    fn the_bench_widens_the_answer_window_and_says_so() {
+        let spec = Scenario::parse(
+            "name = \"t\"\nduration_ms = 10\n[bus]\nbaud = 1_000_000\n[[node]]\nkind = \"emulated-ia\"\nname = \"ia\"\npoll = [1]\n[[node]]\nkind = \"qemu\"\nname = \"mf1\"\nfirmware = \"mf\"\naddress = 1\n",
+            Path::new("t.toml"),
+        )
+        .unwrap();
+        let window = |s: &Scenario| {
+            s.nodes
+                .iter()
+                .find_map(|n| match n {
+                    NodeSpec::EmulatedIa {
+                        answer_timeout_ms, ..
+                    } => Some(*answer_timeout_ms),
+                    _ => None,
+                })
+                .unwrap()
+        };
+        let f = BenchFile::parse("[board.mf1]\nqemu = true\n", Path::new("b.toml")).unwrap();
+        let adapted = f.adapt(&spec);
+        assert_eq!((window(&spec), window(&adapted)), (1, 5));
+        assert_eq!(adapted.warnings.len(), 1);
+        assert!(
+            adapted.warnings[0].contains("waits up to 5 ms"),
+            "{:?}",
+            adapted.warnings
+        );
+        let f = BenchFile::parse(
+            "[bus]\nanswer_timeout_ms = 1\n[board.mf1]\nqemu = true\n",
+            Path::new("b.toml"),
+        )
+        .unwrap();
+        let same = f.adapt(&spec);
+        assert_eq!(window(&same), 1);
+        assert!(same.warnings.is_empty());
+        assert!(err("[bus]\nanswer_timeout_ms = 0\n")
+            .starts_with("bench.toml:2:1: `answer_timeout_ms` must be at least 1 ms"));
+    }
+
+    #[test]
+    fn boards_on_one_adapter_must_agree_on_it() {
+        let e = err("[board.mf1]\nport = \"/dev/ttyUSB0\"\necho = true\n[board.mf3]\nport = \"/dev/ttyUSB0\"\n");
+        assert!(
+            e.starts_with("bench.toml:4:1: board mf3 shares /dev/ttyUSB0 with board mf1"),
+            "{e}"
+        );
+        BenchFile::parse(
+            "[board.mf1]\nport = \"/dev/ttyUSB0\"\n[board.mf3]\nport = \"/dev/ttyUSB0\"\n",
+            Path::new("bench.toml"),
+        )
+        .expect("two boards on one adapter");
+    }
+
+    #[test]
+    fn the_file_must_place_exactly_the_specs_boards() {
+        let spec = Scenario::parse(
+            "name = \"t\"\nduration_ms = 10\n[bus]\nbaud = 1_000_000\n[[node]]\nkind = \"emulated-ia\"\nname = \"ia\"\npoll = [1]\n[[node]]\nkind = \"qemu\"\nname = \"mf1\"\nfirmware = \"mf\"\naddress = 1\n",
+            Path::new("t.toml"),
+        )
+        .unwrap();
+        let file = |text: &str| BenchFile::parse(text, Path::new("bench.toml")).unwrap();
+        file("[board.mf1]\nqemu = true\n")
+            .check_against(&spec)
+            .unwrap();
+        let e = file("[board.mf1]\nqemu = true\n[board.mf2]\nqemu = true\n")
+            .check_against(&spec)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "bench.toml:3:1: board mf2 is not a board of scenario t (its boards: mf1)"
+        );
+        let e = file("").check_against(&spec).unwrap_err().to_string();
+        assert!(
+            e.contains("has board mf1, which the bench file does not place: add `[board.mf1]`"),
+            "{e}"
+        );
+        let e = file("[board.ia]\nqemu = true\n[board.mf1]\nqemu = true\n")
+            .check_against(&spec)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("board ia is not a board of scenario t"), "{e}");
+    }
+}

@@ -1,0 +1,271 @@
+//! Connecting a spec's boards as a bench file places them: a [`HostBoards`] for
+//! `rig_scenario::run::run_on_host`.
+//!
+//! - a board behind an adapter: its port opened as [`crate::serial::open`] opens adapters,
+//!   one [`SerialNode`] per port (boards on one adapter share it, named `mf1+mf3`), and its
+//!   AX-12 adapter, if any, served with the spec's models;
+//! - a rehearsed board (`qemu = true`): the spec's image in QEMU on host time, its bus and
+//!   AX-12 UARTs on pseudo-terminals, opened exactly as the adapters are. Its I/O link stays
+//!   QEMU's socket (a real board has pins): the straps come from the spec's node.
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use bus_hub::BusNode;
+use rig_qemu::{BoardConfig, Firmware, QemuBoard, Straps, Timing, Uart};
+use rig_scenario::run::host::{HostBoard, HostBoards};
+use rig_scenario::run::resolve_firmware;
+use rig_scenario::spec::NodeSpec;
+use rig_scenario::Scenario;
+
+use crate::bench_file::{BenchBoard, BenchFile, BenchFileError};
+use crate::serial::{open, SerialSettings};
+use crate::serial_node::SerialNode;
+use crate::BenchError;
+
+/// How long a rehearsed board may take to log its boot line (wall time).
+const BOOT_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// Baud rate of the AX-12 bus (the AX-12's factory setting, as in QEMU runs).
+pub const AX12_BAUD: u32 = 1_000_000;
+
+/// Why the bench could not be connected.
+#[derive(Debug, thiserror::Error)]
+pub enum ConnectError {
+    /// The bench file does not fit the spec.
+    #[error(transparent)]
+    File(#[from] BenchFileError),
+    /// A port could not be opened.
+    #[error("board {board}: {source}")]
+    Port {
+        /// The board.
+        board: String,
+        /// Why.
+        source: BenchError,
+    },
+    /// A rehearsed board's image is missing or unusable.
+    #[error("board {board}: {source}")]
+    Firmware {
+        /// The board.
+        board: String,
+        /// Why.
+        source: rig_qemu::FirmwareError,
+    },
+    /// A rehearsed board's QEMU did not start.
+    #[error("board {board}: {source}")]
+    Qemu {
+        /// The board.
+        board: String,
+        /// Why.
+        source: rig_qemu::QemuError,
+    },
+    /// A rehearsed board did not log its boot line.
+    #[error(
+        "board {board}: QEMU did not log the firmware's boot line within {secs} s (its log: {log})"
+    )]
+    NoBoot {
+        /// The board.
+        board: String,
+        /// Time allowed.
+        secs: u64,
+        /// What it logged.
+        log: String,
+    },
+    /// A port opened but its node could not be set up.
+    #[error("board {board}: {source}")]
+    Node {
+        /// The board.
+        board: String,
+        /// Why.
+        source: bus_hub::NodeError,
+    },
+}
+
+/// Opens everything `bench` places for `scenario`; the boards are in spec order.
+pub fn connect(
+    scenario: &Scenario,
+    bench: &BenchFile,
+    firmware_dir: &Path,
+) -> Result<HostBoards, ConnectError> {
+    bench.check_against(scenario)?;
+    let reassembly_ns = bench.bus.reassembly_us * 1000;
+    let mut host = HostBoards::default();
+    // Adapters by port, with the boards on each, in spec order.
+    let mut ports: BTreeMap<PathBuf, (Vec<String>, BenchBoard)> = BTreeMap::new();
+    let mut port_order: Vec<PathBuf> = Vec::new();
+    for node in &scenario.nodes {
+        let NodeSpec::Qemu {
+            name,
+            firmware,
+            address,
+            jumpers,
+        } = node
+        else {
+            continue;
+        };
+        let b = &bench.boards[name];
+        if b.qemu {
+            let (board, bus, ax12) = rehearse(
+                name,
+                &resolve_firmware(firmware_dir, firmware),
+                Straps {
+                    address_switches: *address,
+                    jumpers: *jumpers,
+                },
+                reassembly_ns,
+                scenario.bus.baud,
+            )?;
+            host.bus.push(bus);
+            host.ax12.push((name.clone(), ax12));
+            host.boards.push(board);
+            continue;
+        }
+        let port = b
+            .port
+            .clone()
+            .expect("the bench file checked: port or qemu");
+        let entry = ports.entry(port.clone()).or_insert_with(|| {
+            port_order.push(port.clone());
+            (Vec::new(), b.clone())
+        });
+        entry.0.push(name.clone());
+        if let Some(ax12) = &b.ax12_port {
+            let p = PortUse {
+                baud: AX12_BAUD,
+                rts_driver_enable: false,
+                echo: b.ax12_echo,
+                reassembly_ns,
+            };
+            let node = serial_node(name, name, ax12, p)?;
+            host.ax12.push((name.clone(), node));
+        }
+        host.boards
+            .push(HostBoard::hardware(name.clone(), *address));
+    }
+    for port in port_order {
+        let (names, b) = &ports[&port];
+        let p = PortUse {
+            baud: scenario.bus.baud,
+            rts_driver_enable: b.rts_driver_enable,
+            echo: b.echo,
+            reassembly_ns,
+        };
+        let node = serial_node(&names[0], &names.join("+"), &port, p)?;
+        host.bus.push(node);
+    }
+    Ok(host)
+}
+
+/// How a port is opened and read.
+#[derive(Clone, Copy)]
+struct PortUse {
+    baud: u32,
+    rts_driver_enable: bool,
+    echo: bool,
+    reassembly_ns: u64,
+}
+
+fn serial_node(
+    board: &str,
+    node: &str,
+    path: &Path,
+    p: PortUse,
+) -> Result<Box<dyn BusNode>, ConnectError> {
+    let PortUse {
+        baud,
+        rts_driver_enable,
+        echo,
+        reassembly_ns,
+    } = p;
+    let opened = open(&SerialSettings {
+        rts_driver_enable,
+        ..SerialSettings::new(path, baud)
+    })
+    .map_err(|source| ConnectError::Port {
+        board: board.to_string(),
+        source,
+    })?;
+    let node = SerialNode::new(node, opened.port, echo).map_err(|source| ConnectError::Node {
+        board: board.to_string(),
+        source,
+    })?;
+    Ok(Box::new(node.with_reassembly(reassembly_ns)))
+}
+
+/// Boots `elf` in QEMU on the host clock ([`Timing::HostClock`]: a real board's clock is its
+/// crystal, not an instruction count; it idles with `wfi`, so QEMU sleeps as the chip would)
+/// with its bus and AX-12 UARTs on pseudo-terminals, and
+/// opens them as adapters.
+fn rehearse(
+    name: &str,
+    elf: &Path,
+    straps: Straps,
+    reassembly_ns: u64,
+    baud: u32,
+) -> Result<(HostBoard, Box<dyn BusNode>, Box<dyn BusNode>), ConnectError> {
+    let firmware = Firmware::load(elf).map_err(|source| ConnectError::Firmware {
+        board: name.to_string(),
+        source,
+    })?;
+    let config = BoardConfig {
+        straps,
+        timing: Timing::HostClock,
+        pty: [true, true, false],
+        ..BoardConfig::new(name)
+    };
+    let qemu =
+        QemuBoard::spawn(Arc::new(firmware), &config).map_err(|source| ConnectError::Qemu {
+            board: name.to_string(),
+            source,
+        })?;
+    let pty = |uart| qemu.pty(uart).expect("configured as a pty").to_path_buf();
+    let p = PortUse {
+        baud,
+        rts_driver_enable: false,
+        echo: false,
+        reassembly_ns,
+    };
+    let bus = serial_node(name, name, &pty(Uart::Bus), p)?;
+    let ax12 = serial_node(
+        name,
+        name,
+        &pty(Uart::Aux),
+        PortUse {
+            baud: AX12_BAUD,
+            ..p
+        },
+    )?;
+    // A bench board is up before the run starts (someone powered it): wait for its boot line.
+    let mut logs = Vec::new();
+    let deadline = Instant::now() + BOOT_TIMEOUT;
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        match qemu.logs().recv_timeout(left) {
+            Ok(line) => {
+                let booted = line.message.starts_with("boot ");
+                logs.push(line);
+                if booted {
+                    break;
+                }
+            }
+            Err(_) => {
+                return Err(ConnectError::NoBoot {
+                    board: name.to_string(),
+                    secs: BOOT_TIMEOUT.as_secs(),
+                    log: logs
+                        .iter()
+                        .map(|l| l.message.clone())
+                        .collect::<Vec<_>>()
+                        .join(" | "),
+                })
+            }
+        }
+    }
+    let board = HostBoard {
+        qemu: Some(qemu),
+        logs,
+        ..HostBoard::hardware(name, straps.address_switches)
+    };
+    Ok((board, bus, ax12))
+}

@@ -1,0 +1,81 @@
+//! The bench without hardware: the seed scenario with both MF boards in QEMU behind
+//! pseudo-terminals, which the rig opens through its serial nodes exactly as it opens USB-RS485
+//! adapters (`rig run SPEC --bench BENCH.toml` with `qemu = true`), on the host clock. It must
+//! decode to the frames of the golden trace recorded over the Unix sockets in lockstep; the
+//! latencies and how many poll cycles fit are the host's and are not compared.
+use std::path::Path;
+
+use hil_suites::{firmware_dir, repo_root, spec};
+use rig_bench::bench_file::BenchFile;
+use rig_bench::connect::connect;
+use rig_scenario::RunOptions;
+
+/// A golden trace without what the host clock changes: each answer's `(+N µs)` and the count
+/// of a repeated block of lines.
+fn frames_only(golden: &str) -> String {
+    golden
+        .lines()
+        .map(|l| {
+            let l = l.split("  (+").next().unwrap_or(l);
+            match l.find(" times in all)") {
+                Some(_) => l
+                    .rsplit_once(": ")
+                    .map_or(l.to_string(), |(head, _)| format!("{head}: repeated)")),
+                None => l.to_string(),
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The body of an insta snapshot (after its front matter).
+fn snapshot_body(path: &Path) -> String {
+    let text = std::fs::read_to_string(path).expect("the golden trace");
+    text.splitn(3, "---\n")
+        .nth(2)
+        .expect("front matter")
+        .to_string()
+}
+
+#[test]
+fn the_seed_scenario_through_pseudo_terminals_decodes_to_its_golden_frames() {
+    let bench = BenchFile::parse(
+        // A generous window: the host may be busy; the frames must not depend on it.
+        "[bus]\nanswer_timeout_ms = 50\n[board.mf1]\nqemu = true\n[board.mf3]\nqemu = true\n",
+        Path::new("bench.toml"),
+    )
+    .unwrap();
+    let scenario = bench.adapt(&spec("servo-move-seed"));
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path();
+    let boards = connect(&scenario, &bench, &firmware_dir()).unwrap_or_else(|e| panic!("{e}"));
+    let report =
+        rig_scenario::run::run_on_host(&scenario, &RunOptions::new(out, firmware_dir()), boards)
+            .unwrap_or_else(|e| panic!("{e}"));
+    let summary = rig_scenario::report::summary(&report);
+    assert_eq!(report.clock.clock, "host", "{summary}");
+    assert_eq!(report.bus.decode_errors, 0, "{summary}");
+    assert_eq!(report.bus.timeouts, 0, "{summary}");
+    assert!(report.bus.absent.is_empty(), "{summary}");
+    let got = std::fs::read_to_string(out.join("golden.txt")).unwrap();
+    let want = snapshot_body(&repo_root().join("specs/golden/servo-move-seed.snap"));
+    assert_eq!(frames_only(&got), frames_only(&want), "{summary}");
+    // The boards' own logs are kept, as in a QEMU run.
+    for (board, address) in [("mf1", 1), ("mf3", 3)] {
+        let log = std::fs::read_to_string(out.join(format!("logs/{board}.log"))).unwrap();
+        assert!(
+            log.contains(&format!("boot board=MF address={address} ")),
+            "{board}: {log}"
+        );
+        assert!(report.firmware_latency.contains_key(board), "{summary}");
+    }
+}
+
+#[test]
+fn frames_only_keeps_the_frames_and_drops_the_hosts_figures() {
+    let golden = "ia 0x00->0x01 Poll budget=8\nmf1 0x01->0x00 NothingToSend  (+20 µs)\n  (the 2 lines above: 30 times in all)\n";
+    assert_eq!(
+        frames_only(golden),
+        "ia 0x00->0x01 Poll budget=8\nmf1 0x01->0x00 NothingToSend\n  (the 2 lines above: repeated)"
+    );
+}
