@@ -193,6 +193,9 @@ fn serial_node(
     Ok(Box::new(node.with_reassembly(reassembly_ns)))
 }
 
+/// A rehearsed board, its bus node and its AX-12 bus node.
+type Rehearsed = (HostBoard, Box<dyn BusNode>, Box<dyn BusNode>);
+
 /// Boots `elf` in QEMU on the host clock ([`Timing::HostClock`]: a real board's clock is its
 /// crystal, not an instruction count; it idles with `wfi`, so QEMU sleeps as the chip would)
 /// with its bus and AX-12 UARTs on pseudo-terminals, and
@@ -203,7 +206,7 @@ fn rehearse(
     straps: Straps,
     reassembly_ns: u64,
     baud: u32,
-) -> Result<(HostBoard, Box<dyn BusNode>, Box<dyn BusNode>), ConnectError> {
+) -> Result<Rehearsed, ConnectError> {
     let firmware = Firmware::load(elf).map_err(|source| ConnectError::Firmware {
         board: name.to_string(),
         source,

@@ -31,7 +31,7 @@ pub fn run(args: DemoArgs) -> Result<ExitCode, String> {
     let stop = StopFlag::install()?;
     println!("rig demo: {}", scenario.description);
     crate::run_cmd::print_warnings(&scenario);
-    let report = once(&scenario, &args.out, &stop, Tuning::default())?;
+    let report = once(&scenario, &args.out, &stop, &Tuning::default())?;
     print!("{}", human_summary(&report, &args.out));
     Ok(if report.passed {
         ExitCode::SUCCESS

@@ -9,6 +9,7 @@ mod demo;
 mod firmware_dir;
 mod qemu_cmd;
 mod record_cmd;
+mod replay_cmd;
 mod report_cmd;
 mod run_cmd;
 mod size;
@@ -42,6 +43,9 @@ enum Command {
     Ax12(ax12_cmd::Ax12Args),
     /// Record the bus from a serial adapter into a run directory (trace, frames, reports).
     Record(record_cmd::RecordArgs),
+    /// Play one side of a recorded trace against firmware (QEMU or the bench) and compare
+    /// the answers frame by frame.
+    Replay(replay_cmd::ReplayArgs),
     /// What a bench can use on this machine (`rig bench list`: the serial ports).
     Bench(bench_cmd::BenchArgs),
 }
@@ -65,6 +69,7 @@ fn main() -> ExitCode {
         Command::Ax12(args) => ax12_cmd::run(args),
         Command::Record(args) => record_cmd::run(args),
         Command::Bench(args) => bench_cmd::run(args),
+        Command::Replay(args) => replay_cmd::run(args),
     };
     match result {
         Ok(code) => code,

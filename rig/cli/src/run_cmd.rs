@@ -46,7 +46,7 @@ pub struct RunArgs {
 }
 
 /// What `once` takes from the arguments.
-#[derive(Clone, Copy)]
+#[derive(Clone)]
 pub struct Tuning<'a> {
     /// See [`RunArgs::quantum_us`].
     pub quantum_us: Option<u64>,
@@ -54,6 +54,8 @@ pub struct Tuning<'a> {
     pub stuck_after_s: u64,
     /// See [`RunArgs::bench`].
     pub bench: Option<&'a BenchFile>,
+    /// Frames to play instead of the emulated IA (`rig replay`).
+    pub replay: Option<Arc<rig_scenario::replay::Script>>,
 }
 
 impl Default for Tuning<'_> {
@@ -62,6 +64,7 @@ impl Default for Tuning<'_> {
             quantum_us: None,
             stuck_after_s: 10,
             bench: None,
+            replay: None,
         }
     }
 }
@@ -88,6 +91,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode, String> {
         quantum_us: args.quantum_us,
         stuck_after_s: args.stuck_after_s,
         bench: bench.as_ref(),
+        replay: None,
     };
     let junit = |dirs: &[PathBuf]| -> Result<(), String> {
         if let Some(file) = &args.junit {
@@ -97,7 +101,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode, String> {
         Ok(())
     };
     if args.repeat == 1 {
-        let report = once(&scenario, &out_dir, &stop, tuning)?;
+        let report = once(&scenario, &out_dir, &stop, &tuning)?;
         print!("{}", rig_scenario::report::summary(&report));
         println!(
             "run directory: {} (report.html, bus.vcd)",
@@ -114,7 +118,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode, String> {
     };
     for k in 1..=args.repeat {
         let dir = out_dir.join(format!("run-{k:02}"));
-        let report = once(&scenario, &dir, &stop, tuning)?;
+        let report = once(&scenario, &dir, &stop, &tuning)?;
         dirs.push(dir.clone());
         passed += usize::from(report.passed);
         let golden = String::from_utf8_lossy(&read(dir.join("golden.txt"))?).into_owned();
@@ -167,13 +171,14 @@ pub fn once(
     scenario: &Scenario,
     out_dir: &Path,
     stop: &StopFlag,
-    tuning: Tuning,
+    tuning: &Tuning,
 ) -> Result<Report, String> {
     let opts = RunOptions {
         progress: true,
         interrupt: Some(stop.flag()),
         stuck_after: std::time::Duration::from_secs(tuning.stuck_after_s),
         quantum_ns: tuning.quantum_us.map(|us| us * 1000),
+        replay: tuning.replay.clone(),
         ..RunOptions::new(out_dir, firmware_dir())
     };
     let bar = progress_bar(scenario.duration_ms);

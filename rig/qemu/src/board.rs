@@ -229,7 +229,7 @@ impl QemuBoard {
             None
         };
         let mut ptys: [Option<PathBuf>; 3] = [None, None, None];
-        for uart in 0..3 {
+        for (uart, pty) in ptys.iter_mut().enumerate() {
             if config.pty[uart] {
                 if config.timing == Timing::Lockstep {
                     return Err(QemuError::PtyUnderLockstep { uart });
@@ -240,7 +240,7 @@ impl QemuBoard {
                 args.push(format!("pty,id=uart{uart},path={}", path.display()));
                 args.push("-serial".into());
                 args.push(format!("chardev:uart{uart}"));
-                ptys[uart] = Some(path);
+                *pty = Some(path);
                 continue;
             }
             let path = rundir.join(&format!("uart{uart}.sock"));

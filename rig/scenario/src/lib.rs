@@ -5,6 +5,7 @@
 //! links, runs the plant, records the trace and checks the expectations into a `report.json`.
 pub mod ia;
 pub mod plant;
+pub mod replay;
 pub mod report;
 pub mod run;
 pub mod spec;

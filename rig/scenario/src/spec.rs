@@ -39,6 +39,10 @@ pub struct Scenario {
     /// when the file is read, printed before anything boots and kept in `report.json`.
     #[serde(skip)]
     pub warnings: Vec<String>,
+    /// The file's text, as read: every run directory keeps it (`scenario.toml`), so a run
+    /// can be replayed without its spec at hand.
+    #[serde(skip)]
+    pub source: String,
 }
 
 /// Bus line settings.
@@ -331,6 +335,7 @@ impl Scenario {
             }
         })?;
         let mut scenario = scenario;
+        scenario.source = text.to_string();
         scenario.warnings = scenario
             .doubts(&spans)
             .into_iter()

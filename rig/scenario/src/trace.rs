@@ -39,7 +39,7 @@ impl WireSink for Recorder {
 }
 
 /// One wire character in the trace file.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct TraceByte {
     /// The line: `bus`, `ax12:<board>` (a board's AX-12 bus), `link:<board>` (its I/O link).
     pub wire: String,
@@ -58,7 +58,7 @@ pub struct TraceByte {
 }
 
 /// One decoded frame (or decode error) in the trace file.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct TraceFrame {
     /// Node that drove it.
     pub node: String,

@@ -56,6 +56,9 @@ pub struct RunOptions {
     /// reply delay, on an I/O link after its straps. Deliveries stay exact (the report's
     /// worst delivery error says so); off, every step is one quantum.
     pub protocol_lookahead: bool,
+    /// Play these recorded frames instead of the emulated IA (`rig replay`): the spec's
+    /// emulated IA node sends them at their times and the run ends after the last.
+    pub replay: Option<Arc<crate::replay::Script>>,
 }
 
 impl RunOptions {
@@ -70,6 +73,7 @@ impl RunOptions {
             stuck_after: Duration::from_secs(10),
             quantum_ns: None,
             protocol_lookahead: true,
+            replay: None,
         }
     }
 }
@@ -88,6 +92,7 @@ impl std::fmt::Debug for RunOptions {
             .field("stuck_after", &self.stuck_after)
             .field("quantum_ns", &self.quantum_ns)
             .field("protocol_lookahead", &self.protocol_lookahead)
+            .field("replay", &self.replay.as_ref().map(|s| s.frames.len()))
             .finish()
     }
 }

@@ -303,6 +303,9 @@ pub(super) fn finish(
         let text: String = logs.iter().map(|l| format!("{l}\n")).collect();
         write_file(&out(&format!("logs/{}.log", b.name)), &text)?;
     }
+    if !scenario.source.is_empty() {
+        write_file(&out("scenario.toml"), &scenario.source)?;
+    }
     let json = serde_json::to_string_pretty(&report).expect("report serialises");
     write_file(&out("report.json"), &json)?;
     Ok(report)

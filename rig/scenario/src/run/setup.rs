@@ -102,6 +102,13 @@ pub(super) fn setup(
                     discovery_ms * 1_000_000,
                     *poll_budget,
                 );
+                if let Some(script) = &opts.replay {
+                    // A replay: the recorded frames at their times; the world knows them all.
+                    let node = crate::replay::ReplayIa::new(script, record.clone());
+                    nodes.push(Box::new(ResponderNode::new(name.clone(), node)));
+                    world.lookahead.push(Box::new(move || bus_char_ns));
+                    continue;
+                }
                 let ia = EmulatedIa::new(
                     config,
                     poll,

@@ -1,0 +1,514 @@
+//! Replay: one side of a recorded bus trace played as the stimulus against firmware, and the
+//! answers compared frame by frame (`rig replay RUN_DIR --as ia --out DIR`).
+//!
+//! - [`Script::from_run_dir`]: the IA's frames of a run directory (a QEMU run, a bench run, a
+//!   `rig record` capture), each with its bytes as they crossed the wire and its start time;
+//! - [`ReplayIa`]: a bus node that sends them at their recorded times and listens to nothing
+//!   (the boards' answers are judged afterwards, from the new trace);
+//! - [`compare`]: the recorded and replayed exchanges side by side: each question of the IA
+//!   with the frames that answered it, their content and their latency, each on its own clock.
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use bus_hub::{Responder, RxChar};
+use bus_protocol::{Address, Message};
+use serde::Serialize;
+
+use crate::ia::IaRecord;
+use crate::trace::{TraceByte, TraceFrame};
+
+/// One recorded frame of the IA, to play.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ScriptFrame {
+    /// When it went out in the recording, ns (of the new run: see [`Script::from_run_dir`]).
+    pub at_ns: u64,
+    /// Its bytes, as they crossed the wire.
+    pub bytes: Vec<u8>,
+    /// Whether a board answered it in the recording.
+    pub answered: bool,
+    /// The silence before it in the recording: from the end of the last frame on the bus
+    /// (the answer to the previous question, or the previous question) to its start, ns.
+    pub gap_ns: u64,
+}
+
+/// The frames to play, and how they were paced.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Script {
+    /// In time order.
+    pub frames: Vec<ScriptFrame>,
+    /// The recording's clock (`virtual`, `host`), from its `report.json`.
+    pub clock: String,
+}
+
+/// Why a recording cannot be replayed.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    /// A file of the run directory is missing or unreadable.
+    #[error("cannot read {path}: {source}")]
+    Unreadable {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A line of a JSON-lines file does not parse.
+    #[error("{path}:{line}: {message}")]
+    Malformed {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// The recording holds nothing the IA sent.
+    #[error("{path}: no frame from the IA (address 0x00) to replay")]
+    NothingToPlay {
+        /// The frames file.
+        path: PathBuf,
+    },
+}
+
+fn read_jsonl<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, ReplayError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ReplayError::Unreadable {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| {
+            serde_json::from_str(l).map_err(|e| ReplayError::Malformed {
+                path: path.to_path_buf(),
+                line: i + 1,
+                message: e.to_string(),
+            })
+        })
+        .collect()
+}
+
+/// The decoded frames of a run directory (`frames.jsonl`).
+pub fn frames_of(dir: &Path) -> Result<Vec<TraceFrame>, ReplayError> {
+    read_jsonl(&dir.join("frames.jsonl"))
+}
+
+/// The clock of a run directory's figures, from its `report.json` (`virtual` if it says none).
+pub fn clock_of(dir: &Path) -> String {
+    std::fs::read_to_string(dir.join("report.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["clock"]["clock"].as_str().map(str::to_string))
+        .unwrap_or_else(|| "virtual".to_string())
+}
+
+impl Script {
+    /// The IA's frames of the run in `dir`: every valid frame from address 0x00 in
+    /// `frames.jsonl`, with the bus bytes of `trace.jsonl` inside its span. A recording on the
+    /// host clock starts when the capture started, not at the boards' boot: its frames are
+    /// shifted so the first goes out `host_start_ns` into the new run.
+    pub fn from_run_dir(dir: &Path, host_start_ns: u64) -> Result<Script, ReplayError> {
+        let frames = frames_of(dir)?;
+        let bytes: Vec<TraceByte> = read_jsonl(&dir.join("trace.jsonl"))?;
+        let bus: Vec<&TraceByte> = bytes.iter().filter(|b| b.wire == "bus").collect();
+        let clock = clock_of(dir);
+        let ns = |us: f64| (us * 1e3).round() as u64;
+        let mut out: Vec<ScriptFrame> = Vec::new();
+        let mut last_end_ns = 0;
+        for f in &frames {
+            if f.error || f.src != Some(Address::IA.raw()) {
+                if let Some(prev) = out.last_mut() {
+                    prev.answered = true;
+                }
+                last_end_ns = ns(f.end_us);
+                continue;
+            }
+            let bytes: Vec<u8> = bus
+                .iter()
+                .filter(|b| b.start_us >= f.start_us - 1e-3 && b.end_us <= f.end_us + 1e-3)
+                .filter(|b| b.node == f.node)
+                .map(|b| b.byte)
+                .collect();
+            let at_ns = ns(f.start_us);
+            if !bytes.is_empty() {
+                out.push(ScriptFrame {
+                    at_ns,
+                    bytes,
+                    answered: false,
+                    gap_ns: at_ns.saturating_sub(last_end_ns),
+                });
+            }
+            last_end_ns = ns(f.end_us);
+        }
+        if out.is_empty() {
+            return Err(ReplayError::NothingToPlay {
+                path: dir.join("frames.jsonl"),
+            });
+        }
+        if clock == "host" {
+            let first = out[0].at_ns;
+            for f in &mut out {
+                f.at_ns = f.at_ns - first + host_start_ns;
+            }
+        }
+        Ok(Script { frames: out, clock })
+    }
+
+    /// When the last frame goes out in the recording, ns.
+    pub fn last_ns(&self) -> u64 {
+        self.frames.last().map_or(0, |f| f.at_ns)
+    }
+}
+
+/// How long the replay node listens after its last frame before the run may end, ns.
+const LISTEN_AFTER_NS: u64 = 20_000_000;
+
+/// How long past its recorded time a question waits for the answer the recording had, ns
+/// (the protocol's answer window): then the replay goes on without it.
+const ANSWER_WAIT_NS: u64 = 1_000_000;
+
+/// The node playing a [`Script`] in place of the emulated IA.
+///
+/// It keeps the recording's pace, and the protocol: a question the boards answered in the
+/// recording waits for this run's answer, then for the recorded silence after it, before the
+/// next goes out; a slower board delays the rest of the script instead of being talked over.
+pub struct ReplayIa {
+    frames: VecDeque<ScriptFrame>,
+    last_ns: u64,
+    record: Arc<Mutex<IaRecord>>,
+    /// How much later than recorded the script runs, ns.
+    delay_ns: u64,
+    /// The previous frame: recorded time, whether it was answered then, when it went out.
+    prev: Option<(u64, bool, u64)>,
+    /// End of the last byte heard since the previous frame went out.
+    heard_end_ns: Option<u64>,
+}
+
+impl ReplayIa {
+    /// Plays `script`, keeping the run's time zero and end in `record` (time zero is the
+    /// run's start: the recording's times are kept).
+    pub fn new(script: &Script, record: Arc<Mutex<IaRecord>>) -> Self {
+        record.lock().unwrap_or_else(|e| e.into_inner()).t0_ns = Some(0);
+        ReplayIa {
+            frames: script.frames.iter().cloned().collect(),
+            last_ns: script.last_ns(),
+            record,
+            delay_ns: 0,
+            prev: None,
+            heard_end_ns: None,
+        }
+    }
+
+    /// When the next frame may go out.
+    fn due_ns(&self, f: &ScriptFrame) -> u64 {
+        let paced = f.at_ns + self.delay_ns;
+        let after = match (self.prev, self.heard_end_ns) {
+            // The answer came: the recorded silence after it.
+            (Some(_), Some(end)) => end + f.gap_ns,
+            // The recording had an answer that has not come yet: wait for it, up to a window.
+            (Some((at, true, sent)), None) => sent + (f.at_ns - at) + ANSWER_WAIT_NS,
+            _ => 0,
+        };
+        paced.max(after)
+    }
+}
+
+impl Responder for ReplayIa {
+    fn on_byte(&mut self, rx: RxChar, _now_ns: u64) {
+        self.heard_end_ns = Some(rx.end_ns);
+    }
+
+    fn poll(&mut self, now_ns: u64, out: &mut Vec<u8>) {
+        if let Some(f) = self.frames.front() {
+            // One frame per call: the next waits for what this one brings.
+            if self.due_ns(f) <= now_ns && (self.heard_end_ns.is_none_or(|e| e <= now_ns)) {
+                let f = self.frames.pop_front().expect("checked");
+                self.delay_ns = now_ns.saturating_sub(f.at_ns);
+                self.prev = Some((f.at_ns, f.answered, now_ns));
+                self.heard_end_ns = None;
+                let mut r = self.record.lock().unwrap_or_else(|e| e.into_inner());
+                // The orders among them are the run's stimuli (the spec's arrivals count from
+                // them).
+                if let Ok(frame) = bus_protocol::Frame::decode(&f.bytes) {
+                    match frame.message {
+                        Message::Poll(_) => r.polls.push((frame.dst.raw(), now_ns)),
+                        _ => r.stimuli_sent_ns.push(now_ns),
+                    }
+                }
+                out.extend_from_slice(&f.bytes);
+            }
+        }
+        if self.frames.is_empty() && now_ns >= self.last_ns + self.delay_ns + LISTEN_AFTER_NS {
+            self.record
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .finished = true;
+        }
+    }
+
+    fn next_wakeup_ns(&self) -> Option<u64> {
+        match self.frames.front() {
+            Some(f) => Some(self.due_ns(f)),
+            None => {
+                let finished = self
+                    .record
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .finished;
+                (!finished).then_some(self.last_ns + self.delay_ns + LISTEN_AFTER_NS)
+            }
+        }
+    }
+}
+
+/// One question of the IA and what answered it, in one trace.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Exchange {
+    /// The question, as the golden trace prints it (`0x00->0x01 Poll budget=8`).
+    pub question: String,
+    /// When it went out, µs.
+    pub at_us: f64,
+    /// The frames that followed it before the IA spoke again.
+    pub answers: Vec<String>,
+    /// Question end to the first answer's start, µs.
+    pub latency_us: Option<f64>,
+}
+
+fn text(f: &TraceFrame) -> String {
+    match (f.src, f.dst) {
+        (Some(s), Some(d)) => format!("{s:#04x}->{d:#04x} {}", f.text),
+        _ => format!("ERROR {}", f.text),
+    }
+}
+
+/// The IA's questions in `frames`, each with its answers.
+pub fn exchanges(frames: &[TraceFrame]) -> Vec<Exchange> {
+    let mut out: Vec<Exchange> = Vec::new();
+    let mut q_end = 0.0;
+    for f in frames {
+        if !f.error && f.src == Some(Address::IA.raw()) {
+            q_end = f.end_us;
+            out.push(Exchange {
+                question: text(f),
+                at_us: f.start_us,
+                answers: Vec::new(),
+                latency_us: None,
+            });
+        } else if let Some(x) = out.last_mut() {
+            if x.answers.is_empty() {
+                x.latency_us = Some(((f.start_us - q_end) * 1e3).round() / 1e3);
+            }
+            x.answers.push(text(f));
+        }
+    }
+    out
+}
+
+/// A question whose answers differ between the recording and the replay.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Difference {
+    /// Index of the question (0 = the IA's first frame).
+    pub index: usize,
+    /// The question.
+    pub question: String,
+    /// What answered it in the recording.
+    pub recorded: Vec<String>,
+    /// What answered it in the replay.
+    pub replayed: Vec<String>,
+}
+
+/// The comparison of a replay with its recording.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Comparison {
+    /// The recording's clock and the replay's.
+    pub recorded_clock: String,
+    /// See `recorded_clock`.
+    pub replayed_clock: String,
+    /// Questions in the recording, and in the replay.
+    pub recorded_questions: usize,
+    /// See `recorded_questions`.
+    pub replayed_questions: usize,
+    /// Questions answered alike (same frames, same content).
+    pub same: usize,
+    /// Questions answered differently, or asked in one trace only.
+    pub differences: Vec<Difference>,
+    /// For the questions answered alike: replayed minus recorded latency, µs (each on its
+    /// own clock): the largest in magnitude, and where.
+    pub max_latency_change_us: Option<f64>,
+    /// See `max_latency_change_us`.
+    pub max_latency_change_at: Option<usize>,
+    /// Every latency pair of the questions answered alike: (index, recorded µs, replayed µs).
+    pub latencies: Vec<(usize, f64, f64)>,
+}
+
+impl Comparison {
+    /// Whether the boards answered every question as recorded.
+    pub fn same_answers(&self) -> bool {
+        self.differences.is_empty()
+    }
+
+    /// Sentences for the terminal.
+    pub fn summary(&self) -> String {
+        let mut s = format!(
+            "replay: {} of {} questions answered as recorded; {} differ\n",
+            self.same,
+            self.recorded_questions.max(self.replayed_questions),
+            self.differences.len()
+        );
+        for d in self.differences.iter().take(10) {
+            s.push_str(&format!(
+                "  question {} ({}): recorded [{}], replayed [{}]\n",
+                d.index,
+                d.question,
+                d.recorded.join("; "),
+                d.replayed.join("; ")
+            ));
+        }
+        if self.differences.len() > 10 {
+            s.push_str(&format!(
+                "  ... and {} more (replay.json)\n",
+                self.differences.len() - 10
+            ));
+        }
+        if let (Some(d), Some(i)) = (self.max_latency_change_us, self.max_latency_change_at) {
+            s.push_str(&format!(
+                "latency: largest change {d:+.3} µs at question {i} (recorded on the {} clock, replayed on the {} clock)\n",
+                self.recorded_clock, self.replayed_clock
+            ));
+        }
+        s
+    }
+}
+
+/// Compares the replayed frames with the recorded ones, question by question.
+pub fn compare(
+    recorded: &[TraceFrame],
+    recorded_clock: &str,
+    replayed: &[TraceFrame],
+    replayed_clock: &str,
+) -> Comparison {
+    let a = exchanges(recorded);
+    let b = exchanges(replayed);
+    let mut c = Comparison {
+        recorded_clock: recorded_clock.to_string(),
+        replayed_clock: replayed_clock.to_string(),
+        recorded_questions: a.len(),
+        replayed_questions: b.len(),
+        same: 0,
+        differences: Vec::new(),
+        max_latency_change_us: None,
+        max_latency_change_at: None,
+        latencies: Vec::new(),
+    };
+    for i in 0..a.len().max(b.len()) {
+        let (x, y) = (a.get(i), b.get(i));
+        let alike = match (x, y) {
+            (Some(x), Some(y)) => x.question == y.question && x.answers == y.answers,
+            _ => false,
+        };
+        if !alike {
+            let any = x.or(y).expect("one of them");
+            c.differences.push(Difference {
+                index: i,
+                question: any.question.clone(),
+                recorded: x.map(|x| x.answers.clone()).unwrap_or_default(),
+                replayed: y.map(|y| y.answers.clone()).unwrap_or_default(),
+            });
+            continue;
+        }
+        c.same += 1;
+        let (x, y) = (x.expect("alike"), y.expect("alike"));
+        if let (Some(l0), Some(l1)) = (x.latency_us, y.latency_us) {
+            c.latencies.push((i, l0, l1));
+            let d = ((l1 - l0) * 1e3).round() / 1e3;
+            if c.max_latency_change_us.is_none_or(|m| d.abs() > m.abs()) {
+                c.max_latency_change_us = Some(d);
+                c.max_latency_change_at = Some(i);
+            }
+        }
+    }
+    c
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn f(src: u8, dst: u8, text: &str, start_us: f64, end_us: f64) -> TraceFrame {
+        TraceFrame {
+            node: if src == 0 {
+                "ia".into()
+            } else {
+                format!("mf{src}")
+            },
+            start_us,
+            end_us,
+            src: Some(src),
+            dst: Some(dst),
+            text: text.into(),
+            error: false,
+            latency_us: None,
+        }
+    }
+
+    #[test]
+    fn exchanges_pair_each_question_with_what_followed_it() {
+        let frames = [
+            f(0, 1, "Poll budget=8", 0.0, 90.0),
+            f(1, 0, "NothingToSend", 110.0, 190.0),
+            f(0, 0xFF, "MatchEnd", 1000.0, 1080.0),
+            f(0, 3, "Poll budget=8", 2000.0, 2090.0),
+            f(3, 0, "PoseReport x=1", 2120.0, 2200.0),
+            f(3, 0, "NothingToSend", 2200.0, 2280.0),
+        ];
+        let x = exchanges(&frames);
+        assert_eq!(x.len(), 3);
+        assert_eq!(x[0].answers, ["0x01->0x00 NothingToSend"]);
+        assert_eq!(x[0].latency_us, Some(20.0));
+        assert!(x[1].answers.is_empty() && x[1].latency_us.is_none());
+        assert_eq!(x[2].answers.len(), 2);
+        assert_eq!(x[2].latency_us, Some(30.0));
+    }
+
+    #[test]
+    fn the_comparison_names_each_question_answered_otherwise_and_the_latency_change() {
+        let rec = [
+            f(0, 1, "Poll budget=8", 0.0, 90.0),
+            f(1, 0, "NothingToSend", 110.0, 190.0),
+            f(0, 3, "Poll budget=8", 1000.0, 1090.0),
+            f(3, 0, "NothingToSend", 1110.0, 1190.0),
+        ];
+        let same = compare(&rec, "virtual", &rec, "virtual");
+        assert!(same.same_answers());
+        assert_eq!((same.same, same.max_latency_change_us), (2, Some(0.0)));
+        // The replay: board 1 answers 15 µs later, board 3 does not answer.
+        let rep = [
+            f(0, 1, "Poll budget=8", 0.0, 90.0),
+            f(1, 0, "NothingToSend", 125.0, 205.0),
+            f(0, 3, "Poll budget=8", 1000.0, 1090.0),
+        ];
+        let c = compare(&rec, "virtual", &rep, "host");
+        assert!(!c.same_answers());
+        assert_eq!(c.same, 1);
+        assert_eq!(c.differences.len(), 1);
+        assert_eq!(c.differences[0].index, 1);
+        assert_eq!(c.differences[0].recorded, ["0x03->0x00 NothingToSend"]);
+        assert!(c.differences[0].replayed.is_empty());
+        assert_eq!(c.max_latency_change_us, Some(15.0));
+        assert_eq!(c.latencies, [(0, 20.0, 35.0)]);
+        let text = c.summary();
+        assert!(
+            text.contains("1 of 2 questions answered as recorded; 1 differ"),
+            "{text}"
+        );
+        assert!(text.contains("+15.000 µs at question 0 (recorded on the virtual clock, replayed on the host clock)"), "{text}");
+    }
+
+    #[test]
+    fn a_question_asked_in_one_trace_only_is_a_difference() {
+        let rec = [f(0, 1, "Poll budget=8", 0.0, 90.0)];
+        let c = compare(&rec, "virtual", &[], "virtual");
+        assert_eq!(c.differences.len(), 1);
+        assert_eq!(c.replayed_questions, 0);
+    }
+}
