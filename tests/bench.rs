@@ -41,7 +41,7 @@ fn snapshot_body(path: &Path) -> String {
 fn the_seed_scenario_through_pseudo_terminals_decodes_to_its_golden_frames() {
     let bench = BenchFile::parse(
         // A generous window: the host may be busy; the frames must not depend on it.
-        "[bus]\nanswer_timeout_ms = 50\n[board.mf1]\nqemu = true\n[board.mf3]\nqemu = true\n",
+        "[bus]\nanswer_timeout_ms = 500\n[board.mf1]\nqemu = true\n[board.mf3]\nqemu = true\n",
         Path::new("bench.toml"),
     )
     .unwrap();

@@ -23,9 +23,9 @@
 //! # waits for an answer on the bench (default 5 ms; the spec's window if that is longer).
 //! [bus]
 //! answer_timeout_ms = 5
-//! # An adapter hands over a frame in pieces: the rig joins what arrives with gaps shorter
-//! # than this before putting it on its wire (default 300 µs).
-//! reassembly_us = 300
+//! # An adapter hands over a frame in pieces: the rig puts a bus frame on its wire once it is
+//! # complete, and joins other bytes that arrive with gaps shorter than this (default 2000 µs).
+//! reassembly_us = 2000
 //! ```
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -94,7 +94,7 @@ impl Default for BenchBus {
 }
 
 fn default_reassembly() -> u64 {
-    300
+    2000
 }
 
 fn default_answer_timeout() -> u64 {

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use bus_hub::BusNode;
+use bus_hub::{BusNode, MonotonicClock};
 use rig_qemu::{BoardConfig, Firmware, QemuBoard, Straps, Timing, Uart};
 use rig_scenario::run::host::{HostBoard, HostBoards};
 use rig_scenario::run::resolve_firmware;
@@ -91,6 +91,7 @@ pub fn connect(
     bench.check_against(scenario)?;
     let reassembly_ns = bench.bus.reassembly_us * 1000;
     let mut host = HostBoards::default();
+    let clock = host.clock;
     // Adapters by port, with the boards on each, in spec order.
     let mut ports: BTreeMap<PathBuf, (Vec<String>, BenchBoard)> = BTreeMap::new();
     let mut port_order: Vec<PathBuf> = Vec::new();
@@ -114,6 +115,7 @@ pub fn connect(
                     jumpers: *jumpers,
                 },
                 reassembly_ns,
+                clock,
                 scenario.bus.baud,
             )?;
             host.bus.push(bus);
@@ -136,6 +138,8 @@ pub fn connect(
                 rts_driver_enable: false,
                 echo: b.ax12_echo,
                 reassembly_ns,
+                clock,
+                bus: false,
             };
             let node = serial_node(name, name, ax12, p)?;
             host.ax12.push((name.clone(), node));
@@ -150,6 +154,8 @@ pub fn connect(
             rts_driver_enable: b.rts_driver_enable,
             echo: b.echo,
             reassembly_ns,
+            clock,
+            bus: true,
         };
         let node = serial_node(&names[0], &names.join("+"), &port, p)?;
         host.bus.push(node);
@@ -164,6 +170,9 @@ struct PortUse {
     rts_driver_enable: bool,
     echo: bool,
     reassembly_ns: u64,
+    clock: MonotonicClock,
+    /// The robot's bus (frames released as they complete), not an AX-12 bus.
+    bus: bool,
 }
 
 fn serial_node(
@@ -177,6 +186,8 @@ fn serial_node(
         rts_driver_enable,
         echo,
         reassembly_ns,
+        clock,
+        bus,
     } = p;
     let opened = open(&SerialSettings {
         rts_driver_enable,
@@ -190,7 +201,8 @@ fn serial_node(
         board: board.to_string(),
         source,
     })?;
-    Ok(Box::new(node.with_reassembly(reassembly_ns)))
+    let node = node.with_reassembly(reassembly_ns).with_clock(clock);
+    Ok(Box::new(if bus { node.with_bus_frames() } else { node }))
 }
 
 /// A rehearsed board, its bus node and its AX-12 bus node.
@@ -205,6 +217,7 @@ fn rehearse(
     elf: &Path,
     straps: Straps,
     reassembly_ns: u64,
+    clock: MonotonicClock,
     baud: u32,
 ) -> Result<Rehearsed, ConnectError> {
     let firmware = Firmware::load(elf).map_err(|source| ConnectError::Firmware {
@@ -222,23 +235,6 @@ fn rehearse(
             board: name.to_string(),
             source,
         })?;
-    let pty = |uart| qemu.pty(uart).expect("configured as a pty").to_path_buf();
-    let p = PortUse {
-        baud,
-        rts_driver_enable: false,
-        echo: false,
-        reassembly_ns,
-    };
-    let bus = serial_node(name, name, &pty(Uart::Bus), p)?;
-    let ax12 = serial_node(
-        name,
-        name,
-        &pty(Uart::Aux),
-        PortUse {
-            baud: AX12_BAUD,
-            ..p
-        },
-    )?;
     // A bench board is up before the run starts (someone powered it): wait for its boot line.
     let mut logs = Vec::new();
     let deadline = Instant::now() + BOOT_TIMEOUT;
@@ -265,6 +261,28 @@ fn rehearse(
             }
         }
     }
+    // Opened once the firmware has configured its UARTs: QEMU then set the terminal's
+    // modes its own way (output post-processing on), which the opening sets back to raw.
+    let pty = |uart| qemu.pty(uart).expect("configured as a pty").to_path_buf();
+    let p = PortUse {
+        baud,
+        rts_driver_enable: false,
+        echo: false,
+        reassembly_ns,
+        clock,
+        bus: true,
+    };
+    let bus = serial_node(name, name, &pty(Uart::Bus), p)?;
+    let ax12 = serial_node(
+        name,
+        name,
+        &pty(Uart::Aux),
+        PortUse {
+            baud: AX12_BAUD,
+            bus: false,
+            ..p
+        },
+    )?;
     let board = HostBoard {
         qemu: Some(qemu),
         logs,

@@ -11,12 +11,15 @@
 //! writes), though the board sent it back to back. With [`SerialNode::with_reassembly`] the
 //! node holds what it read until the port has been quiet that long, and drives it as one
 //! burst, so the trace shows the frame whole; its start is then stamped when it is released,
-//! late by the adapter's delay plus the gap, which a run on the bench reports.
+//! late by the adapter's delay plus the gap, which a run on the bench reports. On the RS485 bus
+//! ([`SerialNode::with_bus_frames`]) a piece that completes a frame of the bus protocol (its
+//! header gives its length) is released at once, so the gap is only the fallback for bytes
+//! that never complete one.
 use std::io::{ErrorKind, Read, Write};
 use std::os::fd::{AsRawFd, RawFd};
 use std::time::Duration;
 
-use bus_hub::{BurstQueue, BusNode, NodeError, RxChar};
+use bus_hub::{BurstQueue, BusNode, Clock, MonotonicClock, NodeError, RxChar};
 use serialport::{SerialPort, TTYPort};
 
 use crate::echo::EchoFilter;
@@ -32,6 +35,10 @@ pub struct SerialNode {
     held: Vec<u8>,
     last_read_ns: u64,
     reassembly_ns: u64,
+    clock: Option<MonotonicClock>,
+    /// With bus framing: the decoder the held bytes go through, and how many of them end
+    /// in a complete frame (or a decode error) and may go on the wire now.
+    frames: Option<(Box<bus_protocol::Decoder>, usize)>,
 }
 
 impl SerialNode {
@@ -55,7 +62,24 @@ impl SerialNode {
             held: Vec::new(),
             last_read_ns: 0,
             reassembly_ns: 0,
+            clock: None,
+            frames: None,
         })
+    }
+
+    /// The port carries the robot's bus: held bytes that complete a frame (or a decode
+    /// error) are released at once, the reassembly gap only bounds the rest.
+    pub fn with_bus_frames(mut self) -> Self {
+        self.frames = Some((Box::new(bus_protocol::Decoder::new()), 0));
+        self
+    }
+
+    /// Stamps what it reads with `clock`'s time when it read it, even when the hub steps
+    /// through earlier deadlines first (a runner catching up after a late turn): the bytes
+    /// go on the wire at that time, not before. `clock` must be the run's time base.
+    pub fn with_clock(mut self, clock: MonotonicClock) -> Self {
+        self.clock = Some(clock);
+        self
     }
 
     /// Holds what the port hands over until it has been quiet for `gap_ns`, then drives it
@@ -131,11 +155,30 @@ impl BusNode for SerialNode {
         let before = self.held.len();
         let read = self.read_port();
         if self.held.len() > before {
-            self.last_read_ns = now_ns;
+            self.last_read_ns = self.clock.map_or(now_ns, |c| c.now_ns().max(now_ns));
+            if let Some((decoder, ready)) = self.frames.as_mut() {
+                for (i, &b) in self.held.iter().enumerate().skip(before) {
+                    let mut event = decoder.push(b);
+                    while event.is_some() {
+                        *ready = i + 1;
+                        event = decoder.poll();
+                    }
+                }
+            }
         }
-        // Bytes read before an error still go on the wire.
-        if read.is_err() || now_ns >= self.last_read_ns.saturating_add(self.reassembly_ns) {
+        // Bytes read before an error still go on the wire; read bytes wait for their time.
+        let due = now_ns >= self.last_read_ns;
+        let quiet = now_ns >= self.last_read_ns.saturating_add(self.reassembly_ns);
+        if read.is_err() || (due && quiet) {
             out.append(&mut self.held);
+            if let Some((decoder, ready)) = self.frames.as_mut() {
+                // Whatever the decoder still holds was released without completing.
+                while decoder.idle().is_some() {}
+                *ready = 0;
+            }
+        } else if let Some((_, ready)) = self.frames.as_mut().filter(|(_, r)| due && *r > 0) {
+            out.extend(self.held.drain(..*ready));
+            *ready = 0;
         }
         read
     }
@@ -148,7 +191,15 @@ impl BusNode for SerialNode {
     }
 
     fn next_wakeup_ns(&self) -> Option<u64> {
-        (!self.held.is_empty()).then(|| self.last_read_ns.saturating_add(self.reassembly_ns))
+        if self.held.is_empty() {
+            return None;
+        }
+        let framed = self.frames.as_ref().is_some_and(|(_, ready)| *ready > 0);
+        Some(if framed {
+            self.last_read_ns
+        } else {
+            self.last_read_ns.saturating_add(self.reassembly_ns)
+        })
     }
 
     fn raw_fd(&self) -> Option<RawFd> {

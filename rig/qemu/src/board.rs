@@ -165,7 +165,9 @@ pub struct QemuBoard {
     name: String,
     child: Child,
     uarts: [Option<UnixStream>; 3],
-    ptys: [Option<PathBuf>; 3],
+    /// The pseudo-terminals' device paths, and their slave ends held open: a pty whose
+    /// slave side was never open refuses the master's writes.
+    ptys: [Option<(PathBuf, std::os::fd::OwnedFd)>; 3],
     logs: Receiver<LogLine>,
     link_events: Receiver<FromBoard>,
     started: Instant,
@@ -228,19 +230,25 @@ impl QemuBoard {
         } else {
             None
         };
-        let mut ptys: [Option<PathBuf>; 3] = [None, None, None];
+        let mut ptys: [Option<Pty>; 3] = [None, None, None];
         for (uart, pty) in ptys.iter_mut().enumerate() {
             if config.pty[uart] {
                 if config.timing == Timing::Lockstep {
                     return Err(QemuError::PtyUnderLockstep { uart });
                 }
-                // QEMU allocates the pseudo-terminal and links it here (QEMU >= 9.0).
-                let path = rundir.join(&format!("uart{uart}.pty"));
+                // The rig makes the pseudo-terminal and hands QEMU its master end as a tty
+                // (`-add-fd`, `/dev/fdset`): QEMU's own `pty` backend reads nothing until its
+                // 1 s reconnect poll notices the other end was opened.
+                let pair = Pty::open()
+                    .map_err(io(format!("creating a pseudo-terminal for UART{uart}")))?;
+                let set = uart + 1;
+                args.push("-add-fd".into());
+                args.push(format!("fd={},set={set}", pair.master_fd()));
                 args.push("-chardev".into());
-                args.push(format!("pty,id=uart{uart},path={}", path.display()));
+                args.push(format!("serial,id=uart{uart},path=/dev/fdset/{set}"));
                 args.push("-serial".into());
                 args.push(format!("chardev:uart{uart}"));
-                *pty = Some(path);
+                *pty = Some(pair);
                 continue;
             }
             let path = rundir.join(&format!("uart{uart}.sock"));
@@ -264,12 +272,18 @@ impl QemuBoard {
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
-        // SAFETY: prctl is an async-signal-safe system call; QEMU then dies with the rig, even
-        // on SIGKILL.
+        let inherit: Vec<i32> = ptys.iter().flatten().map(Pty::master_fd).collect();
+        // SAFETY: prctl and fcntl are async-signal-safe system calls; QEMU then dies with the
+        // rig, even on SIGKILL, and inherits (only) its pseudo-terminals' master ends.
         unsafe {
             command.pre_exec(move || {
                 if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
                     return Err(std::io::Error::last_os_error());
+                }
+                for &fd in &inherit {
+                    if libc::fcntl(fd, libc::F_SETFD, 0) != 0 {
+                        return Err(std::io::Error::last_os_error());
+                    }
                 }
                 Ok(())
             });
@@ -291,14 +305,8 @@ impl QemuBoard {
                 }
             }
         }
-        for (uart, path) in ptys.iter().enumerate() {
-            let Some(path) = path else { continue };
-            if let Err(e) = wait_for_pty(path, &mut child, uart) {
-                let _ = child.kill();
-                let _ = child.wait();
-                return Err(e);
-            }
-        }
+        // QEMU has its own copy of each master end now.
+        let ptys = ptys.map(|p| p.map(Pty::into_slave));
         let mut board = QemuBoard {
             name: config.name.clone(),
             child,
@@ -382,10 +390,10 @@ impl QemuBoard {
         &self.logs
     }
 
-    /// The pseudo-terminal of a UART configured with [`BoardConfig::pty`]: a link to the
-    /// `/dev/pts/N` device, to open as a serial port.
+    /// The pseudo-terminal of a UART configured with [`BoardConfig::pty`]: its `/dev/pts/N`
+    /// device, to open as a serial port.
     pub fn pty(&self, uart: Uart) -> Option<&std::path::Path> {
-        self.ptys[uart as usize].as_deref()
+        self.ptys[uart as usize].as_ref().map(|(p, _)| p.as_path())
     }
 
     /// Takes a UART's socket (blocking mode) for the caller to drive; `None` if already taken.
@@ -502,24 +510,6 @@ fn accept(
     }
 }
 
-/// Waits for QEMU to link a UART's pseudo-terminal at `path`, watching for QEMU dying.
-fn wait_for_pty(path: &std::path::Path, child: &mut Child, uart: usize) -> Result<(), QemuError> {
-    let deadline = Instant::now() + CONNECT_TIMEOUT;
-    while std::fs::symlink_metadata(path).is_err() {
-        if let Ok(Some(status)) = child.try_wait() {
-            return Err(early_exit(child, status));
-        }
-        if Instant::now() > deadline {
-            return Err(QemuError::ConnectTimeout {
-                uart,
-                secs: CONNECT_TIMEOUT.as_secs(),
-            });
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    Ok(())
-}
-
 /// Plays the board's pins on the I/O link: answers each `Hello` (the board has just reset and
 /// configured its UART) with the straps, and forwards every message. Sending the straps only
 /// when asked matters: QEMU's PL011 drops its FIFO when the firmware configures the UART, so
@@ -580,5 +570,66 @@ pub(crate) fn pump_stderr(stderr: ChildStderr, started: Instant, out: Sender<Log
         if sent.is_err() {
             break;
         }
+    }
+}
+
+/// A pseudo-terminal made for one UART: QEMU gets the master end, the rig opens the slave by
+/// its path as it opens a serial adapter.
+struct Pty {
+    master: std::os::fd::OwnedFd,
+    slave: std::os::fd::OwnedFd,
+    path: PathBuf,
+}
+
+impl Pty {
+    fn open() -> std::io::Result<Pty> {
+        use std::os::fd::FromRawFd;
+        let (mut master, mut slave) = (-1, -1);
+        let mut name = [0 as libc::c_char; 64];
+        // SAFETY: openpty writes two fds and at most a path of a few bytes into `name`, which
+        // is larger than any /dev/pts name.
+        let rc = unsafe {
+            libc::openpty(
+                &mut master,
+                &mut slave,
+                name.as_mut_ptr(),
+                std::ptr::null(),
+                std::ptr::null(),
+            )
+        };
+        if rc != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        // SAFETY: both fds were just returned by openpty and are owned by nobody else.
+        let (master, slave) = unsafe {
+            (
+                std::os::fd::OwnedFd::from_raw_fd(master),
+                std::os::fd::OwnedFd::from_raw_fd(slave),
+            )
+        };
+        for fd in [&master, &slave] {
+            use std::os::fd::AsRawFd;
+            // Not inherited by other children; QEMU's pre_exec clears it on its master end.
+            // SAFETY: plain fcntl on an fd we own.
+            if unsafe { libc::fcntl(fd.as_raw_fd(), libc::F_SETFD, libc::FD_CLOEXEC) } != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+        }
+        // SAFETY: openpty wrote a NUL-terminated path.
+        let path = unsafe { std::ffi::CStr::from_ptr(name.as_ptr()) };
+        Ok(Pty {
+            master,
+            slave,
+            path: PathBuf::from(path.to_string_lossy().into_owned()),
+        })
+    }
+
+    fn master_fd(&self) -> i32 {
+        use std::os::fd::AsRawFd;
+        self.master.as_raw_fd()
+    }
+
+    fn into_slave(self) -> (PathBuf, std::os::fd::OwnedFd) {
+        (self.path, self.slave)
     }
 }

@@ -116,7 +116,8 @@ impl EmulatedIa {
             answer_window_us: us(answer_timeout_ns),
             cycle_us: us(poll_period_ns).max(1),
             budget,
-            discovery_window_us: us(DISCOVERY_ANSWER_TIMEOUT_NS),
+            // Never shorter than the answer window (a bench's adapters widen it).
+            discovery_window_us: us(DISCOVERY_ANSWER_TIMEOUT_NS.max(answer_timeout_ns)),
             discovery_us: us(discovery_ns),
             // The spec lists the boards: nothing else to look for.
             probe_every_cycles: 0,

@@ -19,6 +19,9 @@ use super::RunError;
 /// Boards connected by the caller, for [`super::run_on_host`].
 #[derive(Default)]
 pub struct HostBoards {
+    /// The run's time base: its zero is the run's start, and nodes that stamp what they read
+    /// (`rig_bench::serial_node::SerialNode::with_clock`) share it.
+    pub clock: MonotonicClock,
     /// The bus: one node per serial port (boards sharing an adapter share its node).
     pub bus: Vec<Box<dyn BusNode>>,
     /// The AX-12 buses the rig serves with the spec's servo models: (spec node, its port).

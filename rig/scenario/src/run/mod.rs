@@ -233,7 +233,7 @@ pub fn run_on_host(
         }
     }
     let mut boards = std::mem::take(&mut host.boards);
-    let clock = bus_hub::MonotonicClock::new();
+    let clock = host.clock;
     let mut setup = setup::setup(scenario, opts, setup::Boards::Host(&mut host))?;
     let started = std::time::Instant::now();
     let ending_p = Ending::new(scenario, &setup);
