@@ -88,3 +88,100 @@ fn a_board_behind_a_serial_port_answers_the_polls_in_a_host_time_hub() {
         sink.node_events
     );
 }
+
+/// The far end answers each poll with a `NothingToSend` handed over in two pieces, `pause`
+/// apart (as an adapter's USB packets or QEMU's writes may hand a frame over).
+fn split_answerer(
+    mut end: TTYPort,
+    pause: Duration,
+    stop: Arc<AtomicBool>,
+) -> std::thread::JoinHandle<()> {
+    std::thread::spawn(move || {
+        end.set_timeout(Duration::from_millis(1)).unwrap();
+        let mut answer = [0u8; bus_protocol::MAX_FRAME];
+        let n = Frame::new(
+            Address::new(1).unwrap(),
+            Address::IA,
+            bus_protocol::instructions::NothingToSend {},
+        )
+        .encode(&mut answer)
+        .unwrap();
+        let mut seen = 0;
+        let mut buf = [0u8; 64];
+        while !stop.load(Ordering::Relaxed) {
+            seen += end.read(&mut buf).unwrap_or_default();
+            // A poll is 9 bytes.
+            if seen >= 9 {
+                seen -= 9;
+                end.write_all(&answer[..4]).unwrap();
+                std::thread::sleep(pause);
+                end.write_all(&answer[4..n]).unwrap();
+            }
+        }
+    })
+}
+
+/// Runs 3 polls against a split answerer through a node made by `node`; the decoded frames.
+fn split_run(node: impl FnOnce(TTYPort) -> SerialNode) -> Vec<rig_scenario::trace::TraceFrame> {
+    let (end, slave) = TTYPort::pair().unwrap();
+    let path = slave.name().unwrap();
+    drop(slave);
+    let opened = serial::open(&SerialSettings::new(&path, 1_000_000)).unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let far = split_answerer(end, Duration::from_millis(3), stop.clone());
+    let mut hub = Hub::new(HubConfig::new(1_000_000)).unwrap();
+    let mut ia = FakeNode::new("ia");
+    for k in 0..3u64 {
+        ia = ia.send_at(5_000_000 + k * 30_000_000, &poll_bytes(1));
+    }
+    hub.add_node(Box::new(ia));
+    hub.add_node(Box::new(node(opened.port)));
+    let mut sink = RecordingSink::default();
+    hub.run_until(&AtomicBool::new(false), Some(100_000_000), &mut sink)
+        .unwrap();
+    stop.store(true, Ordering::Relaxed);
+    far.join().unwrap();
+    let names = ["ia".to_string(), "mf1".to_string()];
+    rig_scenario::trace::decode(&sink.wire, &names, 10_000).frames
+}
+
+#[test]
+fn a_frame_handed_over_in_pieces_is_put_on_the_wire_whole() {
+    let answers = |frames: &[rig_scenario::trace::TraceFrame]| -> Vec<String> {
+        frames
+            .iter()
+            .filter(|f| f.node == "mf1")
+            .map(|f| f.text.clone())
+            .collect()
+    };
+    // As read: each answer falls apart at the pause (the receivers' idle timeout is 4 chars).
+    let raw = split_run(|p| SerialNode::new("mf1", p, false).unwrap());
+    assert!(raw.iter().any(|f| f.node == "mf1" && f.error), "{raw:#?}");
+    // Joined across gaps shorter than 20 ms: whole.
+    let joined = split_run(|p| {
+        SerialNode::new("mf1", p, false)
+            .unwrap()
+            .with_reassembly(20_000_000)
+    });
+    assert_eq!(answers(&joined), ["NothingToSend"; 3], "{joined:#?}");
+    // With the bus's framing the frame goes out as soon as it is complete, long before the
+    // 20 ms gap would have run out.
+    let framed = split_run(|p| {
+        SerialNode::new("mf1", p, false)
+            .unwrap()
+            .with_reassembly(20_000_000)
+            .with_bus_frames()
+    });
+    assert_eq!(answers(&framed), ["NothingToSend"; 3], "{framed:#?}");
+    for (polls, answer) in framed
+        .iter()
+        .filter(|f| f.node == "ia")
+        .zip(framed.iter().filter(|f| f.node == "mf1"))
+    {
+        let after_ms = (answer.start_us - polls.end_us) / 1e3;
+        assert!(
+            after_ms < 15.0,
+            "answer {after_ms} ms after its poll: held for the gap"
+        );
+    }
+}
