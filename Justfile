@@ -34,6 +34,11 @@ firmware-lpc:
 demo: firmware plugin
     cargo run --quiet -p rig -- demo
 
+# The seed scenario on the bench without hardware: both MF images in QEMU behind pseudo-terminals,
+# opened as USB adapters, on the host clock (specs/bench/rehearsal.toml).
+bench-rehearsal: firmware plugin
+    cargo run --quiet -p rig -- run specs/servo-move-seed.toml --bench specs/bench/rehearsal.toml --out runs/bench-rehearsal
+
 # Boot one board in QEMU: `just qemu mf --address 3`.
 qemu board *args: firmware plugin
     cargo run --quiet -p rig -- qemu firmware/target/thumbv7m-none-eabi/release/{{board}} {{args}}

@@ -39,12 +39,8 @@ fn snapshot_body(path: &Path) -> String {
 
 #[test]
 fn the_seed_scenario_through_pseudo_terminals_decodes_to_its_golden_frames() {
-    let bench = BenchFile::parse(
-        // A generous window: the host may be busy; the frames must not depend on it.
-        "[bus]\nanswer_timeout_ms = 500\n[board.mf1]\nqemu = true\n[board.mf3]\nqemu = true\n",
-        Path::new("bench.toml"),
-    )
-    .unwrap();
+    // The bench file `just bench-rehearsal` uses.
+    let bench = BenchFile::load(&repo_root().join("specs/bench/rehearsal.toml")).unwrap();
     let scenario = bench.adapt(&spec("servo-move-seed"));
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path();
