@@ -75,3 +75,48 @@ fn frames_only_keeps_the_frames_and_drops_the_hosts_figures() {
         "ia 0x00->0x01 Poll budget=8\nmf1 0x01->0x00 NothingToSend\n  (the 2 lines above: repeated)"
     );
 }
+
+/// A bench board that goes away mid-run (here its QEMU is killed; on a bench, unplugged) is
+/// reported with when it left; the run goes on with the other board and everything recorded
+/// is written.
+#[test]
+fn a_board_that_goes_away_mid_run_is_reported_and_the_trace_is_kept() {
+    let bench = BenchFile::load(&repo_root().join("specs/bench/rehearsal.toml")).unwrap();
+    let scenario = bench.adapt(&spec("servo-move-seed"));
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path();
+    let boards = connect(&scenario, &bench, &firmware_dir()).unwrap_or_else(|e| panic!("{e}"));
+    let pid = boards.boards[1]
+        .qemu
+        .as_ref()
+        .expect("a QEMU stand-in")
+        .pid() as i32;
+    let killer = std::thread::spawn(move || {
+        std::thread::sleep(std::time::Duration::from_millis(600));
+        // SAFETY: kill(2) on QEMU's pid, a child of this process.
+        unsafe { libc::kill(pid, libc::SIGKILL) };
+    });
+    let report =
+        rig_scenario::run::run_on_host(&scenario, &RunOptions::new(out, firmware_dir()), boards)
+            .unwrap_or_else(|e| panic!("{e}"));
+    killer.join().unwrap();
+    let summary = rig_scenario::report::summary(&report);
+    let faults: Vec<&String> = report.faults.keys().collect();
+    assert_eq!(faults, ["mf3"], "{summary}");
+    assert!(summary.contains("mf3: died at"), "{summary}");
+    // mf1 kept answering after mf3 left, and the trace holds both boards' answers.
+    let frames = rig_scenario::replay::frames_of(out).unwrap();
+    let last = |node: &str| {
+        frames
+            .iter()
+            .filter(|f| f.node == node)
+            .map(|f| f.start_us)
+            .fold(0.0, f64::max)
+    };
+    let (mf1, mf3) = (last("mf1"), last("mf3"));
+    assert!(mf3 > 0.0, "mf3 answered until it left");
+    assert!(
+        mf1 - mf3 > 1_000_000.0,
+        "mf1 answered to the end: {mf1} µs vs {mf3} µs"
+    );
+}

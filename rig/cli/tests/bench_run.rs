@@ -44,7 +44,10 @@ fn a_board_the_spec_does_not_have_is_refused_where_it_is_written() {
 fn a_board_left_off_the_bench_is_named_with_the_fix() {
     let (out, text) = run_bench("[board.mf1]\nqemu = true\n", &[]);
     assert!(!out.status.success());
-    assert!(text.contains("has board mf3, which the bench file does not place: add `[board.mf3]`"), "{text}");
+    assert!(
+        text.contains("has board mf3, which the bench file does not place: add `[board.mf3]`"),
+        "{text}"
+    );
 }
 
 #[test]

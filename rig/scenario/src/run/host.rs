@@ -144,6 +144,29 @@ pub fn run(
     Ok((end, fig))
 }
 
+/// Boards whose port left a line (unplugged, a stand-in's QEMU gone) and that have no fate
+/// yet get [`Fate::Disconnected`], with the first line they left. A node named `mf1+mf3` (one
+/// adapter) carries both boards.
+pub(super) fn note_departures(boards: &mut [HostBoard], world: &World) {
+    for wire in &world.wires {
+        for ev in &wire.node_events {
+            let bus_hub::NodeEventKind::Disconnected { reason } = &ev.kind;
+            let Some(node) = wire.names.get(ev.node.0 as usize) else {
+                continue;
+            };
+            for b in boards.iter_mut().filter(|b| b.fate.is_none()) {
+                if node.split('+').any(|n| n == b.name) {
+                    b.fate = Some(Fate::Disconnected {
+                        at_ms: ev.at_ns as f64 / 1e6,
+                        line: wire.name.clone(),
+                        reason: reason.clone(),
+                    });
+                }
+            }
+        }
+    }
+}
+
 /// A QEMU stand-in: its PWM outputs go to the plant (a real board's drive real servos), its
 /// log is kept, its exit noted.
 fn watch_qemu(b: &mut HostBoard, world: &World, now_ns: u64) {

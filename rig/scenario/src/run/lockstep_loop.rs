@@ -29,6 +29,16 @@ pub enum Fate {
         /// Its exit status.
         status: String,
     },
+    /// Its port went away (a bench board unplugged, its adapter gone): the hub noticed at
+    /// `at_ms` (host clock).
+    Disconnected {
+        /// Run time, ms.
+        at_ms: f64,
+        /// The line (`bus`, `ax12:<board>`).
+        line: String,
+        /// What the port said.
+        reason: String,
+    },
     /// It stopped reaching the barrier (hung guest or host stall) for `waited_s` of wall time.
     Stuck {
         /// Virtual time of its last barrier, ms.

@@ -249,6 +249,7 @@ pub fn run_on_host(
         },
         |world| ending.done(world.now_ns()),
     )?;
+    host::note_departures(&mut boards, &setup.world);
     let boards = boards
         .into_iter()
         .map(|b| match b.qemu {
