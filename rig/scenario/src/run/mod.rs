@@ -11,6 +11,7 @@
 //! them ([`host::HostBoards`]), the same world is built around them on the host clock, and
 //! [`host`]'s loop replaces the lockstep one. The results phase is the same.
 mod boot;
+mod ending;
 pub mod host;
 mod link;
 pub mod lockstep_loop;
@@ -29,6 +30,7 @@ pub use lockstep_loop::{ClockFigures, Fate};
 
 use crate::report::Report;
 use crate::spec::{NodeSpec, Scenario};
+use ending::Ending;
 
 /// How to run.
 #[derive(Clone)]
@@ -168,9 +170,6 @@ pub enum RunError {
     },
 }
 
-/// How long the run goes on after the IA's last exchange (or the scenario's end), ns.
-const GRACE_NS: u64 = 10_000_000;
-
 /// Runs `scenario`; writes `trace.jsonl`, `frames.jsonl`, `golden.txt`, `servos.csv`,
 /// `logs/<node>.log` and `report.json` into `opts.out_dir`.
 pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
@@ -183,8 +182,8 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
     let mut setup = setup::setup(scenario, opts, setup::Boards::Lockstep(&boards))?;
     let quantum_ns = opts.quantum_ns.unwrap_or(setup.char_ns_min).max(1);
     let started = std::time::Instant::now();
-    let ending_p = Ending::new(scenario, &setup);
-    let mut progress = |t_ns: u64| ending_p.progress(opts, started, t_ns);
+    let watch = Ending::new(scenario, &setup);
+    let mut progress = |t_ns: u64| watch.progress(opts, started, t_ns);
     let mut ending = Ending::new(scenario, &setup);
     let (end, clock) = lockstep_loop::run(
         &mut boards,
@@ -236,8 +235,8 @@ pub fn run_on_host(
     let clock = host.clock;
     let mut setup = setup::setup(scenario, opts, setup::Boards::Host(&mut host))?;
     let started = std::time::Instant::now();
-    let ending_p = Ending::new(scenario, &setup);
-    let mut progress = |t_ns: u64| ending_p.progress(opts, started, t_ns);
+    let watch = Ending::new(scenario, &setup);
+    let mut progress = |t_ns: u64| watch.progress(opts, started, t_ns);
     let mut ending = Ending::new(scenario, &setup);
     let (end, clock) = host::run(
         &mut boards,
@@ -269,67 +268,4 @@ pub fn run_on_host(
         clock,
         end == lockstep_loop::End::Interrupted,
     )
-}
-
-/// When a scenario is over, and how far it got, whichever loop runs it.
-struct Ending {
-    record: Arc<std::sync::Mutex<crate::ia::IaRecord>>,
-    has_ia: bool,
-    duration_ns: u64,
-    duration_ms: u64,
-    finished_at: Option<u64>,
-}
-
-impl Ending {
-    fn new(scenario: &Scenario, setup: &setup::Setup) -> Self {
-        Ending {
-            record: setup.record.clone(),
-            has_ia: setup.has_ia,
-            duration_ns: scenario.duration_ms * 1_000_000,
-            duration_ms: scenario.duration_ms,
-            finished_at: None,
-        }
-    }
-
-    /// Time zero: the emulated IA's end of discovery, else the boot.
-    fn t0(&self) -> Option<u64> {
-        if self.has_ia {
-            setup::ia_state(&self.record).0
-        } else {
-            Some(0)
-        }
-    }
-
-    /// Whether the run is over at `now`: the duration after time zero, and the emulated IA's
-    /// last exchange, then [`GRACE_NS`].
-    fn done(&mut self, now: u64) -> bool {
-        let (t0, finished) = setup::ia_state(&self.record);
-        if !self.has_ia {
-            return now >= self.duration_ns;
-        }
-        if finished && self.finished_at.is_none() {
-            self.finished_at = Some(now);
-        }
-        let end_ns = t0.map_or(u64::MAX, |t0| t0 + self.duration_ns);
-        self.finished_at
-            .is_some_and(|f| now >= f.max(end_ns) + GRACE_NS)
-    }
-
-    fn progress(&self, opts: &RunOptions, started: std::time::Instant, t_ns: u64) {
-        let Some(observe) = &opts.observer else {
-            return;
-        };
-        let t0 = self.t0();
-        let wall = started.elapsed().as_secs_f64();
-        observe(&RunProgress {
-            started: t0.is_some(),
-            elapsed_ms: t0.map_or(0, |t0| t_ns.saturating_sub(t0) / 1_000_000),
-            duration_ms: self.duration_ms,
-            real_time_factor: if wall > 0.0 {
-                t_ns as f64 / 1e9 / wall
-            } else {
-                0.0
-            },
-        });
-    }
 }
