@@ -146,3 +146,51 @@ fn a_directory_of_another_run_is_refused() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("holds another run (servos.csv)"), "{err}");
 }
+
+/// A capture from the bench (host clock, no scenario of its own) replays against QEMU boards
+/// with `--spec`: its poll to board 3 goes out again and the comparison shows what board 3
+/// answers now, beside what the capture heard after the poll.
+#[test]
+fn a_capture_replays_against_qemu_with_a_spec() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("rec");
+    let (_client, child, _sent) = start(&rec);
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let done = child.wait_with_output().unwrap();
+    assert!(
+        done.status.success(),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+    let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../specs/servo-move-seed.toml");
+    let out = tmp.path().join("replay");
+    let replay = Command::new(env!("CARGO_BIN_EXE_rig"))
+        .args(["replay"])
+        .arg(&rec)
+        .args(["--as", "ia", "--spec"])
+        .arg(&spec)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&replay.stdout).into_owned()
+        + &String::from_utf8_lossy(&replay.stderr);
+    assert!(!replay.status.success(), "the answers differ: {text}");
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("replay.json")).unwrap()).unwrap();
+    assert_eq!(j["recorded_clock"], "host", "{j}");
+    assert_eq!(j["replayed_clock"], "virtual", "{j}");
+    assert_eq!(j["recorded_questions"], 1, "{j}");
+    let d = &j["differences"][0];
+    assert_eq!(d["question"], "0x00->0x03 Poll budget=1", "{j}");
+    assert_eq!(d["replayed"][0], "0x03->0x00 NothingToSend", "{j}");
+    assert!(
+        d["recorded"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|r| r.as_str().unwrap().starts_with("ERROR")),
+        "{j}"
+    );
+}
