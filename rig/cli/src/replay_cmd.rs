@@ -85,7 +85,7 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode, String> {
             spec.display()
         ));
     }
-    let script = Script::from_run_dir(&dir, HOST_START_NS).map_err(|e| e.to_string())?;
+    let mut script = Script::from_run_dir(&dir, HOST_START_NS).map_err(|e| e.to_string())?;
     // The replay is judged by its answers, not by the spec's expectations and stimuli (the
     // recorded frames carry the orders).
     let mut scenario = scenario;
@@ -96,6 +96,10 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode, String> {
         Some(path) => Some(BenchFile::load(path).map_err(|e| e.to_string())?),
         None => None,
     };
+    if let Some(bench) = &bench {
+        // The adapters' round trip: a question waits that long for its recorded answer.
+        script.answer_wait_ns = bench.bus.answer_timeout_ms * 1_000_000;
+    }
     eprintln!(
         "rig replay: playing {} frames of the IA from {} ({} clock)",
         script.frames.len(),

@@ -39,6 +39,10 @@ pub struct Script {
     pub frames: Vec<ScriptFrame>,
     /// The recording's clock (`virtual`, `host`), from its `report.json`.
     pub clock: String,
+    /// How long past its recorded time a question waits for the answer the recording had,
+    /// ns (default: the protocol's 1 ms answer window; a bench's adapters need more). Then
+    /// the replay goes on without it.
+    pub answer_wait_ns: u64,
 }
 
 /// Why a recording cannot be replayed.
@@ -151,7 +155,11 @@ impl Script {
                 f.at_ns = f.at_ns - first + host_start_ns;
             }
         }
-        Ok(Script { frames: out, clock })
+        Ok(Script {
+            frames: out,
+            clock,
+            answer_wait_ns: DEFAULT_ANSWER_WAIT_NS,
+        })
     }
 
     /// When the last frame goes out in the recording, ns.
@@ -163,9 +171,8 @@ impl Script {
 /// How long the replay node listens after its last frame before the run may end, ns.
 const LISTEN_AFTER_NS: u64 = 20_000_000;
 
-/// How long past its recorded time a question waits for the answer the recording had, ns
-/// (the protocol's answer window): then the replay goes on without it.
-const ANSWER_WAIT_NS: u64 = 1_000_000;
+/// See [`Script::answer_wait_ns`]: the protocol's answer window.
+const DEFAULT_ANSWER_WAIT_NS: u64 = 1_000_000;
 
 /// The node playing a [`Script`] in place of the emulated IA.
 ///
@@ -175,6 +182,7 @@ const ANSWER_WAIT_NS: u64 = 1_000_000;
 pub struct ReplayIa {
     frames: VecDeque<ScriptFrame>,
     last_ns: u64,
+    answer_wait_ns: u64,
     record: Arc<Mutex<IaRecord>>,
     /// How much later than recorded the script runs, ns.
     delay_ns: u64,
@@ -192,6 +200,7 @@ impl ReplayIa {
         ReplayIa {
             frames: script.frames.iter().cloned().collect(),
             last_ns: script.last_ns(),
+            answer_wait_ns: script.answer_wait_ns,
             record,
             delay_ns: 0,
             prev: None,
@@ -206,7 +215,7 @@ impl ReplayIa {
             // The answer came: the recorded silence after it.
             (Some(_), Some(end)) => end + f.gap_ns,
             // The recording had an answer that has not come yet: wait for it, up to a window.
-            (Some((at, true, sent)), None) => sent + (f.at_ns - at) + ANSWER_WAIT_NS,
+            (Some((at, true, sent)), None) => sent + (f.at_ns - at) + self.answer_wait_ns,
             _ => 0,
         };
         paced.max(after)
