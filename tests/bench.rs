@@ -10,22 +10,58 @@ use rig_bench::bench_file::BenchFile;
 use rig_bench::connect::connect;
 use rig_scenario::RunOptions;
 
-/// A golden trace without what the host clock changes: each answer's `(+N µs)` and the count
-/// of a repeated block of lines.
-fn frames_only(golden: &str) -> String {
-    golden
-        .lines()
-        .map(|l| {
-            let l = l.split("  (+").next().unwrap_or(l);
-            match l.find(" times in all)") {
-                Some(_) => l
-                    .rsplit_once(": ")
-                    .map_or(l.to_string(), |(head, _)| format!("{head}: repeated)")),
-                None => l.to_string(),
+/// A golden trace's frames, without what the host clock changes: each answer's `(+N µs)`
+/// and how often a block of lines repeats. The golden file's repeat markers are expanded,
+/// then every run of a repeated block (up to 16 lines) is kept once.
+fn frames_only(golden: &str) -> Vec<String> {
+    let mut lines: Vec<String> = Vec::new();
+    for l in golden.lines().filter(|l| !l.trim().is_empty()) {
+        // `  (the 4 lines above: 30 times in all)` / `  (the line above: 3 times in all)`
+        if let Some(rest) = l.trim().strip_prefix("(the ") {
+            let n = if rest.starts_with("line above") {
+                1
+            } else {
+                rest.split(' ')
+                    .next()
+                    .and_then(|n| n.parse().ok())
+                    .expect("a block size")
+            };
+            let times: usize = rest
+                .rsplit_once(": ")
+                .and_then(|(_, t)| t.split(' ').next())
+                .and_then(|t| t.parse().ok())
+                .expect("a repeat count");
+            let block = lines[lines.len() - n..].to_vec();
+            for _ in 1..times {
+                lines.extend(block.iter().cloned());
             }
-        })
-        .collect::<Vec<_>>()
-        .join("\n")
+            continue;
+        }
+        lines.push(l.split("  (+").next().unwrap_or(l).to_string());
+    }
+    let mut out: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < lines.len() {
+        let mut step = 1;
+        for block in 1..=16 {
+            let mut reps = 1;
+            while i + (reps + 1) * block <= lines.len()
+                && lines[i..i + block] == lines[i + reps * block..i + (reps + 1) * block]
+            {
+                reps += 1;
+            }
+            if reps > 1 {
+                out.extend(lines[i..i + block].iter().cloned());
+                step = reps * block;
+                break;
+            }
+        }
+        if step == 1 {
+            out.push(lines[i].clone());
+        }
+        i += step;
+    }
+    out
 }
 
 /// The body of an insta snapshot (after its front matter).
@@ -51,7 +87,16 @@ fn the_seed_scenario_through_pseudo_terminals_decodes_to_its_golden_frames() {
     let summary = rig_scenario::report::summary(&report);
     assert_eq!(report.clock.clock, "host", "{summary}");
     assert_eq!(report.bus.decode_errors, 0, "{summary}");
-    assert_eq!(report.bus.timeouts, 0, "{summary}");
+    let frames = rig_scenario::replay::frames_of(out).unwrap();
+    let unanswered: Vec<String> = rig_scenario::replay::exchanges(&frames)
+        .iter()
+        .filter(|x| x.answers.is_empty() && !x.question.contains("->0xff"))
+        .map(|x| format!("{} at {:.3} ms", x.question, x.at_us / 1e3))
+        .collect();
+    assert_eq!(
+        report.bus.timeouts, 0,
+        "unanswered: {unanswered:?}\n{summary}"
+    );
     assert!(report.bus.absent.is_empty(), "{summary}");
     let got = std::fs::read_to_string(out.join("golden.txt")).unwrap();
     let want = snapshot_body(&repo_root().join("specs/golden/servo-move-seed.snap"));
@@ -69,11 +114,18 @@ fn the_seed_scenario_through_pseudo_terminals_decodes_to_its_golden_frames() {
 
 #[test]
 fn frames_only_keeps_the_frames_and_drops_the_hosts_figures() {
-    let golden = "ia 0x00->0x01 Poll budget=8\nmf1 0x01->0x00 NothingToSend  (+20 µs)\n  (the 2 lines above: 30 times in all)\n";
-    assert_eq!(
-        frames_only(golden),
-        "ia 0x00->0x01 Poll budget=8\nmf1 0x01->0x00 NothingToSend\n  (the 2 lines above: repeated)"
-    );
+    let lockstep = "ia 0x00->0x01 Poll budget=8\nmf1 0x01->0x00 NothingToSend  (+120 µs)\nia 0x00->0x01 Poll budget=8\nmf1 0x01->0x00 NothingToSend  (+20 µs)\n  (the 2 lines above: 30 times in all)\nia 0x00->0xff MatchEnd\n";
+    let host = "ia 0x00->0x01 Poll budget=8\nmf1 0x01->0x00 NothingToSend  (+812 µs)\nia 0x00->0x01 Poll budget=8\nmf1 0x01->0x00 NothingToSend  (+790 µs)\nia 0x00->0x01 Poll budget=8\nmf1 0x01->0x00 NothingToSend  (+1020 µs)\nia 0x00->0xff MatchEnd\n";
+    let want = [
+        "ia 0x00->0x01 Poll budget=8",
+        "mf1 0x01->0x00 NothingToSend",
+        "ia 0x00->0xff MatchEnd",
+    ];
+    assert_eq!(frames_only(lockstep), want);
+    assert_eq!(frames_only(host), want);
+    // A missing answer is not a repeat.
+    let lost = "ia 0x00->0x01 Poll budget=8\nmf1 0x01->0x00 NothingToSend\nia 0x00->0x01 Poll budget=8\nia 0x00->0xff MatchEnd\n";
+    assert_ne!(frames_only(lost), want);
 }
 
 /// A bench board that goes away mid-run (here its QEMU is killed; on a bench, unplugged) is

@@ -43,36 +43,63 @@ fn SysTick() {
     TICKS.fetch_add(1, Ordering::Relaxed);
 }
 
-/// The last value [`now_us`] returned (read and written with interrupts masked).
-static mut LAST_US: u64 = 0;
+/// What [`now_us`] keeps between calls (read and written with interrupts masked only).
+struct Reading {
+    /// The tick count and counter value it last read.
+    ticks: u32,
+    current: u32,
+    /// The tick count at which it saw the counter reload before the wrap's interrupt was
+    /// pending (see [`now_us`]).
+    wrap_ahead: Option<u32>,
+    /// The value it last returned.
+    us: u64,
+}
 
-/// Microseconds since the time base started (the tick count wraps after 497 days). Never
-/// less than the value it returned before: where the wrap's pending flag lags the counter's
-/// reload (QEMU without `-icount`, whose SysTick interrupt is raised by a host timer after the
-/// counter already reads as reloaded) the reading would step back by up to a tick; it holds
-/// instead. On the chips the flag and the reload are one event and the hold never acts.
+static mut LAST: Reading = Reading {
+    ticks: 0,
+    current: u32::MAX,
+    wrap_ahead: None,
+    us: 0,
+};
+
+/// Microseconds since the time base started (the tick count wraps after 497 days).
+///
+/// On the chips the counter's reload and the wrap's pending flag are one event. Under QEMU
+/// without `-icount` (a board standing in for hardware on the host clock) the counter reads
+/// as reloaded before a host timer raises the interrupt: a reading that sees the counter
+/// larger than last time with the same tick count counts that wrap itself until the interrupt
+/// does, and the value never steps back (it holds instead). Without that, time would step
+/// back by a tick, then jump, and a frame read across the jump would look cut by silence.
 pub fn now_us() -> u64 {
     let reload = RELOAD.load(Ordering::Relaxed);
     if reload == 0 {
         return 0; // before `start`: logs from early init read 0
     }
     cortex_m::interrupt::free(|_| {
-        let mut ticks = TICKS.load(Ordering::Relaxed);
+        let raw = TICKS.load(Ordering::Relaxed);
         let current = SYST::get_current();
+        // SAFETY: accessed only here, with interrupts masked: no other access can interleave.
+        let last = unsafe { &mut *core::ptr::addr_of_mut!(LAST) };
+        let mut ticks = raw;
         // The counter may have wrapped after we masked interrupts: its exception is then
         // pending and the counter restarted near `reload`.
         if SCB::is_pendst_pending() && current > reload / 2 {
             ticks = ticks.wrapping_add(1);
+        } else {
+            if raw == last.ticks && current > last.current {
+                last.wrap_ahead = Some(raw);
+            }
+            if last.wrap_ahead == Some(raw) {
+                ticks = ticks.wrapping_add(1);
+            }
         }
+        last.ticks = raw;
+        last.current = current;
         let elapsed = u64::from(reload - current.min(reload));
         let q32 = u64::from(US_PER_CYCLE_Q32.load(Ordering::Relaxed));
         let now = u64::from(ticks) * u64::from(TICK_US) + ((elapsed * q32) >> 32);
-        // SAFETY: accessed only here, with interrupts masked: no other access can interleave.
-        unsafe {
-            let last = &mut *core::ptr::addr_of_mut!(LAST_US);
-            *last = (*last).max(now);
-            *last
-        }
+        last.us = last.us.max(now);
+        last.us
     })
 }
 

@@ -16,11 +16,12 @@ pub struct BusRx {
 
 impl BusRx {
     pub fn drain(&mut self) {
+        // Cleared first: a byte arriving after the last read raises it again.
+        self.uart.clear_rx_interrupt();
         while let Some(b) = self.uart.read() {
             // A full queue drops the byte: the master sees a broken frame and a timeout.
             let _ = self.queue.enqueue((b, bsp::time::now_us()));
         }
-        self.uart.clear_rx_interrupt();
     }
 }
 

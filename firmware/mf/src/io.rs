@@ -42,10 +42,11 @@ pub struct Ax12Rx {
 
 impl Ax12Rx {
     pub fn drain(&mut self) {
+        // Cleared first: a byte arriving after the last read raises it again.
+        self.uart.clear_rx_interrupt();
         while let Some(b) = self.uart.read() {
             let _ = self.queue.enqueue(b);
         }
-        self.uart.clear_rx_interrupt();
     }
 }
 

@@ -98,6 +98,9 @@ mod app {
         let bus = cx.local.bus;
         let answer_delay = *cx.local.answer_delay;
         let q_end = cx.local.q_end;
+        // Cleared before draining: a byte that arrives after the last read raises it again
+        // (cleared after, that byte would wait for the next one).
+        bus.clear_rx_interrupt();
         cx.shared.board.lock(|board| {
             let Some(board) = board.as_mut() else { return };
             while let Some(byte) = bus.read() {
@@ -118,7 +121,6 @@ mod app {
                 }
             }
         });
-        bus.clear_rx_interrupt();
     }
 
     /// The AX-12 bus RX interrupt: queues the servos' answers; returning wakes the idle loop,

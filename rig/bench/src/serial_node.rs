@@ -129,15 +129,12 @@ impl SerialNode {
         if self.out.out.is_empty() {
             return Ok(());
         }
-        // The port's write waits (its own timeout) for room: a burst is a few hundred bytes.
-        let (a, b) = self.out.out.as_slices();
-        let written = self
-            .port
-            .write_all(a)
-            .and_then(|()| self.port.write_all(b))
-            .and_then(|()| self.port.flush());
-        self.echo.sent(a);
-        self.echo.sent(b);
+        // One write per burst: a burst handed over in two writes can reach the board in two
+        // pieces, with a silence between them that its idle-line check takes for a frame's end.
+        // The write waits (the port's own timeout) for room: a burst is a few hundred bytes.
+        let burst = self.out.out.make_contiguous();
+        let written = self.port.write_all(burst).and_then(|()| self.port.flush());
+        self.echo.sent(burst);
         self.out.out.clear();
         written.map_err(|e| self.gone("writing to", e))
     }

@@ -109,7 +109,11 @@ impl Pl011 {
         self.write_reg(IM, INT_RX | INT_RT);
     }
 
-    /// Clears the receive interrupt flags; call after draining the FIFO.
+    /// Clears the receive interrupt flags. Call it *before* draining the FIFO: QEMU's PL011
+    /// raises the interrupt when the FIFO goes from empty to non-empty, so a byte arriving
+    /// after the last read raises it again; cleared after the drain, that byte's interrupt
+    /// would be lost and the byte would wait for the next one (bytes reach a board at any
+    /// time on the host clock; under the lockstep only while it is parked).
     pub fn clear_rx_interrupt(&mut self) {
         self.write_reg(ICR, INT_RX | INT_RT);
     }
