@@ -39,8 +39,9 @@
 //! - The report queue holds 16 reports; when full, new reports are dropped and counted
 //!   (`reports_dropped`).
 //! - `MoveServos` addressed to this board is answered at once with `Ack`, or `Nack` (see below);
-//!   any other IA→MF order addressed to this board is answered `Nack NotSupported` (this crate
-//!   implements the servo part of the MF board only).
+//!   the motion orders (`Goto`, `RotateTo`, `MoveStraight`, `Stop`, `SetPose`, the limits and
+//!   gains) go to the motion part (`mf/motion.rs`, rules there); any other IA→MF order
+//!   addressed to this board is answered `Nack NotSupported`.
 //!
 //! **MoveServos** (the seed's `Deplacement_Servo`).
 //! - Only entries with `id / 10 ==` this board's address are used; all servos of one message
@@ -149,6 +150,8 @@ extern crate std;
 pub mod master;
 pub mod mf;
 
+#[cfg(test)]
+mod motion_tests;
 #[cfg(test)]
 mod test_util;
 #[cfg(test)]

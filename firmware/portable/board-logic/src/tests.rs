@@ -6,7 +6,7 @@ use std::vec::Vec;
 
 use bus_protocol::{
     Address, Decoder, Frame, Message, MoveServos, Nack, NackCode, NothingToSend, Poll, ServoFault,
-    ServoStatus, Stop,
+    ServoStatus,
 };
 use dynamixel::{
     addr, moving_speed_for, units::move_time_ms, Command, ErrorFlags, InstructionPacket,
@@ -555,18 +555,19 @@ fn unfitted_and_out_of_range_servos_are_refused() {
     }
     assert_eq!(board.queued_reports(), 0, "unicast refusals are not queued");
     // Unimplemented unicast order: Nack NotSupported; broadcast: silence.
-    let outs = feed(&mut board, &bytes_of(Address::IA, mf(1), Stop {}), T0);
+    let set_outputs = bus_protocol::SetOutputs { mask: 1, values: 1 };
+    let outs = feed(&mut board, &bytes_of(Address::IA, mf(1), set_outputs), T0);
     assert_eq!(
         decode_all(outs[0].answer.as_ref().unwrap())[0].message,
         Nack {
-            instruction: bus_protocol::Instruction::Stop.code(),
+            instruction: bus_protocol::Instruction::SetOutputs.code(),
             error: NackCode::NotSupported
         }
         .into()
     );
     assert!(feed(
         &mut board,
-        &bytes_of(Address::IA, Address::BROADCAST, Stop {}),
+        &bytes_of(Address::IA, Address::BROADCAST, set_outputs),
         T0
     )
     .is_empty());

@@ -634,6 +634,14 @@ instructions! {
         answer: "none",
         fields { state: MotionState ["", "motion state"] }
     }
+    /// Drive straight along the current heading, holding it, by a signed distance (negative:
+    /// backwards); refused (`Nack OutOfRange`) if the end point lies outside the table.
+    0x29 MoveStraight {
+        from: IA,
+        to: MF,
+        answer: "Ack or Nack",
+        fields { distance_mm: i16 ["mm", "signed distance along the heading, negative = backwards"] }
+    }
     /// Sensor inputs of an MF board.
     0x30 InputsReport {
         from: MF,

@@ -208,6 +208,32 @@ impl Controller {
         &self.config
     }
 
+    /// Changes the profile limits, the wheel gains and the thresholds while running (the IA's
+    /// `SetSpeedLimits`, `SetAccelLimits`, `SetPidGains`). The geometry (`period_s`,
+    /// `counts_per_rev`, `encoder_wheel_diameter_mm`, `encoder_track_mm`) is the odometry's
+    /// and stays as it is, whatever `config` says; the wheel loops keep their integrals.
+    /// The whole result is validated first: on an error nothing changes.
+    pub fn reconfigure(&mut self, config: Config) -> Result<(), ConfigError> {
+        let old = self.config;
+        let config = Config {
+            period_s: old.period_s,
+            counts_per_rev: old.counts_per_rev,
+            encoder_wheel_diameter_mm: old.encoder_wheel_diameter_mm,
+            encoder_track_mm: old.encoder_track_mm,
+            ..config
+        };
+        config.validate()?;
+        for pid in [&mut self.left, &mut self.right] {
+            pid.kp = config.wheel_kp;
+            pid.ki = config.wheel_ki;
+            pid.kd = config.wheel_kd;
+            pid.out_max = config.duty_max;
+        }
+        self.block_periods = (libm::ceilf(config.block_time_s / config.period_s) as u32).max(1);
+        self.config = config;
+        Ok(())
+    }
+
     /// The odometry pose.
     pub fn pose(&self) -> Pose {
         self.odo.pose()

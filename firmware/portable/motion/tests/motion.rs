@@ -439,3 +439,31 @@ fn sin_cos_of_special_values() {
     assert!(s.is_nan() && c.is_nan());
     assert!(motion::trig::sin_cos(f32::INFINITY).0.is_nan());
 }
+
+#[test]
+fn reconfigure_validates_and_keeps_the_geometry() {
+    let mut c = Controller::new(Config::DEFAULT).unwrap();
+    let bad = Config {
+        max_speed_mm_s: -1.0,
+        ..Config::DEFAULT
+    };
+    let err = c.reconfigure(bad).unwrap_err();
+    assert_eq!(err.field, "max_speed_mm_s");
+    assert_eq!(
+        c.config(),
+        &Config::DEFAULT,
+        "a refused config changes nothing"
+    );
+    let new = Config {
+        max_speed_mm_s: 300.0,
+        period_s: 0.01,
+        ..Config::DEFAULT
+    };
+    c.reconfigure(new).unwrap();
+    assert_eq!(c.config().max_speed_mm_s, 300.0);
+    assert_eq!(
+        c.config().period_s,
+        Config::DEFAULT.period_s,
+        "geometry kept"
+    );
+}

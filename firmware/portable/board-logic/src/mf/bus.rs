@@ -119,6 +119,18 @@ impl MfBoard {
                     (false, None) => None,
                 }
             }
+            other if other_is_motion(other) && (unicast || matches!(other, Message::Stop(_))) => {
+                match self.motion_order(other, now_us) {
+                    Some(result) if unicast => {
+                        let instruction = other.instruction().code();
+                        Some(match result {
+                            Ok(()) => Ack { instruction }.into(),
+                            Err(error) => Nack { instruction, error }.into(),
+                        })
+                    }
+                    _ => None,
+                }
+            }
             other => {
                 // An order for MF boards that this state machine does not implement: refuse it
                 // when addressed to us (broadcasts are never answered).
@@ -250,4 +262,19 @@ fn push_frame(answer: &mut Answer, me: Address, msg: &Message) -> bool {
             .is_some_and(|b| answer.extend_from_slice(b).is_ok()),
         Err(_) => false,
     }
+}
+
+/// `true` for the orders the motion part takes (see `motion.rs`).
+fn other_is_motion(msg: &Message) -> bool {
+    matches!(
+        msg,
+        Message::Goto(_)
+            | Message::RotateTo(_)
+            | Message::MoveStraight(_)
+            | Message::Stop(_)
+            | Message::SetPose(_)
+            | Message::SetSpeedLimits(_)
+            | Message::SetAccelLimits(_)
+            | Message::SetPidGains(_)
+    )
 }

@@ -6,13 +6,20 @@
 
 use core::fmt;
 
-use bus_protocol::{Address, Decoder, Message, Nack, ServoStatus, MAX_FRAME};
+use bus_protocol::{
+    Address, Decoder, Message, MotionStatus, Nack, PoseReport, ServoStatus, MAX_FRAME,
+};
 use dynamixel::StatusDecoder;
 use heapless::{Deque, Vec};
 
 mod ax12;
 mod bus;
+mod motion;
 mod pwm;
+
+pub use self::motion::{
+    pose_report, wire_state, MotionPart, POSE_REPORT_INTERVAL_US, THETA_MAX_MRAD,
+};
 
 use ax12::{Ax12Slot, SlotState, Txn};
 use pwm::PwmChannel;
@@ -186,6 +193,10 @@ pub enum Report {
     /// A broadcast order was partly refused (e.g. `MoveServos` naming a servo this board does
     /// not have, or a destination out of range).
     Nack(Nack),
+    /// The motion state changed.
+    Motion(MotionStatus),
+    /// The odometry pose (periodic while moving, and on arrival or blocking).
+    Pose(PoseReport),
 }
 
 impl Report {
@@ -194,6 +205,8 @@ impl Report {
         match *self {
             Report::Servo(s) => Message::ServoStatus(s),
             Report::Nack(n) => Message::Nack(n),
+            Report::Motion(m) => Message::MotionStatus(m),
+            Report::Pose(p) => Message::PoseReport(p),
         }
     }
 }
@@ -257,17 +270,34 @@ pub struct MfBoard {
     last_rx_us: u64,
     /// The idle check ran since the last bus byte.
     line_quiet: bool,
+    /// Motion control and its reports.
+    motion: MotionPart,
 }
 
 impl MfBoard {
     /// A board at bus address `address` (its address switches, `1..=15`). With any other
     /// address no servo ever matches, and it still answers `Poll`s addressed to it.
     pub fn new(address: Address, config: MfConfig) -> Self {
+        // `Config::DEFAULT` is valid (checked by motion's and this crate's tests).
+        match Self::with_motion(address, config, ::motion::Config::DEFAULT) {
+            Ok(board) => board,
+            Err(e) => panic!("{e}"),
+        }
+    }
+
+    /// A board as [`new`](Self::new) with the motion controller configured by `motion`,
+    /// refused (naming the field) if it makes no sense.
+    pub fn with_motion(
+        address: Address,
+        config: MfConfig,
+        motion: ::motion::Config,
+    ) -> Result<Self, ::motion::ConfigError> {
+        let motion = MotionPart::new(motion)?;
         let mut pwm = [PwmChannel::new(0); PWM_CHANNELS];
         for (ch, start) in pwm.iter_mut().zip(config.pwm_start_pulse) {
             *ch = PwmChannel::new(start);
         }
-        MfBoard {
+        Ok(MfBoard {
             address,
             config,
             decoder: Decoder::new(),
@@ -279,7 +309,8 @@ impl MfBoard {
             stats: MfStats::default(),
             last_rx_us: 0,
             line_quiet: true,
-        }
+            motion,
+        })
     }
 
     /// This board's bus address.
