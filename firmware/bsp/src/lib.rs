@@ -9,6 +9,8 @@
 //! - [`time::now_us`]: microseconds since reset (defmt timestamps, latency events);
 //! - [`wait_for_interrupt`]: idle until an interrupt was taken (`wfi` on the chips; a
 //!   polling loop under QEMU, where `wfi` would make guest time jump);
+//! - `Board::drive_io` (QEMU, LPC1769): the MF board's encoder counters and motor duties,
+//!   behind the [`drive`] traits;
 //! - [`exit`]: end the run (semihosting under QEMU, a breakpoint on real boards);
 //! - `insn_count` (feature `insn-count`, QEMU only): SysTick instruction counting for the
 //!   Cortex-M3 benches.
@@ -47,6 +49,11 @@ mod lpc1347;
 pub use lpc1347::*;
 
 pub use io_link::{BoardKind, FromBoard, Straps, PWM_CHANNELS};
+
+#[cfg(any(feature = "qemu", feature = "lpc1769"))]
+pub mod drive;
+#[cfg(any(feature = "qemu", feature = "lpc1769"))]
+pub use drive::{Encoders, Motors};
 
 mod split;
 pub use split::{split, UartRx, UartTx};

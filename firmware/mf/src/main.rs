@@ -8,7 +8,13 @@
 //! - the aux UART's RX interrupt queues the AX-12s' answers;
 //! - the idle loop wakes after every interrupt (those two and the 1 kHz tick), runs the
 //!   periodic path (idle-line check, PWM ramps, AX-12 sequencer) and forwards PWM outputs
-//!   (under QEMU over the I/O link).
+//!   (under QEMU over the I/O link);
+//! - the motion control step runs in the idle loop on every second tick of the 1 kHz SysTick
+//!   (500 Hz, `motion::Config::DEFAULT.period_s`; the rate is argued there: ~9 300
+//!   instructions a step, 5.3 % of a 120 MHz LPC1769 at 500 Hz against 10.7 % at 1 kHz),
+//!   reading the encoder counters and setting the motor duties through the bsp's
+//!   `Encoders`/`Motors` (under QEMU over the I/O link). Without encoder counts (under QEMU,
+//!   a scenario without a chassis) no step runs.
 #![no_std]
 #![no_main]
 
@@ -16,9 +22,11 @@ mod io;
 
 #[rtic::app(device = bsp::pac, peripherals = false)]
 mod app {
+    use board_logic::mf::{duty_units, wire_state};
     use board_logic::mf::{MfBoard, MfConfig};
-    use bsp::BoardKind;
+    use bsp::{BoardKind, Encoders, Motors};
     use bus_protocol::Address;
+    use bus_protocol::MotionState;
     use heapless::spsc::Queue;
 
     use crate::io::{Ax12Rx, Ax12Uart, PwmOutputs, AX12_RX_QUEUE};
@@ -34,6 +42,8 @@ mod app {
         aux_rx: Ax12Rx,
         ax12: Ax12Uart,
         pwm: PwmOutputs,
+        encoders: bsp::EncoderInputs,
+        motors: bsp::MotorOutputs,
         /// Test images only: how long each answer is held back (µs).
         answer_delay: u64,
     }
@@ -58,6 +68,7 @@ mod app {
             bsp::firmware_version!(),
             bsp::CHIP
         );
+        let (encoders, motors) = board.drive_io();
         let (mut bus, aux, pwm) = board.into_parts();
         let (aux_tx, mut aux_rx) = bsp::split(aux);
         let config = MfConfig::DEFAULT;
@@ -86,9 +97,20 @@ mod app {
                 },
                 ax12: Ax12Uart::new(aux_tx, consumer),
                 pwm: PwmOutputs::new(pwm),
+                encoders,
+                motors,
                 answer_delay,
             },
         )
+    }
+
+    fn state_name(state: MotionState) -> &'static str {
+        match state {
+            MotionState::Idle => "idle",
+            MotionState::Moving => "moving",
+            MotionState::Arrived => "arrived",
+            _ => "blocked",
+        }
     }
 
     /// The bus RX interrupt: the latency-critical path. Drains the FIFO (QEMU's PL011 raises
@@ -128,20 +150,51 @@ mod app {
         cx.local.aux_rx.drain();
     }
 
-    #[idle(shared = [board], local = [ax12, pwm])]
+    #[idle(shared = [board], local = [ax12, pwm, encoders, motors])]
     fn idle(mut cx: idle::Context) -> ! {
         let mut last_alive = bsp::time::now_ms();
+        let period_us = (motion::Config::DEFAULT.period_s * 1e6) as u64;
+        let mut next_step_us = 0u64;
+        let mut last_state = MotionState::Idle;
         loop {
             bsp::wait_for_interrupt();
             let now = bsp::time::now_us();
             let (ax12, pwm) = (&mut *cx.local.ax12, &mut *cx.local.pwm);
-            cx.shared.board.lock(|board| {
-                if let Some(board) = board.as_mut() {
-                    // A frame completed by the idle check came too late to be answered.
-                    let _ = board.check_bus_idle(now);
-                    board.poll(now, pwm, ax12);
+            // Read at every wake-up: under QEMU this drains the link's receive FIFO.
+            let counts = cx.local.encoders.counts();
+            let step = now >= next_step_us;
+            if step {
+                // The next multiple of the period: steps stay on the tick grid.
+                next_step_us = (now / period_us + 1) * period_us;
+            }
+            let drive = cx.shared.board.lock(|board| {
+                let board = board.as_mut()?;
+                // A frame completed by the idle check came too late to be answered.
+                let _ = board.check_bus_idle(now);
+                board.poll(now, pwm, ax12);
+                match (step, counts) {
+                    (true, Some((left, right))) => {
+                        let drive = board.motion_step(now, left, right);
+                        let ctrl = board.motion().controller();
+                        Some((drive, wire_state(ctrl.state()), ctrl.pose()))
+                    }
+                    _ => None,
                 }
             });
+            if let Some((d, state, pose)) = drive {
+                cx.local.motors.set(duty_units(d.left), duty_units(d.right));
+                if state != last_state {
+                    last_state = state;
+                    // The odometry in full precision at each state change, for the rig.
+                    defmt::info!(
+                        "motion state={=str} x_mm={=f32} y_mm={=f32} theta_mrad={=f32}",
+                        state_name(state),
+                        pose.x_mm,
+                        pose.y_mm,
+                        pose.theta_rad * 1000.0
+                    );
+                }
+            }
             pwm.flush();
             let now_ms = (now / 1000) as u32;
             if now_ms.wrapping_sub(last_alive) >= 1000 {

@@ -3,7 +3,9 @@
 //! `spec` parses `specs/*.toml`; `run` boots the QEMU boards in lockstep with the rig's one
 //! virtual clock, wires them with emulated boards onto the bus, the AX-12 buses and the I/O
 //! links, runs the plant, records the trace and checks the expectations into a `report.json`.
+pub mod chassis_plant;
 pub mod ia;
+pub mod motion_spec;
 pub mod plant;
 pub mod report;
 pub mod run;

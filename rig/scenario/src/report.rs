@@ -134,6 +134,9 @@ pub struct Report {
     pub faults: std::collections::BTreeMap<String, crate::run::Fate>,
     /// What in the spec cannot hold as written, found before the run (`file:line:column: ...`).
     pub warnings: Vec<String>,
+    /// Motion scenarios: each leg, the wall contact and the blocked report.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub motion: Option<crate::run::MotionFigures>,
 }
 
 /// One line of the run.
@@ -338,6 +341,10 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                     unit: "ms",
                 });
             }
+            // Judged with the chassis's ground truth (run/motion.rs).
+            Expectation::Motion { .. }
+            | Expectation::Blocked { .. }
+            | Expectation::Refused { .. } => {}
             Expectation::Latency { node, max_us } => {
                 let stats = m
                     .latency
@@ -378,6 +385,7 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
         lines: m.lines,
         faults: m.faults,
         warnings: scenario.warnings.clone(),
+        motion: None,
     }
 }
 

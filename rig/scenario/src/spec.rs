@@ -8,6 +8,11 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use crate::motion_spec::{
+    order_problem, ChassisSpec, GotoSpec, MotionOrder, RotateSpec, SpeedLimitsSpec, StopSpec,
+    StraightSpec,
+};
+
 /// A whole scenario file.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -35,6 +40,8 @@ pub struct Scenario {
     /// What must hold.
     #[serde(default, rename = "expect")]
     pub expectations: Vec<Expectation>,
+    /// The robot's chassis, driven by one MF board (motion scenarios).
+    pub chassis: Option<ChassisSpec>,
     /// What cannot hold as written, though the spec is valid (`file:line:column: ...`): found
     /// when the file is read, printed before anything boots and kept in `report.json`.
     #[serde(skip)]
@@ -169,9 +176,45 @@ pub struct Stimulus {
     /// Bytes the IA puts on the bus as they are (hex, spaces allowed: `"A5 51 00 13"`): to
     /// test how the boards and the trace cope with garbage.
     pub raw: Option<String>,
+    /// `Goto` to the board driving the chassis.
+    pub goto: Option<GotoSpec>,
+    /// `RotateTo`.
+    pub rotate_to: Option<RotateSpec>,
+    /// `MoveStraight`.
+    pub move_straight: Option<StraightSpec>,
+    /// `Stop` (unicast).
+    pub stop: Option<StopSpec>,
+    /// `SetSpeedLimits`.
+    pub set_speed_limits: Option<SpeedLimitsSpec>,
 }
 
 impl Stimulus {
+    /// The motion order, if this stimulus is one.
+    pub fn motion(&self) -> Option<MotionOrder> {
+        self.goto
+            .map(MotionOrder::Goto)
+            .or(self.rotate_to.map(MotionOrder::Rotate))
+            .or(self.move_straight.map(MotionOrder::Straight))
+            .or(self.stop.map(MotionOrder::Stop))
+            .or(self.set_speed_limits.map(MotionOrder::SpeedLimits))
+    }
+
+    /// How many of the order kinds this stimulus gives (exactly one is valid).
+    fn kinds(&self) -> usize {
+        [
+            self.move_servos.is_some(),
+            self.raw.is_some(),
+            self.goto.is_some(),
+            self.rotate_to.is_some(),
+            self.move_straight.is_some(),
+            self.stop.is_some(),
+            self.set_speed_limits.is_some(),
+        ]
+        .iter()
+        .filter(|&&k| k)
+        .count()
+    }
+
     /// The `raw` bytes, if any; the error names the bad hex digit pair.
     pub fn raw_bytes(&self) -> Option<Result<Vec<u8>, String>> {
         let text = self.raw.as_ref()?;
@@ -248,6 +291,56 @@ pub enum Expectation {
         /// Longest time without an answer, ms.
         max_gap_ms: f64,
     },
+    /// Every `goto`, `rotate_to` and `move_straight` stimulus of the chassis's board arrives
+    /// (`MotionStatus Arrived` before the next order): the board's odometry ends within
+    /// `final_mm` of the target; the ground truth passes the target by at most
+    /// `overshoot_mm`; the time from the order to the arrival is within `time_pct` of the
+    /// trapezoid's theoretical time (rotation, then distance, at `motion::Config::DEFAULT`'s
+    /// limits); ground truth and odometry agree within `truth_vs_odometry_mm` at each
+    /// arrival.
+    Motion {
+        /// Odometry to target at arrival, mm.
+        #[serde(default = "default_final_mm")]
+        final_mm: f64,
+        /// Ground truth past the target along the leg, mm.
+        #[serde(default = "default_overshoot_mm")]
+        overshoot_mm: f64,
+        /// Arrival time against the trapezoid's, percent.
+        #[serde(default = "default_time_pct")]
+        time_pct: f64,
+        /// Ground truth against odometry at each arrival, mm.
+        #[serde(default = "default_truth_mm")]
+        truth_vs_odometry_mm: f64,
+    },
+    /// The board reports `MotionStatus Blocked` within `within_ms` of the chassis's first
+    /// wall contact (or, without a wall contact, of the stuck encoder's start).
+    Blocked {
+        /// Longest delay, ms.
+        #[serde(default = "default_blocked_ms")]
+        within_ms: f64,
+    },
+    /// The board refuses stimulus `stimulus` (a motion order) with `Nack OutOfRange`, and the
+    /// refusal reaches the IA.
+    Refused {
+        /// Index of the stimulus (0-based).
+        stimulus: usize,
+    },
+}
+
+fn default_final_mm() -> f64 {
+    1.0
+}
+fn default_overshoot_mm() -> f64 {
+    5.0
+}
+fn default_time_pct() -> f64 {
+    10.0
+}
+fn default_truth_mm() -> f64 {
+    2.0
+}
+fn default_blocked_ms() -> f64 {
+    200.0
 }
 
 fn default_position_tolerance() -> u16 {
@@ -404,7 +497,30 @@ impl Scenario {
                 ));
             }
         }
+        let qemu = self.qemu_addresses();
+        if let Some(c) = &self.chassis {
+            if let Some((field, message)) = c.problem(&qemu) {
+                return Err((spans.chassis_field(field), message));
+            }
+        }
         for (i, stim) in self.stimuli.iter().enumerate() {
+            if stim.kinds() != 1 {
+                return Err((
+                    spans.stimulus(i),
+                    format!(
+                        "stimulus {i}: give exactly one of `move_servos`, `raw`, `goto`, `rotate_to`, `move_straight`, `stop` or `set_speed_limits`"
+                    ),
+                ));
+            }
+            if let Some(order) = stim.motion() {
+                if let Some((field, message)) = order_problem(&order, self.chassis.as_ref()) {
+                    return Err((
+                        spans.stimulus_order_field(i, field),
+                        format!("stimulus {i}: {message}"),
+                    ));
+                }
+                continue;
+            }
             match (&stim.move_servos, &stim.raw) {
                 (Some(mv), None) => {
                     if mv.servos.len() > MAX_MOVE_SERVOS {
@@ -590,6 +706,22 @@ impl Scenario {
                         ));
                     }
                 }
+                Expectation::Motion { .. } | Expectation::Blocked { .. }
+                    if self.chassis.is_none() =>
+                {
+                    return Err((
+                        spans.expect(i),
+                        format!("expectation {i}: motion is checked on a [chassis], and this scenario has none"),
+                    ))
+                }
+                Expectation::Refused { stimulus } => {
+                    if self.stimuli.get(*stimulus).and_then(|s| s.motion()).is_none() {
+                        return Err((
+                            spans.expect_stimulus(i),
+                            format!("expectation {i}: stimulus {stimulus} is not a motion order"),
+                        ));
+                    }
+                }
                 Expectation::Latency { node, .. } | Expectation::Polled { node, .. }
                     if !names.contains(node.as_str()) =>
                 {
@@ -620,6 +752,35 @@ struct Spans {
     stimuli: Vec<toml::Spanned<StimulusSpans>>,
     #[serde(default, rename = "expect")]
     expectations: Vec<toml::Spanned<EntrySpans>>,
+    chassis: Option<toml::Spanned<FieldSpans>>,
+}
+
+/// The fields motion errors point at (of `[chassis]` or of a motion order's table).
+#[derive(Debug, Default, Deserialize)]
+struct FieldSpans {
+    board: At,
+    x_mm: At,
+    y_mm: At,
+    theta_mrad: At,
+    counts_per_rev: At,
+    slip: At,
+    linear_mm_s: At,
+    angular_mrad_s: At,
+}
+
+impl FieldSpans {
+    fn get(&self, field: &str) -> &At {
+        match field {
+            "board" => &self.board,
+            "x_mm" => &self.x_mm,
+            "y_mm" => &self.y_mm,
+            "theta_mrad" => &self.theta_mrad,
+            "counts_per_rev" => &self.counts_per_rev,
+            "slip" => &self.slip,
+            "linear_mm_s" => &self.linear_mm_s,
+            _ => &self.angular_mrad_s,
+        }
+    }
 }
 
 type At = Option<toml::Spanned<serde::de::IgnoredAny>>;
@@ -638,6 +799,11 @@ struct StimulusSpans {
     at_ms: At,
     raw: At,
     move_servos: Option<toml::Spanned<MoveSpans>>,
+    goto: Option<toml::Spanned<FieldSpans>>,
+    rotate_to: Option<toml::Spanned<FieldSpans>>,
+    move_straight: Option<toml::Spanned<FieldSpans>>,
+    stop: Option<toml::Spanned<FieldSpans>>,
+    set_speed_limits: Option<toml::Spanned<FieldSpans>>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -677,6 +843,34 @@ impl Spans {
     }
     fn expect_node(&self, i: usize) -> usize {
         Spans::entry(&self.expectations, i, |e| &e.node)
+    }
+    fn expect(&self, i: usize) -> usize {
+        start_of(self.expectations.get(i)).unwrap_or(0)
+    }
+    /// Field `field` of the `[chassis]` table (else the table).
+    fn chassis_field(&self, field: &str) -> usize {
+        let Some(c) = &self.chassis else { return 0 };
+        start_of(c.get_ref().get(field).as_ref()).unwrap_or(c.span().start)
+    }
+    /// The motion order table of stimulus `i` (its field `field` is what is wrong).
+    fn stimulus_order_field(&self, i: usize, field: &str) -> usize {
+        let Some(s) = self.stimuli.get(i) else {
+            return 0;
+        };
+        let s = s.get_ref();
+        [
+            &s.goto,
+            &s.rotate_to,
+            &s.move_straight,
+            &s.stop,
+            &s.set_speed_limits,
+        ]
+        .into_iter()
+        .find_map(|t| {
+            t.as_ref()
+                .map(|t| start_of(t.get_ref().get(field).as_ref()).unwrap_or(t.span().start))
+        })
+        .unwrap_or(self.stimulus(i))
     }
     fn stimulus(&self, i: usize) -> usize {
         start_of(self.stimuli.get(i)).unwrap_or(0)

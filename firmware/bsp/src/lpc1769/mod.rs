@@ -9,8 +9,11 @@
 //! - P2.0..P2.5: PWM1.1..PWM1.6, the six hobby-servo outputs (20 ms period).
 //!
 //! Logs go over RTT (defmt-rtt) to the debug probe.
+mod drive;
+
 use crate::uart16550::{Divisor, Uart16550};
 use core::ptr::{read_volatile, write_volatile};
+pub use drive::{EncoderInputs, MotorOutputs};
 use io_link::{BoardKind, Straps};
 
 /// The minimal device table RTIC needs (interrupts numbered as in UM10360 table 50), the
@@ -136,6 +139,12 @@ impl Board {
 }
 
 impl Board {
+    /// The MF board's encoder counters (QEI and capture inputs) and motor duties (MCPWM),
+    /// set up on the first call (see `drive.rs` for the pins). Call it once.
+    pub fn drive_io(&self) -> (EncoderInputs, MotorOutputs) {
+        drive::init()
+    }
+
     /// Splits the board into bus UART, aux UART and the PWM outputs.
     pub fn into_parts(self) -> (Uart, Uart, Pwm) {
         (self.bus, self.aux, Pwm::new())

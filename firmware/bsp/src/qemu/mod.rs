@@ -8,8 +8,11 @@
 //! Logs go through defmt over semihosting to QEMU's stdout, one host write per frame (`log.rs`);
 //! the rig decodes them with the ELF's table. Exit goes through semihosting too, so QEMU's exit code is
 //! the firmware's.
+mod drive;
 mod log;
 mod pl011;
+
+pub use drive::{EncoderInputs, MotorOutputs};
 
 use io_link::{BoardKind, FromBoard, Straps, ToBoard};
 
@@ -82,6 +85,7 @@ impl Board {
             while let Some(byte) = self.link.read() {
                 match decoder.push(byte) {
                     Some(Ok(ToBoard::Straps(straps))) => return straps,
+                    Some(Ok(_)) => {}
                     Some(Err(e)) => defmt::warn!("I/O link: {}", e),
                     None => {}
                 }
@@ -115,6 +119,17 @@ impl Pwm {
 }
 
 impl Board {
+    /// The MF board's encoder counters and motor duties (after `read_straps`), over the I/O
+    /// link: the counters are read from the link's receive side, which nothing else reads
+    /// after the straps; the duties go out on its transmit side, from the same context as the
+    /// PWM outputs (the app's idle loop), so frames never interleave.
+    pub fn drive_io(&self) -> (EncoderInputs, MotorOutputs) {
+        // SAFETY: after `read_straps` the link's receiver is only read by `EncoderInputs`,
+        // and its transmitter is written from one context (see above).
+        let (rx, tx) = unsafe { (self.link.alias(), self.link.alias()) };
+        (EncoderInputs::new(rx), MotorOutputs::new(tx))
+    }
+
     /// Splits the board (after `read_straps`) into bus UART, aux UART and PWM outputs.
     pub fn into_parts(self) -> (Uart, Uart, Pwm) {
         (self.bus, self.aux, Pwm { link: self.link })

@@ -68,7 +68,24 @@ pub enum ToBoard {
     /// The strap pins, sent once after the board says [`FromBoard::Hello`] (or unprompted as
     /// soon as the link connects; the board waits for it at boot).
     Straps(Straps),
+    /// The two encoder counters of an MF board (quadrature counts since reset, wrapping,
+    /// positive forward), as its QEI and capture inputs would read them. Pushed by the rig
+    /// every [`ENCODER_PERIOD_US`], [`ENCODER_LEAD_US`] before each millisecond of guest time,
+    /// to the boards whose scenario has a chassis; the board keeps the latest.
+    Encoders {
+        /// Left encoder wheel.
+        left: i32,
+        /// Right encoder wheel.
+        right: i32,
+    },
 }
+
+/// Period of the rig's [`ToBoard::Encoders`] pushes (µs of guest time).
+pub const ENCODER_PERIOD_US: u64 = 1_000;
+/// How long before each whole millisecond the rig samples and pushes the counts (µs): a
+/// frame of at most 13 bytes takes 130 µs at the link's 1 Mbaud, so the counts are on the
+/// board before a control step on its 1 kHz tick reads them, 250 µs old.
+pub const ENCODER_LEAD_US: u64 = 250;
 
 /// Messages from the board to the rig.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -85,7 +102,19 @@ pub enum FromBoard {
         /// Pulse width of channels 0..=5.
         pulses: [u16; PWM_CHANNELS],
     },
+    /// The two DC motor duties of an MF board, in 1/10000 of the battery voltage
+    /// (`-10000..=10000`, positive forward), as its MCPWM would drive the H-bridges; sent after
+    /// a control step whenever one changed.
+    Motors {
+        /// Left motor duty.
+        left: i16,
+        /// Right motor duty.
+        right: i16,
+    },
 }
+
+/// Full scale of [`FromBoard::Motors`] duties: 10000 = 100 % of the battery voltage.
+pub const DUTY_FULL_SCALE: i16 = 10_000;
 
 /// Number of hobby-servo PWM outputs of an MF board (the LPC1769's PWM1 has six).
 pub const PWM_CHANNELS: usize = 6;
@@ -212,6 +241,28 @@ mod tests {
             let msg = FromBoard::Pwm { pulses };
             prop_assert_eq!(round_trip(&msg), msg);
         }
+    }
+
+    proptest! {
+        #[test]
+        fn encoders_and_motors_round_trip(left: i32, right: i32, ml: i16, mr: i16) {
+            let msg = ToBoard::Encoders { left, right };
+            prop_assert_eq!(round_trip(&msg), msg);
+            let msg = FromBoard::Motors { left: ml, right: mr };
+            prop_assert_eq!(round_trip(&msg), msg);
+        }
+    }
+
+    #[test]
+    fn the_largest_encoders_frame_fits_the_lead() {
+        let mut buf = [0u8; MAX_FRAME];
+        let msg = ToBoard::Encoders {
+            left: i32::MIN,
+            right: i32::MIN,
+        };
+        let n = encode(&msg, &mut buf).unwrap().len();
+        // 10 bits a character at 1 Mbaud.
+        assert!(n as u64 * 10 < ENCODER_LEAD_US, "{n} bytes");
     }
 
     #[test]

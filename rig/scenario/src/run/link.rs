@@ -1,11 +1,14 @@
 //! The rig's end of a QEMU board's I/O link (`specs/io-link.md`): it answers the board's
-//! `Hello` with its straps and passes PWM outputs to the plant, in virtual time.
+//! `Hello` with its straps, passes PWM outputs to the plant and, for the board that drives
+//! the chassis, its `Motors` to the model and the model's `Encoders` back every
+//! `ENCODER_PERIOD_US`, in virtual time.
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 use bus_hub::{Responder, RxChar};
 use io_link::{FromBoard, Straps, ToBoard};
 
+use crate::chassis_plant::ChassisPlant;
 use crate::plant::Plant;
 
 /// The rig's side of one board's link.
@@ -18,11 +21,20 @@ pub struct LinkPeer {
     /// Set once the board has said `Hello` (and the straps are on their way): the rig's end
     /// of the link has nothing more to say.
     pub hello: Arc<AtomicBool>,
+    /// The chassis this board drives, if any.
+    chassis: Option<Arc<Mutex<ChassisPlant>>>,
+    /// When the next `Encoders` is due (ns), once the straps are sent.
+    next_push_ns: Option<u64>,
 }
 
 impl LinkPeer {
     /// The link of the board at `address` with `straps`, feeding `plant`.
-    pub fn new(address: u8, straps: Straps, plant: Arc<Mutex<Plant>>) -> Self {
+    pub fn new(
+        address: u8,
+        straps: Straps,
+        plant: Arc<Mutex<Plant>>,
+        chassis: Option<Arc<Mutex<ChassisPlant>>>,
+    ) -> Self {
         LinkPeer {
             address,
             straps,
@@ -30,7 +42,16 @@ impl LinkPeer {
             out: Vec::new(),
             plant,
             hello: Arc::default(),
+            chassis,
+            next_push_ns: None,
         }
+    }
+
+    /// The first push time after `now_ns`: `ENCODER_LEAD_US` before a whole period.
+    fn push_after(now_ns: u64) -> u64 {
+        let period = io_link::ENCODER_PERIOD_US * 1000;
+        let lead = io_link::ENCODER_LEAD_US * 1000;
+        (now_ns + lead) / period * period + period - lead
     }
 }
 
@@ -44,7 +65,17 @@ impl Responder for LinkPeer {
                 let frame = io_link::encode(&ToBoard::Straps(self.straps), &mut buf)
                     .expect("a Straps message fits MAX_FRAME");
                 self.out.extend_from_slice(frame);
+                if self.chassis.is_some() {
+                    self.next_push_ns = Some(Self::push_after(now_ns));
+                }
             }
+            Some(Ok(FromBoard::Motors { left, right })) => match &self.chassis {
+                Some(c) => lock(c).on_motors(left, right, now_ns / 1000),
+                None => tracing::warn!(
+                    "board {} drives motors, but the scenario has no chassis for it",
+                    self.address
+                ),
+            },
             Some(Ok(FromBoard::Pwm { pulses })) => {
                 let mut plant = self.plant.lock().unwrap_or_else(|e| e.into_inner());
                 plant.on_pwm(self.address, &pulses, now_ns / 1000);
@@ -54,11 +85,41 @@ impl Responder for LinkPeer {
         }
     }
 
-    fn poll(&mut self, _now_ns: u64, out: &mut Vec<u8>) {
+    fn poll(&mut self, now_ns: u64, out: &mut Vec<u8>) {
+        if let (Some(due), Some(c)) = (self.next_push_ns, &self.chassis) {
+            if now_ns >= due {
+                let (left, right) = lock(c).encoders(now_ns / 1000);
+                let mut buf = [0u8; io_link::MAX_FRAME];
+                let frame = io_link::encode(&ToBoard::Encoders { left, right }, &mut buf)
+                    .expect("an Encoders message fits MAX_FRAME");
+                self.out.extend_from_slice(frame);
+                self.next_push_ns = Some(Self::push_after(now_ns));
+            }
+        }
         out.append(&mut self.out);
     }
 
     fn next_wakeup_ns(&self) -> Option<u64> {
-        (!self.out.is_empty()).then_some(0)
+        if !self.out.is_empty() {
+            return Some(0);
+        }
+        self.next_push_ns
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::LinkPeer;
+
+    #[test]
+    fn encoders_are_pushed_250_us_before_each_millisecond() {
+        assert_eq!(LinkPeer::push_after(0), 750_000);
+        assert_eq!(LinkPeer::push_after(749_999), 750_000);
+        assert_eq!(LinkPeer::push_after(750_000), 1_750_000);
+        assert_eq!(LinkPeer::push_after(1_000_000), 1_750_000);
     }
 }

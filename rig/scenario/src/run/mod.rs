@@ -9,6 +9,7 @@
 mod boot;
 mod link;
 pub mod lockstep_loop;
+mod motion;
 mod qemu_line;
 mod results;
 mod setup;
@@ -20,6 +21,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 pub use lockstep_loop::{ClockFigures, Fate};
+pub use motion::{Leg, MotionFigures, StateLine};
 
 use crate::report::Report;
 use crate::spec::Scenario;
@@ -204,6 +206,11 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
         |world| {
             let now = world.now_ns();
             let (t0, finished) = setup::ia_state(&record);
+            if let (Some(t0), Some(c)) = (t0, &world.chassis) {
+                c.lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .set_t0(t0 / 1000);
+            }
             if !has_ia {
                 return now >= duration_ns;
             }

@@ -215,7 +215,14 @@ pub(super) fn finish(
         }
     };
     let initial: Vec<(u8, u16)> = scenario.servos.iter().map(|s| (s.id, s.initial)).collect();
-    let stimuli_sent_us: Vec<u64> = ia.stimuli_sent_ns.iter().map(|t| t / 1000).collect();
+    // With a chassis the IA sent a `SetPose` before the spec's stimuli (setup.rs).
+    let skip = usize::from(scenario.chassis.is_some());
+    let stimuli_sent_us: Vec<u64> = ia
+        .stimuli_sent_ns
+        .iter()
+        .skip(skip)
+        .map(|t| t / 1000)
+        .collect();
     let lines = world
         .wires
         .iter()
@@ -263,9 +270,33 @@ pub(super) fn finish(
             report.passed = false;
         }
     }
+    let mut motion_files = None;
+    if let (Some(c), Some(spec)) = (&world.chassis, &scenario.chassis) {
+        let chassis = c.lock().unwrap_or_else(|e| e.into_inner());
+        let board = boards.iter().find(|b| b.address == spec.board);
+        let m = super::motion::judge(
+            scenario,
+            &chassis,
+            &bus.events,
+            &bus.names,
+            board.map_or("", |b| b.name.as_str()),
+            board.map_or(&[][..], |b| b.logs.as_slice()),
+            &stimuli_sent_us,
+            world.now_ns() / 1000,
+        );
+        report.passed &= m.assertions.iter().all(|a| a.passed);
+        report.assertions.extend(m.assertions);
+        motion_files = Some((m.truth_csv, m.odometry_csv, m.figures.svg.clone()));
+        report.motion = Some(m.figures);
+    }
     if interrupted {
         report.interrupted = true;
         report.passed = false;
+    }
+    if let Some((truth, odometry, svg)) = &motion_files {
+        write_file(&out("trajectory.csv"), truth)?;
+        write_file(&out("odometry.csv"), odometry)?;
+        write_file(&out("trajectory.svg"), svg)?;
     }
     write_jsonl(&out("trace.jsonl"), &bytes)?;
     write_jsonl(&out("frames.jsonl"), &tr.frames)?;

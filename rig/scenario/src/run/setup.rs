@@ -11,6 +11,7 @@ use super::lockstep_loop::Board;
 use super::qemu_line::QemuLine;
 use super::world::{Wire, World};
 use super::{RunError, RunOptions};
+use crate::chassis_plant::ChassisPlant;
 use crate::ia::{EmulatedIa, IaRecord};
 use crate::plant::Plant;
 use crate::spec::{NodeSpec, Scenario};
@@ -66,6 +67,10 @@ pub(super) fn setup(
     let clock = ManualClock::new();
     let plant = Arc::new(Mutex::new(Plant::new(&scenario.servos)));
     let mut world = World::new(clock.clone(), plant.clone());
+    world.chassis = scenario
+        .chassis
+        .as_ref()
+        .map(|c| Arc::new(Mutex::new(ChassisPlant::new(c))));
     let schedule = stimuli(scenario)?;
     let record = Arc::new(Mutex::new(IaRecord::default()));
     let mut has_ia = false;
@@ -164,7 +169,13 @@ pub(super) fn setup(
         world
             .lookahead
             .push(Box::new(servos.lookahead(char_ns(AUX_BAUD))));
-        let peer = LinkPeer::new(address, straps, plant.clone());
+        let chassis = world.chassis.clone().filter(|_| {
+            scenario
+                .chassis
+                .as_ref()
+                .is_some_and(|c| c.board == address)
+        });
+        let peer = LinkPeer::new(address, straps, plant.clone(), chassis);
         // The rig's end of the link speaks once, answering the board's Hello.
         let hello = peer.hello.clone();
         let link_char_ns = char_ns(AUX_BAUD);
@@ -217,10 +228,35 @@ pub(super) fn setup(
     })
 }
 
-/// The scenario's stimuli as bytes from the IA, at their times (ns after discovery).
+/// The scenario's stimuli as bytes from the IA, at their times (ns after discovery). With a
+/// chassis, a `SetPose` to its board at time 0 comes first (the odometry starts where the
+/// chassis is): the IA's record then holds one more stimulus than the spec.
 fn stimuli(scenario: &Scenario) -> Result<Vec<(u64, Vec<u8>)>, RunError> {
     let mut out = Vec::new();
+    let unicast = |index: usize, board: u8, msg: bus_protocol::Message| {
+        let dst = Address::multi_function(board).map_err(|e| RunError::Stimulus {
+            index,
+            message: e.to_string(),
+        })?;
+        Frame::new(Address::IA, dst, msg)
+            .to_bytes()
+            .map(|b| b.to_vec())
+            .map_err(|e| RunError::Stimulus {
+                index,
+                message: e.to_string(),
+            })
+    };
+    if let Some(c) = &scenario.chassis {
+        out.push((0, unicast(0, c.board, c.set_pose().into())?));
+    }
     for (index, stim) in scenario.stimuli.iter().enumerate() {
+        if let Some(order) = stim.motion() {
+            out.push((
+                stim.at_ms * 1_000_000,
+                unicast(index, order.board(), order.message())?,
+            ));
+            continue;
+        }
         if let Some(raw) = stim.raw_bytes() {
             let bytes = raw.map_err(|message| RunError::Stimulus { index, message })?;
             out.push((stim.at_ms * 1_000_000, bytes));

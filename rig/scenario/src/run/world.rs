@@ -6,6 +6,7 @@ use std::sync::{Arc, Mutex};
 
 use bus_hub::{Hub, ManualClock, NodeEvent, WireEvent, WireSink};
 
+use crate::chassis_plant::ChassisPlant;
 use crate::plant::Plant;
 use crate::report::ServoSample;
 
@@ -60,6 +61,8 @@ pub struct World {
     /// to a QEMU board through one channel (ns; `u64::MAX`: unbounded). See
     /// [`World::lookahead_ns`].
     pub lookahead: Vec<Box<dyn Fn() -> u64>>,
+    /// The robot's chassis (motion scenarios), stepped by its board's I/O link.
+    pub chassis: Option<Arc<Mutex<ChassisPlant>>>,
 }
 
 impl World {
@@ -74,6 +77,7 @@ impl World {
             next_sample_ns: 0,
             publisher: None,
             lookahead: Vec::new(),
+            chassis: None,
         }
     }
 

@@ -77,6 +77,17 @@ pub fn pose_report(pose: Pose) -> PoseReport {
     }
 }
 
+/// A duty (fraction of the battery voltage) in the 1/10000 units of the drive outputs
+/// (`-10000..=10000`, rounded; NaN gives 0).
+pub fn duty_units(duty: f32) -> i16 {
+    let d = if duty.is_nan() {
+        0.0
+    } else {
+        duty.clamp(-1.0, 1.0)
+    };
+    libm::roundf(d * 10_000.0) as i16
+}
+
 fn q16(v: i32) -> f32 {
     v as f32 / 65536.0
 }
