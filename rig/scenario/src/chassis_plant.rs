@@ -65,6 +65,12 @@ impl ChassisPlant {
         self.t0_us.get_or_insert(t0_us);
     }
 
+    /// When the right encoder got stuck (run time, µs), if it did.
+    pub fn stuck_since_us(&self) -> Option<u64> {
+        let (at, t0) = (self.stuck_at_us?, self.t0_us?);
+        self.stuck_right.map(|_| t0 + at)
+    }
+
     /// Steps the model to `now_us`, recording ground truth and wall contacts.
     pub fn step(&mut self, now_us: u64) {
         self.model.step(now_us);

@@ -344,6 +344,7 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
             // Judged with the chassis's ground truth (run/motion.rs).
             Expectation::Motion { .. }
             | Expectation::Blocked { .. }
+            | Expectation::TurnsInPlace { .. }
             | Expectation::Refused { .. } => {}
             Expectation::Latency { node, max_us } => {
                 let stats = m

@@ -319,6 +319,16 @@ pub enum Expectation {
         #[serde(default = "default_blocked_ms")]
         within_ms: f64,
     },
+    /// For `goto` stimulus `stimulus` whose target is behind the robot: it turns in place
+    /// first, moving (ground truth) at most `max_mm` until its heading is within the
+    /// controller's turn-in-place threshold of the target's bearing.
+    TurnsInPlace {
+        /// Index of the stimulus (0-based).
+        stimulus: usize,
+        /// Largest travel while turning, mm.
+        #[serde(default = "default_turn_mm")]
+        max_mm: f64,
+    },
     /// The board refuses stimulus `stimulus` (a motion order) with `Nack OutOfRange`, and the
     /// refusal reaches the IA.
     Refused {
@@ -338,6 +348,9 @@ fn default_time_pct() -> f64 {
 }
 fn default_truth_mm() -> f64 {
     2.0
+}
+fn default_turn_mm() -> f64 {
+    5.0
 }
 fn default_blocked_ms() -> f64 {
     200.0
@@ -713,6 +726,17 @@ impl Scenario {
                         spans.expect(i),
                         format!("expectation {i}: motion is checked on a [chassis], and this scenario has none"),
                     ))
+                }
+                Expectation::TurnsInPlace { stimulus, .. }
+                    if !matches!(
+                        self.stimuli.get(*stimulus).and_then(|s| s.motion()),
+                        Some(MotionOrder::Goto(_))
+                    ) =>
+                {
+                    return Err((
+                        spans.expect_stimulus(i),
+                        format!("expectation {i}: stimulus {stimulus} is not a `goto`"),
+                    ));
                 }
                 Expectation::Refused { stimulus } => {
                     if self.stimuli.get(*stimulus).and_then(|s| s.motion()).is_none() {

@@ -63,6 +63,8 @@ pub struct MotionFigures {
     pub wall_contact_ms: Option<f64>,
     /// First `MotionStatus Blocked` on the wire (run time, ms).
     pub blocked_reported_ms: Option<f64>,
+    /// When the stuck encoder stopped counting (run time, ms).
+    pub encoder_stuck_ms: Option<f64>,
     /// The board's state changes with its odometry.
     pub states: Vec<StateLine>,
     /// The SVG of the run (written to `trajectory.svg`, not in `report.json`).
@@ -277,6 +279,7 @@ pub fn judge(
         legs,
         wall_contact_ms,
         blocked_reported_ms: blocked_reported.map(|f| f.t_us / 1e3),
+        encoder_stuck_ms: chassis.stuck_since_us().map(|t| t as f64 / 1e3),
         states,
         svg: String::new(),
     };
@@ -354,10 +357,11 @@ pub fn judge(
                 }
             }
             Expectation::Blocked { within_ms } => {
-                let reference = figures.wall_contact_ms.or_else(|| {
-                    spec.stuck_encoder_at_ms
-                        .and_then(|at| sent_us.first().map(|&t0| t0 as f64 / 1e3 + at as f64))
-                });
+                // A stuck encoder is the cause when there is one; else the wall.
+                let reference = chassis
+                    .stuck_since_us()
+                    .map(|t| t as f64 / 1e3)
+                    .or(figures.wall_contact_ms);
                 let measured = match (reference, figures.blocked_reported_ms) {
                     (Some(c), Some(b)) if b >= c => Some(b - c),
                     _ => None,
@@ -377,6 +381,21 @@ pub fn judge(
                     ),
                     *within_ms,
                     "ms",
+                );
+            }
+            Expectation::TurnsInPlace { stimulus, max_mm } => {
+                let moved = turn_in_place_travel(scenario, chassis, sent_us, *stimulus);
+                push(
+                    format!(
+                        "stimulus {stimulus}: turns in place first (ground-truth travel until the heading is within {:.2} rad of the target's bearing)",
+                        cfg.turn_in_place_threshold_rad
+                    ),
+                    moved.is_some_and(|m| m <= *max_mm),
+                    moved.map_or("the heading never came round".into(), |m| {
+                        ((m * 1000.0).round() / 1000.0).into()
+                    }),
+                    *max_mm,
+                    "mm",
                 );
             }
             Expectation::Refused { stimulus } => {
@@ -467,4 +486,29 @@ pub fn judge(
         truth_csv,
         odometry_csv,
     }
+}
+
+/// Ground-truth distance travelled from the order of `goto` stimulus `i` until the heading
+/// is within the turn-in-place threshold of the bearing to its target (`None`: never).
+fn turn_in_place_travel(
+    scenario: &Scenario,
+    chassis: &ChassisPlant,
+    sent_us: &[u64],
+    i: usize,
+) -> Option<f64> {
+    let Some(MotionOrder::Goto(g)) = scenario.stimuli.get(i)?.motion() else {
+        return None;
+    };
+    let sent = *sent_us.get(i)?;
+    let threshold = f64::from(motion::Config::DEFAULT.turn_in_place_threshold_rad);
+    let mut samples = chassis.truth.iter().filter(|s| s.t_us >= sent);
+    let start = samples.next()?;
+    let (tx, ty) = (f64::from(g.x_mm), f64::from(g.y_mm));
+    for s in std::iter::once(start).chain(samples) {
+        let bearing = (ty - s.y_mm).atan2(tx - s.x_mm);
+        if wrap(bearing - s.theta_rad).abs() <= threshold {
+            return Some((s.x_mm - start.x_mm).hypot(s.y_mm - start.y_mm));
+        }
+    }
+    None
 }
