@@ -34,6 +34,11 @@ firmware-lpc:
 demo: firmware plugin
     cargo run --quiet -p rig -- demo
 
+# The motion demo: one MF board drives the chassis model around a 1 m square
+# (specs/goto-square.toml); prints where trajectory.svg is.
+demo-motion: firmware plugin
+    cargo run --quiet -p rig -- demo --spec specs/goto-square.toml --out runs/demo-motion
+
 # Boot one board in QEMU: `just qemu mf --address 3`.
 qemu board *args: firmware plugin
     cargo run --quiet -p rig -- qemu firmware/target/thumbv7m-none-eabi/release/{{board}} {{args}}

@@ -48,6 +48,9 @@ fn human_summary(report: &Report, out: &std::path::Path) -> String {
         "Run directory: {} (report.html, report.json, bus.vcd, frames.jsonl, trace.jsonl, golden.txt, servos.csv, logs/)",
         out.display()
     );
+    if report.motion.is_some() {
+        let _ = writeln!(s, "{}", crate::run_cmd::trajectory_line(out));
+    }
     let _ = writeln!(
         s,
         "Tip: `rig tap` in another terminal prints the bus live while a scenario runs."

@@ -82,6 +82,9 @@ pub fn run(args: RunArgs) -> Result<ExitCode, String> {
             "run directory: {} (report.html, bus.vcd)",
             out_dir.display()
         );
+        if report.motion.is_some() {
+            println!("{}", trajectory_line(&out_dir));
+        }
         junit(std::slice::from_ref(&out_dir))?;
         return Ok(exit(report.passed));
     }
@@ -198,4 +201,12 @@ fn exit(ok: bool) -> ExitCode {
     } else {
         ExitCode::FAILURE
     }
+}
+
+/// Where a motion run's picture is.
+pub fn trajectory_line(out_dir: &std::path::Path) -> String {
+    format!(
+        "trajectory: {} (table, ground truth, odometry, targets; the points in trajectory.csv and odometry.csv)",
+        out_dir.join("trajectory.svg").display()
+    )
 }

@@ -1019,4 +1019,93 @@ mod tests {
         ));
         assert!(e.contains("servo 27 belongs to board 2"), "{e}");
     }
+
+    const MOTION_HEAD: &str = concat!(
+        "name = \"x\"\nduration_ms = 5\n",
+        "[[node]]\nkind = \"emulated-ia\"\nname = \"ia\"\npoll = [1]\n",
+        "[[node]]\nkind = \"qemu\"\nname = \"mf1\"\nfirmware = \"mf\"\naddress = 1\n",
+    );
+
+    #[test]
+    fn the_motion_scenarios_parse() {
+        for name in [
+            "goto-square",
+            "goto-uturn",
+            "goto-wall",
+            "goto-stuck-encoder",
+        ] {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../../specs")
+                .join(format!("{name}.toml"));
+            let s = Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            assert!(s.chassis.is_some(), "{name}");
+            assert!(s.stimuli.iter().all(|st| st.motion().is_some()), "{name}");
+        }
+    }
+
+    #[test]
+    fn nonsense_chassis_fields_are_refused_naming_file_line_and_field() {
+        for (field, value, expected) in [
+            ("slip", "1.5", "slip = 1.5"),
+            ("slip", "-0.1", "slip = -0.1"),
+            ("counts_per_rev", "0", "counts_per_rev = 0"),
+            ("x_mm", "100", "x_mm = 100"),
+            ("y_mm", "1900", "y_mm = 1900"),
+            ("theta_mrad", "4000", "theta_mrad = 4000"),
+            ("board", "3", "board = 3"),
+        ] {
+            let mut chassis = std::collections::BTreeMap::from([
+                ("board", "1"),
+                ("x_mm", "1000"),
+                ("y_mm", "700"),
+            ]);
+            chassis.insert(field, value);
+            let body: String = chassis
+                .iter()
+                .map(|(k, v)| format!("{k} = {v}\n"))
+                .collect();
+            let text = format!("{MOTION_HEAD}[chassis]\n{body}");
+            let e = err(&text);
+            let line = text
+                .lines()
+                .position(|l| l.starts_with(&format!("{field} =")))
+                .unwrap()
+                + 1;
+            assert!(
+                e.starts_with(&format!("specs/bad.toml:{line}:"))
+                    && e.contains(&format!(": chassis: {expected}")),
+                "{field}: {e}"
+            );
+        }
+    }
+
+    #[test]
+    fn nonsense_motion_orders_are_refused_naming_the_field() {
+        let chassis = "[chassis]\nboard = 1\nx_mm = 1000\ny_mm = 700\n";
+        let e = err(&format!(
+            "{MOTION_HEAD}{chassis}[[stimulus]]\nat_ms = 1\nset_speed_limits = {{ board = 1, linear_mm_s = 0, angular_mrad_s = 100 }}\n"
+        ));
+        assert!(
+            e.starts_with("specs/bad.toml:18:") && e.contains("linear_mm_s = 0"),
+            "{e}"
+        );
+        let e = err(&format!(
+            "{MOTION_HEAD}{chassis}[[stimulus]]\nat_ms = 1\nrotate_to = {{ board = 1, theta_mrad = -4000 }}\n"
+        ));
+        assert!(e.contains("theta_mrad = -4000"), "{e}");
+        let e = err(&format!(
+            "{MOTION_HEAD}{chassis}[[stimulus]]\nat_ms = 1\ngoto = {{ board = 2, x_mm = 1, y_mm = 1 }}\n"
+        ));
+        assert!(e.contains("board = 2") && e.contains("board 1"), "{e}");
+        let e = err(&format!(
+            "{MOTION_HEAD}[[stimulus]]\nat_ms = 1\ngoto = {{ board = 1, x_mm = 1, y_mm = 1 }}\n"
+        ));
+        assert!(e.contains("there is none"), "no chassis: {e}");
+        let e = err(&format!(
+            "{MOTION_HEAD}{chassis}[[stimulus]]\nat_ms = 1\nstop = {{ board = 1 }}\nraw = \"00\"\n"
+        ));
+        assert!(e.contains("exactly one of"), "{e}");
+        let e = err(&format!("{MOTION_HEAD}[[expect]]\nkind = \"motion\"\n"));
+        assert!(e.contains("has none"), "{e}");
+    }
 }
