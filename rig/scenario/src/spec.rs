@@ -738,13 +738,13 @@ impl Scenario {
                         format!("expectation {i}: stimulus {stimulus} is not a `goto`"),
                     ));
                 }
-                Expectation::Refused { stimulus } => {
-                    if self.stimuli.get(*stimulus).and_then(|s| s.motion()).is_none() {
-                        return Err((
-                            spans.expect_stimulus(i),
-                            format!("expectation {i}: stimulus {stimulus} is not a motion order"),
-                        ));
-                    }
+                Expectation::Refused { stimulus }
+                    if self.stimuli.get(*stimulus).and_then(|s| s.motion()).is_none() =>
+                {
+                    return Err((
+                        spans.expect_stimulus(i),
+                        format!("expectation {i}: stimulus {stimulus} is not a motion order"),
+                    ));
                 }
                 Expectation::Latency { node, .. } | Expectation::Polled { node, .. }
                     if !names.contains(node.as_str()) =>
