@@ -15,6 +15,10 @@
 //!   byte completed a question to this board) and `question_end` (a valid frame addressed to
 //!   this board itself just ended: log `rx_end` now and `tx_start` when the answer starts). This
 //!   path only decodes, filters, updates targets and encodes the answer: no AX-12 or PWM I/O.
+//! - [`motion_step`](mf::MfBoard::motion_step) every control period (500 Hz) with the two
+//!   encoder counters: the motion cascade (`motion::Controller`), returning the two motor
+//!   duties, queueing `MotionStatus` on every state change and `PoseReport` every 100 ms while
+//!   moving and on arrival (rules in `mf/motion.rs`).
 //! - [`poll`](mf::MfBoard::poll) from the periodic path: PWM ramps (through
 //!   [`ServoPwm`](mf::ServoPwm)) and the AX-12 sequencer (through [`Ax12Port`](mf::Ax12Port)).
 //!   The firmware calls it after every interrupt (a bus byte, an AX-12 byte, the 100 Hz
