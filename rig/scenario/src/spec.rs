@@ -8,6 +8,11 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use crate::motion_spec::{
+    order_problem, ChassisSpec, GotoSpec, MotionOrder, RotateSpec, SpeedLimitsSpec, StopSpec,
+    StraightSpec,
+};
+
 /// A whole scenario file.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -35,6 +40,8 @@ pub struct Scenario {
     /// What must hold.
     #[serde(default, rename = "expect")]
     pub expectations: Vec<Expectation>,
+    /// The robot's chassis, driven by one MF board (motion scenarios).
+    pub chassis: Option<ChassisSpec>,
     /// What cannot hold as written, though the spec is valid (`file:line:column: ...`): found
     /// when the file is read, printed before anything boots and kept in `report.json`.
     #[serde(skip)]
@@ -173,9 +180,45 @@ pub struct Stimulus {
     /// Bytes the IA puts on the bus as they are (hex, spaces allowed: `"A5 51 00 13"`): to
     /// test how the boards and the trace cope with garbage.
     pub raw: Option<String>,
+    /// `Goto` to the board driving the chassis.
+    pub goto: Option<GotoSpec>,
+    /// `RotateTo`.
+    pub rotate_to: Option<RotateSpec>,
+    /// `MoveStraight`.
+    pub move_straight: Option<StraightSpec>,
+    /// `Stop` (unicast).
+    pub stop: Option<StopSpec>,
+    /// `SetSpeedLimits`.
+    pub set_speed_limits: Option<SpeedLimitsSpec>,
 }
 
 impl Stimulus {
+    /// The motion order, if this stimulus is one.
+    pub fn motion(&self) -> Option<MotionOrder> {
+        self.goto
+            .map(MotionOrder::Goto)
+            .or(self.rotate_to.map(MotionOrder::Rotate))
+            .or(self.move_straight.map(MotionOrder::Straight))
+            .or(self.stop.map(MotionOrder::Stop))
+            .or(self.set_speed_limits.map(MotionOrder::SpeedLimits))
+    }
+
+    /// How many of the order kinds this stimulus gives (exactly one is valid).
+    fn kinds(&self) -> usize {
+        [
+            self.move_servos.is_some(),
+            self.raw.is_some(),
+            self.goto.is_some(),
+            self.rotate_to.is_some(),
+            self.move_straight.is_some(),
+            self.stop.is_some(),
+            self.set_speed_limits.is_some(),
+        ]
+        .iter()
+        .filter(|&&k| k)
+        .count()
+    }
+
     /// The `raw` bytes, if any; the error names the bad hex digit pair.
     pub fn raw_bytes(&self) -> Option<Result<Vec<u8>, String>> {
         let text = self.raw.as_ref()?;
@@ -252,6 +295,69 @@ pub enum Expectation {
         /// Longest time without an answer, ms.
         max_gap_ms: f64,
     },
+    /// Every `goto`, `rotate_to` and `move_straight` stimulus of the chassis's board arrives
+    /// (`MotionStatus Arrived` before the next order): the board's odometry ends within
+    /// `final_mm` of the target; the ground truth passes the target by at most
+    /// `overshoot_mm`; the time from the order to the arrival is within `time_pct` of the
+    /// trapezoid's theoretical time (rotation, then distance, at `motion::Config::DEFAULT`'s
+    /// limits); ground truth and odometry agree within `truth_vs_odometry_mm` at each
+    /// arrival.
+    Motion {
+        /// Odometry to target at arrival, mm.
+        #[serde(default = "default_final_mm")]
+        final_mm: f64,
+        /// Ground truth past the target along the leg, mm.
+        #[serde(default = "default_overshoot_mm")]
+        overshoot_mm: f64,
+        /// Arrival time against the trapezoid's, percent.
+        #[serde(default = "default_time_pct")]
+        time_pct: f64,
+        /// Ground truth against odometry at each arrival, mm.
+        #[serde(default = "default_truth_mm")]
+        truth_vs_odometry_mm: f64,
+    },
+    /// The board reports `MotionStatus Blocked` within `within_ms` of the chassis's first
+    /// wall contact (or, without a wall contact, of the stuck encoder's start).
+    Blocked {
+        /// Longest delay, ms.
+        #[serde(default = "default_blocked_ms")]
+        within_ms: f64,
+    },
+    /// For `goto` stimulus `stimulus` whose target is behind the robot: it turns in place
+    /// first, moving (ground truth) at most `max_mm` until its heading is within the
+    /// controller's turn-in-place threshold of the target's bearing.
+    TurnsInPlace {
+        /// Index of the stimulus (0-based).
+        stimulus: usize,
+        /// Largest travel while turning, mm.
+        #[serde(default = "default_turn_mm")]
+        max_mm: f64,
+    },
+    /// The board refuses stimulus `stimulus` (a motion order) with `Nack OutOfRange`, and the
+    /// refusal reaches the IA.
+    Refused {
+        /// Index of the stimulus (0-based).
+        stimulus: usize,
+    },
+}
+
+fn default_final_mm() -> f64 {
+    1.0
+}
+fn default_overshoot_mm() -> f64 {
+    5.0
+}
+fn default_time_pct() -> f64 {
+    10.0
+}
+fn default_truth_mm() -> f64 {
+    2.0
+}
+fn default_turn_mm() -> f64 {
+    5.0
+}
+fn default_blocked_ms() -> f64 {
+    200.0
 }
 
 fn default_position_tolerance() -> u16 {
@@ -409,7 +515,30 @@ impl Scenario {
                 ));
             }
         }
+        let qemu = self.qemu_addresses();
+        if let Some(c) = &self.chassis {
+            if let Some((field, message)) = c.problem(&qemu) {
+                return Err((spans.chassis_field(field), message));
+            }
+        }
         for (i, stim) in self.stimuli.iter().enumerate() {
+            if stim.kinds() != 1 {
+                return Err((
+                    spans.stimulus(i),
+                    format!(
+                        "stimulus {i}: give exactly one of `move_servos`, `raw`, `goto`, `rotate_to`, `move_straight`, `stop` or `set_speed_limits`"
+                    ),
+                ));
+            }
+            if let Some(order) = stim.motion() {
+                if let Some((field, message)) = order_problem(&order, self.chassis.as_ref()) {
+                    return Err((
+                        spans.stimulus_order_field(i, field),
+                        format!("stimulus {i}: {message}"),
+                    ));
+                }
+                continue;
+            }
             match (&stim.move_servos, &stim.raw) {
                 (Some(mv), None) => {
                     if mv.servos.len() > MAX_MOVE_SERVOS {
@@ -595,6 +724,33 @@ impl Scenario {
                         ));
                     }
                 }
+                Expectation::Motion { .. } | Expectation::Blocked { .. }
+                    if self.chassis.is_none() =>
+                {
+                    return Err((
+                        spans.expect(i),
+                        format!("expectation {i}: motion is checked on a [chassis], and this scenario has none"),
+                    ))
+                }
+                Expectation::TurnsInPlace { stimulus, .. }
+                    if !matches!(
+                        self.stimuli.get(*stimulus).and_then(|s| s.motion()),
+                        Some(MotionOrder::Goto(_))
+                    ) =>
+                {
+                    return Err((
+                        spans.expect_stimulus(i),
+                        format!("expectation {i}: stimulus {stimulus} is not a `goto`"),
+                    ));
+                }
+                Expectation::Refused { stimulus }
+                    if self.stimuli.get(*stimulus).and_then(|s| s.motion()).is_none() =>
+                {
+                    return Err((
+                        spans.expect_stimulus(i),
+                        format!("expectation {i}: stimulus {stimulus} is not a motion order"),
+                    ));
+                }
                 Expectation::Latency { node, .. } | Expectation::Polled { node, .. }
                     if !names.contains(node.as_str()) =>
                 {
@@ -625,6 +781,35 @@ struct Spans {
     stimuli: Vec<toml::Spanned<StimulusSpans>>,
     #[serde(default, rename = "expect")]
     expectations: Vec<toml::Spanned<EntrySpans>>,
+    chassis: Option<toml::Spanned<FieldSpans>>,
+}
+
+/// The fields motion errors point at (of `[chassis]` or of a motion order's table).
+#[derive(Debug, Default, Deserialize)]
+struct FieldSpans {
+    board: At,
+    x_mm: At,
+    y_mm: At,
+    theta_mrad: At,
+    counts_per_rev: At,
+    slip: At,
+    linear_mm_s: At,
+    angular_mrad_s: At,
+}
+
+impl FieldSpans {
+    fn get(&self, field: &str) -> &At {
+        match field {
+            "board" => &self.board,
+            "x_mm" => &self.x_mm,
+            "y_mm" => &self.y_mm,
+            "theta_mrad" => &self.theta_mrad,
+            "counts_per_rev" => &self.counts_per_rev,
+            "slip" => &self.slip,
+            "linear_mm_s" => &self.linear_mm_s,
+            _ => &self.angular_mrad_s,
+        }
+    }
 }
 
 type At = Option<toml::Spanned<serde::de::IgnoredAny>>;
@@ -643,6 +828,11 @@ struct StimulusSpans {
     at_ms: At,
     raw: At,
     move_servos: Option<toml::Spanned<MoveSpans>>,
+    goto: Option<toml::Spanned<FieldSpans>>,
+    rotate_to: Option<toml::Spanned<FieldSpans>>,
+    move_straight: Option<toml::Spanned<FieldSpans>>,
+    stop: Option<toml::Spanned<FieldSpans>>,
+    set_speed_limits: Option<toml::Spanned<FieldSpans>>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -682,6 +872,34 @@ impl Spans {
     }
     fn expect_node(&self, i: usize) -> usize {
         Spans::entry(&self.expectations, i, |e| &e.node)
+    }
+    fn expect(&self, i: usize) -> usize {
+        start_of(self.expectations.get(i)).unwrap_or(0)
+    }
+    /// Field `field` of the `[chassis]` table (else the table).
+    fn chassis_field(&self, field: &str) -> usize {
+        let Some(c) = &self.chassis else { return 0 };
+        start_of(c.get_ref().get(field).as_ref()).unwrap_or(c.span().start)
+    }
+    /// The motion order table of stimulus `i` (its field `field` is what is wrong).
+    fn stimulus_order_field(&self, i: usize, field: &str) -> usize {
+        let Some(s) = self.stimuli.get(i) else {
+            return 0;
+        };
+        let s = s.get_ref();
+        [
+            &s.goto,
+            &s.rotate_to,
+            &s.move_straight,
+            &s.stop,
+            &s.set_speed_limits,
+        ]
+        .into_iter()
+        .find_map(|t| {
+            t.as_ref()
+                .map(|t| start_of(t.get_ref().get(field).as_ref()).unwrap_or(t.span().start))
+        })
+        .unwrap_or(self.stimulus(i))
     }
     fn stimulus(&self, i: usize) -> usize {
         start_of(self.stimuli.get(i)).unwrap_or(0)
@@ -805,5 +1023,94 @@ mod tests {
             "[[servo]]\nid = 27\ntype = \"ax12\"\ninitial = 0\n"
         ));
         assert!(e.contains("servo 27 belongs to board 2"), "{e}");
+    }
+
+    const MOTION_HEAD: &str = concat!(
+        "name = \"x\"\nduration_ms = 5\n",
+        "[[node]]\nkind = \"emulated-ia\"\nname = \"ia\"\npoll = [1]\n",
+        "[[node]]\nkind = \"qemu\"\nname = \"mf1\"\nfirmware = \"mf\"\naddress = 1\n",
+    );
+
+    #[test]
+    fn the_motion_scenarios_parse() {
+        for name in [
+            "goto-square",
+            "goto-uturn",
+            "goto-wall",
+            "goto-stuck-encoder",
+        ] {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../../specs")
+                .join(format!("{name}.toml"));
+            let s = Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            assert!(s.chassis.is_some(), "{name}");
+            assert!(s.stimuli.iter().all(|st| st.motion().is_some()), "{name}");
+        }
+    }
+
+    #[test]
+    fn nonsense_chassis_fields_are_refused_naming_file_line_and_field() {
+        for (field, value, expected) in [
+            ("slip", "1.5", "slip = 1.5"),
+            ("slip", "-0.1", "slip = -0.1"),
+            ("counts_per_rev", "0", "counts_per_rev = 0"),
+            ("x_mm", "100", "x_mm = 100"),
+            ("y_mm", "1900", "y_mm = 1900"),
+            ("theta_mrad", "4000", "theta_mrad = 4000"),
+            ("board", "3", "board = 3"),
+        ] {
+            let mut chassis = std::collections::BTreeMap::from([
+                ("board", "1"),
+                ("x_mm", "1000"),
+                ("y_mm", "700"),
+            ]);
+            chassis.insert(field, value);
+            let body: String = chassis
+                .iter()
+                .map(|(k, v)| format!("{k} = {v}\n"))
+                .collect();
+            let text = format!("{MOTION_HEAD}[chassis]\n{body}");
+            let e = err(&text);
+            let line = text
+                .lines()
+                .position(|l| l.starts_with(&format!("{field} =")))
+                .unwrap()
+                + 1;
+            assert!(
+                e.starts_with(&format!("specs/bad.toml:{line}:"))
+                    && e.contains(&format!(": chassis: {expected}")),
+                "{field}: {e}"
+            );
+        }
+    }
+
+    #[test]
+    fn nonsense_motion_orders_are_refused_naming_the_field() {
+        let chassis = "[chassis]\nboard = 1\nx_mm = 1000\ny_mm = 700\n";
+        let e = err(&format!(
+            "{MOTION_HEAD}{chassis}[[stimulus]]\nat_ms = 1\nset_speed_limits = {{ board = 1, linear_mm_s = 0, angular_mrad_s = 100 }}\n"
+        ));
+        assert!(
+            e.starts_with("specs/bad.toml:18:") && e.contains("linear_mm_s = 0"),
+            "{e}"
+        );
+        let e = err(&format!(
+            "{MOTION_HEAD}{chassis}[[stimulus]]\nat_ms = 1\nrotate_to = {{ board = 1, theta_mrad = -4000 }}\n"
+        ));
+        assert!(e.contains("theta_mrad = -4000"), "{e}");
+        let e = err(&format!(
+            "{MOTION_HEAD}{chassis}[[stimulus]]\nat_ms = 1\ngoto = {{ board = 2, x_mm = 1, y_mm = 1 }}\n"
+        ));
+        assert!(e.contains("board = 2") && e.contains("board 1"), "{e}");
+        let e = err(&format!(
+            "{MOTION_HEAD}[[stimulus]]\nat_ms = 1\ngoto = {{ board = 1, x_mm = 1, y_mm = 1 }}\n"
+        ));
+        assert!(e.contains("there is none"), "no chassis: {e}");
+        let e = err(&format!(
+            "{MOTION_HEAD}{chassis}[[stimulus]]\nat_ms = 1\nstop = {{ board = 1 }}\nraw = \"00\"\n"
+        ));
+        assert!(e.contains("exactly one of"), "{e}");
+        let e = err(&format!("{MOTION_HEAD}[[expect]]\nkind = \"motion\"\n"));
+        assert!(e.contains("has none"), "{e}");
     }
 }

@@ -15,6 +15,10 @@
 //!   byte completed a question to this board) and `question_end` (a valid frame addressed to
 //!   this board itself just ended: log `rx_end` now and `tx_start` when the answer starts). This
 //!   path only decodes, filters, updates targets and encodes the answer: no AX-12 or PWM I/O.
+//! - [`motion_step`](mf::MfBoard::motion_step) every control period (500 Hz) with the two
+//!   encoder counters: the motion cascade (`motion::Controller`), returning the two motor
+//!   duties, queueing `MotionStatus` on every state change and `PoseReport` every 100 ms while
+//!   moving and on arrival (rules in `mf/motion.rs`).
 //! - [`poll`](mf::MfBoard::poll) from the periodic path: PWM ramps (through
 //!   [`ServoPwm`](mf::ServoPwm)) and the AX-12 sequencer (through [`Ax12Port`](mf::Ax12Port)).
 //!   The firmware calls it after every interrupt (a bus byte, an AX-12 byte, the 100 Hz
@@ -39,8 +43,9 @@
 //! - The report queue holds 16 reports; when full, new reports are dropped and counted
 //!   (`reports_dropped`).
 //! - `MoveServos` addressed to this board is answered at once with `Ack`, or `Nack` (see below);
-//!   any other IA→MF order addressed to this board is answered `Nack NotSupported` (this crate
-//!   implements the servo part of the MF board only).
+//!   the motion orders (`Goto`, `RotateTo`, `MoveStraight`, `Stop`, `SetPose`, the limits and
+//!   gains) go to the motion part (`mf/motion.rs`, rules there); any other IA→MF order
+//!   addressed to this board is answered `Nack NotSupported`.
 //!
 //! **MoveServos** (the seed's `Deplacement_Servo`).
 //! - Only entries with `id / 10 ==` this board's address are used; all servos of one message
@@ -149,6 +154,8 @@ extern crate std;
 pub mod master;
 pub mod mf;
 
+#[cfg(test)]
+mod motion_tests;
 #[cfg(test)]
 mod test_util;
 #[cfg(test)]

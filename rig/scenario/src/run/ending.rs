@@ -27,6 +27,11 @@ impl Ending {
         }
     }
 
+    /// The emulated IA's end of discovery, once it is over (none without an emulated IA).
+    pub(super) fn ia_t0(&self) -> Option<u64> {
+        setup::ia_state(&self.record).0
+    }
+
     /// Time zero: the emulated IA's end of discovery, else the boot.
     fn t0(&self) -> Option<u64> {
         if self.has_ia {

@@ -15,6 +15,7 @@ mod ending;
 pub mod host;
 mod link;
 pub mod lockstep_loop;
+mod motion;
 mod qemu_line;
 mod results;
 mod setup;
@@ -27,6 +28,7 @@ use std::time::Duration;
 
 pub use boot::resolve_firmware;
 pub use lockstep_loop::{ClockFigures, Fate};
+pub use motion::{Leg, MotionFigures, StateLine};
 
 use crate::report::Report;
 use crate::spec::{NodeSpec, Scenario};
@@ -195,11 +197,19 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
             interrupt: opts.interrupt.as_deref(),
             progress: &mut progress,
         },
-        |world| ending.done(world.now_ns()),
+        |world| {
+            // The chassis's figures count from the scenario's time zero.
+            if let (Some(t0), Some(c)) = (ending.ia_t0(), &world.chassis) {
+                c.lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .set_t0(t0 / 1000);
+            }
+            ending.done(world.now_ns())
+        },
     );
     let boards = boards
         .into_iter()
-        .map(|mut b| results::Finished::stop_qemu(b.name, &mut b.qemu, b.logs, b.fate))
+        .map(|mut b| results::Finished::stop_qemu(b.name, b.address, &mut b.qemu, b.logs, b.fate))
         .collect();
     results::finish(
         scenario,
@@ -252,9 +262,12 @@ pub fn run_on_host(
     let boards = boards
         .into_iter()
         .map(|b| match b.qemu {
-            Some(mut qemu) => results::Finished::stop_qemu(b.name, &mut qemu, b.logs, b.fate),
+            Some(mut qemu) => {
+                results::Finished::stop_qemu(b.name, b.address, &mut qemu, b.logs, b.fate)
+            }
             None => results::Finished {
                 name: b.name,
+                address: b.address,
                 logs: None,
                 fate: b.fate,
             },
