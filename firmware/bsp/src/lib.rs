@@ -10,6 +10,8 @@
 //! - [`wait_for_interrupt`]: idle until an interrupt was taken (`wfi` on the chips; a
 //!   polling loop under QEMU, where `wfi` would make guest time jump);
 //! - [`exit`]: end the run (semihosting under QEMU, a breakpoint on real boards);
+//! - [`board_id!`]: the image's chip and board, in flash under `RIG_BOARD_ID`, which the rig
+//!   checks before it flashes an image;
 //! - `insn_count` (feature `insn-count`, QEMU only): SysTick instruction counting for the
 //!   Cortex-M3 benches.
 //!
@@ -22,6 +24,7 @@
 
 #[macro_use]
 mod device_table;
+pub mod board_id;
 pub mod time;
 
 #[cfg(any(feature = "lpc1769", feature = "lpc1347"))]

@@ -19,6 +19,9 @@
 
 mod io;
 
+// The image's chip and board, which `rig flash` checks before writing it to a board.
+bsp::board_id!(bsp::BoardKind::Ia);
+
 #[rtic::app(device = bsp::pac, peripherals = false)]
 mod app {
     use board_logic::master::{Master, MasterConfig};

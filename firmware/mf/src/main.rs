@@ -14,6 +14,9 @@
 
 mod io;
 
+// The image's chip and board, which `rig flash` checks before writing it to a board.
+bsp::board_id!(bsp::BoardKind::MultiFunction);
+
 #[rtic::app(device = bsp::pac, peripherals = false)]
 mod app {
     use board_logic::mf::{MfBoard, MfConfig};

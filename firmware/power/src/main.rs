@@ -2,6 +2,9 @@
 #![no_std]
 #![no_main]
 
+// The image's chip and board, which `rig flash` checks before writing it to a board.
+bsp::board_id!(bsp::BoardKind::Power);
+
 #[rtic::app(device = bsp::pac, peripherals = false)]
 mod app {
     use bsp::BoardKind;
