@@ -21,6 +21,17 @@ firmware:
 firmware-test:
     CARGO_TARGET_DIR={{justfile_directory()}}/firmware/target/test-delay scripts/fw-cargo build --release -p mf --features test-answer-delay
 
+# Where the flash algorithms go, and where they run: linked at the address probe-rs loads them
+# (bottom of the SRAM at 0x1000_0000 on both chips, above the ISP handler's RAM; the IAP ROM
+# keeps the top 32 bytes).
+algo_target := justfile_directory() / "firmware/target/flash-algo"
+algo_load := "0x10000400"
+
+# Build the probe-rs flash algorithms (LPC17xx, LPC13xx; IAP ROM) for rig/probe/targets/.
+# `rig probe gen-target` turns them into the YAML; `just bless` regenerates the checked-in one.
+flash-algos:
+    RUSTFLAGS="-C link-arg=--nmagic -C link-arg=-Tmemory.x -C link-arg=--defsym=ALGO_PLACEMENT_START_ADDRESS={{algo_load}}" CARGO_TARGET_DIR={{algo_target}} scripts/fw-cargo build --release --manifest-path flash-algo/Cargo.toml
+
 # The rig's QEMU lockstep plugin (loaded by every scenario run).
 plugin:
     cargo build --quiet -p qemu-lockstep
@@ -39,7 +50,7 @@ qemu board *args: firmware plugin
     cargo run --quiet -p rig -- qemu firmware/target/thumbv7m-none-eabi/release/{{board}} {{args}}
 
 # The whole test suite: host tests of every crate, firmware builds for every chip, QEMU boots.
-test: firmware firmware-lpc firmware-test plugin
+test: firmware firmware-lpc firmware-test flash-algos plugin
     cargo test --workspace --doc --quiet
     cargo nextest run --workspace --no-fail-fast
 
@@ -58,7 +69,7 @@ bench-m3:
 
 # Regenerate golden files (insta snapshots, generated specs, fuzz seed corpora), then review
 # with `git diff`.
-bless:
+bless: flash-algos
     INSTA_UPDATE=always UPDATE_SPECS=1 UPDATE_CORPUS=1 cargo nextest run --workspace --no-fail-fast
 
 # Format and lint both workspaces.
@@ -67,3 +78,4 @@ lint:
     cargo clippy --workspace --all-targets -- -D warnings
     cd firmware && cargo fmt --all --check
     scripts/fw-cargo clippy --release -- -D warnings
+    cd firmware/flash-algo && cargo fmt --all --check
