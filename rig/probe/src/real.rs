@@ -1,0 +1,217 @@
+//! The real backend: a debug probe through probe-rs 0.32, attached with our target
+//! descriptions (`targets/*.yaml`, loaded at run time).
+use std::time::Duration;
+
+use probe_rs::{
+    flashing::{self, DownloadOptions, ProgressEvent, ProgressOperation},
+    probe::{list::Lister, DebugProbeInfo},
+    rtt::Rtt,
+    MemoryInterface, Permissions, Session,
+};
+
+use crate::{
+    error::ProbeError,
+    identity,
+    probe::{BoardProbe, FlashProgress, FlashReport, Phase},
+    selector::{self, ProbeInfo, Selector},
+    Chip, FlashImage,
+};
+
+/// How long a halt may take.
+const HALT_TIMEOUT: Duration = Duration::from_millis(500);
+/// The Cortex-M CPUID register.
+const CPUID: u64 = 0xE000_ED00;
+
+fn info(probe: &DebugProbeInfo) -> ProbeInfo {
+    ProbeInfo {
+        vid: probe.vendor_id,
+        pid: probe.product_id,
+        serial: probe.serial_number.clone(),
+        name: probe.identifier.clone(),
+    }
+}
+
+/// The debug probes attached to this machine (USB: CMSIS-DAP v1/v2, ST-Link, J-Link, ...).
+/// Empty when there are none; never fails.
+pub fn list_probes() -> Vec<ProbeInfo> {
+    Lister::new().list_all().iter().map(info).collect()
+}
+
+/// A board behind a real probe.
+pub struct ProbeRsProbe {
+    session: Session,
+    chip: Chip,
+    rtt: Option<(u64, Rtt)>,
+}
+
+impl ProbeRsProbe {
+    /// Opens the probe (the only one attached, or the one `selector` names), attaches to
+    /// `chip` with our target description and checks the core that answers (CPUID).
+    pub fn open(selector: Option<&Selector>, chip: Chip) -> Result<Self, ProbeError> {
+        let listed = Lister::new().list_all();
+        let probes: Vec<ProbeInfo> = listed.iter().map(info).collect();
+        let chosen = selector::select(&probes, selector)?;
+        let index = probes
+            .iter()
+            .position(|p| p == chosen)
+            .expect("select returns one of the probes");
+        let probe = listed[index].open().map_err(|source| ProbeError::Open {
+            probe: chosen.clone(),
+            source,
+        })?;
+        let target = crate::target::target(chip)?;
+        let session = probe
+            .attach(target, Permissions::default())
+            .map_err(|source| ProbeError::Attach { chip, source })?;
+        let mut this = Self {
+            session,
+            chip,
+            rtt: None,
+        };
+        let cpuid = this.cpuid()?;
+        identity::check_core(chip, cpuid)?;
+        Ok(this)
+    }
+
+    fn core_op<T>(
+        &mut self,
+        operation: &'static str,
+        f: impl FnOnce(&mut probe_rs::Core<'_>) -> Result<T, probe_rs::Error>,
+    ) -> Result<T, ProbeError> {
+        let chip = self.chip;
+        let mut core = self.session.core(0).map_err(|source| ProbeError::Core {
+            operation,
+            chip,
+            source,
+        })?;
+        f(&mut core).map_err(|source| ProbeError::Core {
+            operation,
+            chip,
+            source,
+        })
+    }
+}
+
+fn phase(operation: ProgressOperation) -> Option<Phase> {
+    match operation {
+        ProgressOperation::Erase => Some(Phase::Erase),
+        ProgressOperation::Program => Some(Phase::Program),
+        ProgressOperation::Verify => Some(Phase::Verify),
+        ProgressOperation::Fill => None,
+    }
+}
+
+impl BoardProbe for ProbeRsProbe {
+    fn chip(&self) -> Chip {
+        self.chip
+    }
+
+    fn cpuid(&mut self) -> Result<u32, ProbeError> {
+        self.core_op("reading CPUID", |core| core.read_word_32(CPUID))
+    }
+
+    fn flash(
+        &mut self,
+        image: &FlashImage,
+        progress: &mut dyn FlashProgress,
+    ) -> Result<FlashReport, ProbeError> {
+        let chip = self.chip;
+        if image.chip() != chip {
+            return Err(ProbeError::ImageForOtherChip {
+                image: image.chip(),
+                probe: chip,
+            });
+        }
+        let mut loader = self.session.target().flash_loader();
+        for segment in image.segments() {
+            loader
+                .add_data(segment.address, &segment.data)
+                .map_err(|source| ProbeError::Flash { chip, source })?;
+        }
+        let (mut sectors, mut pages) = (0usize, 0usize);
+        let mut options = DownloadOptions::new();
+        options.verify = true;
+        options.progress = flashing::FlashProgress::new(|event| match event {
+            ProgressEvent::AddProgressBar { operation, total } => {
+                if let Some(p) = phase(operation) {
+                    progress.start(p, total);
+                }
+            }
+            ProgressEvent::Progress {
+                operation, size, ..
+            } => {
+                match operation {
+                    ProgressOperation::Erase => sectors += 1,
+                    ProgressOperation::Program => pages += 1,
+                    _ => {}
+                }
+                if let Some(p) = phase(operation) {
+                    progress.advance(p, size);
+                }
+            }
+            ProgressEvent::Finished(operation) | ProgressEvent::Failed(operation) => {
+                if let Some(p) = phase(operation) {
+                    progress.finish(p);
+                }
+            }
+            _ => {}
+        });
+        loader
+            .commit(&mut self.session, options)
+            .map_err(|source| ProbeError::Flash { chip, source })?;
+        self.rtt = None;
+        Ok(FlashReport {
+            chip,
+            bytes: image.len(),
+            sectors_erased: sectors,
+            pages_programmed: pages,
+        })
+    }
+
+    fn reset(&mut self) -> Result<(), ProbeError> {
+        self.rtt = None;
+        self.core_op("reset", |core| core.reset_and_halt(HALT_TIMEOUT).map(drop))
+    }
+
+    fn halt(&mut self) -> Result<(), ProbeError> {
+        self.core_op("halt", |core| core.halt(HALT_TIMEOUT).map(drop))
+    }
+
+    fn reset_and_run(&mut self) -> Result<(), ProbeError> {
+        self.rtt = None;
+        self.core_op("reset", |core| core.reset())
+    }
+
+    fn rtt_attach(&mut self, control_block: u64) -> Result<(), ProbeError> {
+        let chip = self.chip;
+        let mut core = self.session.core(0).map_err(|source| ProbeError::Core {
+            operation: "RTT attach",
+            chip,
+            source,
+        })?;
+        let rtt =
+            Rtt::attach_at(&mut core, control_block).map_err(|source| ProbeError::RttAttach {
+                address: control_block,
+                chip,
+                source,
+            })?;
+        self.rtt = Some((control_block, rtt));
+        Ok(())
+    }
+
+    fn rtt_read(&mut self, buf: &mut [u8]) -> Result<usize, ProbeError> {
+        let chip = self.chip;
+        let (address, rtt) = self.rtt.as_mut().ok_or(ProbeError::RttNotAttached)?;
+        let mut core = self.session.core(0).map_err(|source| ProbeError::Core {
+            operation: "RTT read",
+            chip,
+            source,
+        })?;
+        let channel = rtt
+            .up_channel(0)
+            .ok_or(ProbeError::NoUpChannel { address: *address })?;
+        channel
+            .read(&mut core, buf)
+            .map_err(|source| ProbeError::RttRead { chip, source })
+    }
+}
