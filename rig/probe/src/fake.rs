@@ -197,7 +197,6 @@ impl BoardProbe for FakeProbe {
             progress.advance(Phase::Program, self.page_size);
         }
         progress.finish(Phase::Program);
-        debug_assert!(self.layout.flash.iter().any(|r| r.start == 0));
         Ok(FlashReport {
             chip: self.chip,
             bytes: image.len(),
