@@ -7,9 +7,12 @@ mod ax12_cmd;
 mod bench_cmd;
 mod demo;
 mod firmware_dir;
+mod flash_cmd;
+mod probe_cmd;
 mod qemu_cmd;
 mod record_cmd;
 mod report_cmd;
+mod rtt_cmd;
 mod run_cmd;
 mod size;
 mod stop;
@@ -42,15 +45,22 @@ enum Command {
     Ax12(ax12_cmd::Ax12Args),
     /// Record the bus from a serial adapter into a run directory (trace, frames, reports).
     Record(record_cmd::RecordArgs),
-    /// What a bench can use on this machine (`rig bench list`: the serial ports).
+    /// What a bench can use on this machine (`rig bench list`: serial ports and debug probes).
     Bench(bench_cmd::BenchArgs),
+    /// Flash a board image through a debug probe (checked against the chip and board first).
+    Flash(flash_cmd::FlashArgs),
+    /// Print a running board's defmt log over RTT through a debug probe, until Ctrl-C.
+    Rtt(rtt_cmd::RttArgs),
+    /// Debug-probe tooling (`rig probe gen-target`: the LPC target descriptions).
+    Probe(probe_cmd::ProbeArgs),
 }
 
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("RIG_LOG")
-                .unwrap_or_else(|_| "warn".into()),
+                // probe-rs warns for every USB backend on a machine without USB; its errors stay.
+                .unwrap_or_else(|_| "warn,probe_rs=error".into()),
         )
         .with_writer(std::io::stderr)
         .init();
@@ -65,6 +75,9 @@ fn main() -> ExitCode {
         Command::Ax12(args) => ax12_cmd::run(args),
         Command::Record(args) => record_cmd::run(args),
         Command::Bench(args) => bench_cmd::run(args),
+        Command::Flash(args) => flash_cmd::run(args),
+        Command::Rtt(args) => rtt_cmd::run(args),
+        Command::Probe(args) => probe_cmd::run(args),
     };
     match result {
         Ok(code) => code,
