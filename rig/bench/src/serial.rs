@@ -220,6 +220,7 @@ mod tests {
             serial_number: Some("A10K".into()),
             manufacturer: Some("FTDI".into()),
             product: Some("FT232R USB UART".into()),
+            interface: None,
         });
         assert_eq!(
             kind_of(&usb),
