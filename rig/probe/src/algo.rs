@@ -49,6 +49,9 @@ mod device {
     pub const END: u32 = 0xFFFF_FFFF;
 }
 
+/// The algorithms' stack, in bytes.
+pub const STACK_SIZE: u32 = 1024;
+
 /// The algorithm in the ELF `bytes`, named `name`, at the fixed load address it was linked
 /// for (the start of `PrgCode`).
 pub fn extract(bytes: &[u8], name: &str) -> Result<RawFlashAlgorithm, AlgoError> {
@@ -130,6 +133,9 @@ pub fn extract(bytes: &[u8], name: &str) -> Result<RawFlashAlgorithm, AlgoError>
         pc_erase_sector: entry("EraseSector")?,
         pc_erase_all: Some(entry("EraseChip")?),
         flash_properties,
+        // A 256-byte chunk of the page at 0 is copied to the stack (vector-table checksum),
+        // and the IAP ROM takes up to 128 bytes of it: more than probe-rs's default 512.
+        stack_size: Some(STACK_SIZE),
         big_endian: !file.is_little_endian(),
         ..RawFlashAlgorithm::default()
     })

@@ -68,3 +68,4 @@ flash_algorithms:
     sectors:
     - size: 0x1000
       address: 0x0
+  stack_size: 1024

@@ -63,3 +63,4 @@ flash_algorithms:
       address: 0x0
     - size: 0x8000
       address: 0x10000
+  stack_size: 1024

@@ -149,5 +149,6 @@ fn probe_rs_places_the_algorithm_its_buffers_and_stack_below_the_iap_rom_ram() {
             "{chip}: code overlaps its buffers"
         );
         assert!(algo.pc_init.unwrap() >= algo.load_address);
+        assert_eq!(algo.stack_size, u64::from(rig_probe::algo::STACK_SIZE));
     }
 }
