@@ -79,3 +79,4 @@ lint:
     cd firmware && cargo fmt --all --check
     scripts/fw-cargo clippy --release -- -D warnings
     cd firmware/flash-algo && cargo fmt --all --check
+    CARGO_TARGET_DIR={{algo_target}} scripts/fw-cargo clippy --release --manifest-path flash-algo/Cargo.toml -- -D warnings

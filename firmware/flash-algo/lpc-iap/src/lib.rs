@@ -124,7 +124,7 @@ pub unsafe fn program_page(sector: u32, address: u32, bytes: &[u8], cclk_khz: u3
         let left = bytes.len() - at;
         let n = [4096, 1024, 512, 256]
             .into_iter()
-            .find(|&n| n <= left && at % n == 0)
+            .find(|&n| n <= left && at & (n - 1) == 0) // n is a power of two
             .unwrap_or(CHUNK);
         let status = unsafe { program(sector, address + at as u32, &bytes[at..at + n], cclk_khz) };
         if status != CMD_SUCCESS {
