@@ -12,6 +12,8 @@
 //! - `Board::drive_io` (QEMU, LPC1769): the MF board's encoder counters and motor duties,
 //!   behind the [`drive`] traits;
 //! - [`exit`]: end the run (semihosting under QEMU, a breakpoint on real boards);
+//! - [`board_id!`]: the image's chip and board, in flash under `RIG_BOARD_ID`, which the rig
+//!   checks before it flashes an image;
 //! - `insn_count` (feature `insn-count`, QEMU only): SysTick instruction counting for the
 //!   Cortex-M3 benches.
 //!
@@ -24,6 +26,7 @@
 
 #[macro_use]
 mod device_table;
+pub mod board_id;
 pub mod time;
 
 #[cfg(any(feature = "lpc1769", feature = "lpc1347"))]
