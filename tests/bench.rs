@@ -80,7 +80,13 @@ fn the_seed_scenario_through_pseudo_terminals_decodes_to_its_golden_frames() {
     let scenario = bench.adapt(&spec("servo-move-seed"));
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path();
-    let boards = connect(&scenario, &bench, &firmware_dir()).unwrap_or_else(|e| panic!("{e}"));
+    let boards = connect(
+        &scenario,
+        &bench,
+        &firmware_dir(),
+        &repo_root().join("firmware/target/lpc/thumbv7m-none-eabi/release"),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     let report =
         rig_scenario::run::run_on_host(&scenario, &RunOptions::new(out, firmware_dir()), boards)
             .unwrap_or_else(|e| panic!("{e}"));
@@ -137,7 +143,13 @@ fn a_board_that_goes_away_mid_run_is_reported_and_the_trace_is_kept() {
     let scenario = bench.adapt(&spec("servo-move-seed"));
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path();
-    let boards = connect(&scenario, &bench, &firmware_dir()).unwrap_or_else(|e| panic!("{e}"));
+    let boards = connect(
+        &scenario,
+        &bench,
+        &firmware_dir(),
+        &repo_root().join("firmware/target/lpc/thumbv7m-none-eabi/release"),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     let pid = boards.boards[1]
         .qemu
         .as_ref()

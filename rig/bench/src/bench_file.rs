@@ -9,6 +9,10 @@
 //! rts_driver_enable = false # RTS drives the transceiver (kernel RS485 mode; default false)
 //! ax12_port = "/dev/ttyUSB1"
 //! ax12_echo = true
+//! # Flash the spec's image (its real-chip build) through the debug probe before the run.
+//! flash = true
+//! probe = "1fc9:0143"      # which probe, when several are attached (VID:PID[:SERIAL])
+//! # elf = "path/to/mf"     # another image (default: firmware/target/lpc/.../<firmware>)
 //!
 //! # Rehearsal without hardware: the spec's image in QEMU behind pseudo-terminals, opened as
 //! # the adapters would be.
@@ -67,6 +71,14 @@ pub struct BenchBoard {
     /// Rehearse: the spec's image in QEMU behind pseudo-terminals, free of the lockstep.
     #[serde(default)]
     pub qemu: bool,
+    /// Flash the board through a debug probe before the run (the image is checked against
+    /// the board's chip first).
+    #[serde(default)]
+    pub flash: bool,
+    /// The probe (`VID:PID[:SERIAL]`), when several are attached.
+    pub probe: Option<String>,
+    /// The image to flash (default: the real-chip build of the spec's firmware).
+    pub elf: Option<PathBuf>,
 }
 
 /// The bus on the bench.
@@ -174,6 +186,8 @@ impl BenchFile {
                 (Some(_), true) => Some("has both `port` and `qemu = true`: a board is either behind an adapter or rehearsed in QEMU"),
                 (None, false) => Some("names no hardware: give its bus adapter (`port = \"/dev/ttyUSB0\"`) or rehearse it (`qemu = true`)"),
                 (None, true) if board.ax12_port.is_some() => Some("is rehearsed in QEMU, whose AX-12 bus the rig serves itself: drop `ax12_port`"),
+                (None, true) if board.flash || board.probe.is_some() || board.elf.is_some() => Some("is rehearsed in QEMU, which boots the spec's image itself: drop `flash`, `probe` and `elf`"),
+                (Some(_), false) if !board.flash && (board.probe.is_some() || board.elf.is_some()) => Some("names a `probe` or an `elf` but does not flash: add `flash = true`"),
                 _ => None,
             };
             if let Some(problem) = problem {
@@ -323,7 +337,7 @@ mod tests {
     fn bad_entries_are_refused_with_their_place_and_the_fix() {
         assert_eq!(
             err("[board.mf1]\nbaud = 9600\n"),
-            "bench.toml:2:1: unknown field `baud`, expected one of `port`, `echo`, `rts_driver_enable`, `ax12_port`, `ax12_echo`, `qemu`"
+            "bench.toml:2:1: unknown field `baud`, expected one of `port`, `echo`, `rts_driver_enable`, `ax12_port`, `ax12_echo`, `qemu`, `flash`, `probe`, `elf`"
         );
         let e = err("\n[board.mf1]\necho = true\n");
         assert!(
@@ -335,6 +349,10 @@ mod tests {
         assert!(e.contains("both `port` and `qemu = true`"), "{e}");
         let e = err("[board.mf1]\nqemu = true\nax12_port = \"/dev/ttyUSB1\"\n");
         assert!(e.contains("drop `ax12_port`"), "{e}");
+        let e = err("[board.mf1]\nqemu = true\nflash = true\n");
+        assert!(e.contains("drop `flash`, `probe` and `elf`"), "{e}");
+        let e = err("[board.mf1]\nport = \"/dev/ttyUSB0\"\nprobe = \"1fc9:0143\"\n");
+        assert!(e.contains("add `flash = true`"), "{e}");
     }
 
     #[test]

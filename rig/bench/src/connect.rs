@@ -30,9 +30,53 @@ const BOOT_TIMEOUT: Duration = Duration::from_secs(10);
 /// Baud rate of the AX-12 bus (the AX-12's factory setting, as in QEMU runs).
 pub const AX12_BAUD: u32 = 1_000_000;
 
+/// Opens a debug probe on a chip (the real one: [`rig_probe::ProbeRsProbe::open`]; tests
+/// pass a fake).
+pub type OpenProbe<'a> = dyn FnMut(
+        Option<&rig_probe::Selector>,
+        rig_probe::Chip,
+    ) -> Result<Box<dyn rig_probe::BoardProbe>, rig_probe::ProbeError>
+    + 'a;
+
+/// Why flashing a board before the run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum FlashError {
+    /// The spec's firmware does not name a board the rig knows how to flash.
+    #[error("its firmware `{firmware}` is not a board image the rig can flash (ia, mf, power): give `elf`")]
+    UnknownBoard {
+        /// The spec's firmware.
+        firmware: String,
+    },
+    /// The image cannot be read as an ELF.
+    #[error(transparent)]
+    Elf(#[from] rig_probe::ElfError),
+    /// The image is not for this chip and board (checked before anything opens).
+    #[error(transparent)]
+    Image(#[from] rig_probe::ImageError),
+    /// The chip's description did not load.
+    #[error(transparent)]
+    Target(#[from] rig_probe::TargetError),
+    /// The `probe` selector is malformed.
+    #[error(transparent)]
+    Selector(#[from] rig_probe::BadSelector),
+    /// The probe failed (none attached, several, the wrong core, a write that failed).
+    #[error(transparent)]
+    Probe(#[from] rig_probe::ProbeError),
+}
+
 /// Why the bench could not be connected.
 #[derive(Debug, thiserror::Error)]
 pub enum ConnectError {
+    /// Flashing a board through its probe failed.
+    #[error("board {board}: flashing {elf}: {source}")]
+    Flash {
+        /// The board.
+        board: String,
+        /// The image.
+        elf: PathBuf,
+        /// Why.
+        source: FlashError,
+    },
     /// The bench file does not fit the spec.
     #[error(transparent)]
     File(#[from] BenchFileError),
@@ -82,13 +126,54 @@ pub enum ConnectError {
     },
 }
 
-/// Opens everything `bench` places for `scenario`; the boards are in spec order.
+/// Opens everything `bench` places for `scenario`, flashing the boards that say `flash`
+/// through the real probes first; the boards are in spec order. `firmware_dir` holds the QEMU
+/// images (rehearsals), `lpc_firmware_dir` the real-chip ones (flashing).
 pub fn connect(
     scenario: &Scenario,
     bench: &BenchFile,
     firmware_dir: &Path,
+    lpc_firmware_dir: &Path,
+) -> Result<HostBoards, ConnectError> {
+    connect_with(
+        scenario,
+        bench,
+        firmware_dir,
+        lpc_firmware_dir,
+        &mut |selector, chip| {
+            rig_probe::ProbeRsProbe::open(selector, chip)
+                .map(|p| Box::new(p) as Box<dyn rig_probe::BoardProbe>)
+        },
+    )
+}
+
+/// [`connect`], opening probes with `open_probe`.
+pub fn connect_with(
+    scenario: &Scenario,
+    bench: &BenchFile,
+    firmware_dir: &Path,
+    lpc_firmware_dir: &Path,
+    open_probe: &mut OpenProbe<'_>,
 ) -> Result<HostBoards, ConnectError> {
     bench.check_against(scenario)?;
+    // Every image is flashed (and so checked) before any port opens.
+    for node in &scenario.nodes {
+        let NodeSpec::Qemu { name, firmware, .. } = node else {
+            continue;
+        };
+        let b = &bench.boards[name];
+        if b.flash {
+            let elf = b
+                .elf
+                .clone()
+                .unwrap_or_else(|| resolve_firmware(lpc_firmware_dir, firmware));
+            flash(firmware, b, &elf, open_probe).map_err(|source| ConnectError::Flash {
+                board: name.clone(),
+                elf,
+                source,
+            })?;
+        }
+    }
     let reassembly_ns = bench.bus.reassembly_us * 1000;
     let mut host = HostBoards::default();
     let clock = host.clock;
@@ -173,6 +258,41 @@ struct PortUse {
     clock: MonotonicClock,
     /// The robot's bus (frames released as they complete), not an AX-12 bus.
     bus: bool,
+}
+
+/// Checks `elf` for the board the spec's `firmware` names and its chip, then flashes it through
+/// the probe and lets the board run.
+fn flash(
+    firmware: &str,
+    b: &BenchBoard,
+    elf: &Path,
+    open_probe: &mut OpenProbe<'_>,
+) -> Result<rig_probe::FlashReport, FlashError> {
+    let stem = Path::new(firmware)
+        .file_stem()
+        .map_or(firmware.to_string(), |s| s.to_string_lossy().into_owned());
+    let board: rig_probe::Board = stem.parse().map_err(|_| FlashError::UnknownBoard {
+        firmware: firmware.to_string(),
+    })?;
+    let chip = board.chip();
+    let image = rig_probe::FlashImage::check(
+        &rig_probe::Elf::read(elf)?,
+        chip,
+        Some(board),
+        &rig_probe::MemoryLayout::of(chip)?,
+    )?;
+    let selector = b
+        .probe
+        .as_deref()
+        .map(str::parse::<rig_probe::Selector>)
+        .transpose()?;
+    let mut probe = open_probe(selector.as_ref(), chip)?;
+    tracing::info!(elf = %elf.display(), %chip, "flashing");
+    Ok(rig_probe::flash_and_run(
+        probe.as_mut(),
+        &image,
+        &mut rig_probe::NoProgress,
+    )?)
 }
 
 fn serial_node(

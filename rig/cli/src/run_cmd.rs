@@ -12,7 +12,7 @@ use rig_bench::bench_file::BenchFile;
 use rig_bench::connect::connect;
 use rig_scenario::{Observer, Report, RunOptions, RunProgress, Scenario};
 
-use crate::firmware_dir::firmware_dir;
+use crate::firmware_dir::{firmware_dir, lpc_firmware_dir};
 use crate::stop::StopFlag;
 
 /// Arguments of `rig run`.
@@ -202,7 +202,7 @@ pub fn once(
         None => rig_scenario::run(scenario, &opts).map_err(|e| e.to_string()),
         Some(bench) => {
             let scenario = bench.adapt(scenario);
-            connect(&scenario, bench, &opts.firmware_dir)
+            connect(&scenario, bench, &opts.firmware_dir, &lpc_firmware_dir())
                 .map_err(|e| e.to_string())
                 .and_then(|boards| {
                     rig_scenario::run::run_on_host(&scenario, &opts, boards)
