@@ -74,8 +74,8 @@ pub enum ConnectError {
         board: String,
         /// The image.
         elf: PathBuf,
-        /// Why.
-        source: FlashError,
+        /// Why (boxed: probe-rs's errors are large).
+        source: Box<FlashError>,
     },
     /// The bench file does not fit the spec.
     #[error(transparent)]
@@ -170,7 +170,7 @@ pub fn connect_with(
             flash(firmware, b, &elf, open_probe).map_err(|source| ConnectError::Flash {
                 board: name.clone(),
                 elf,
-                source,
+                source: Box::new(source),
             })?;
         }
     }
