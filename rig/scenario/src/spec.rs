@@ -925,8 +925,8 @@ impl Spans {
     }
 }
 
-/// 1-based line and column of byte offset `at` in `text`.
-fn line_col(text: &str, at: usize) -> (usize, usize) {
+/// 1-based line and column of byte offset `at` in `text` (for `file:line:column` errors).
+pub fn line_col(text: &str, at: usize) -> (usize, usize) {
     let before = &text[..at.min(text.len())];
     let line = before.matches('\n').count() + 1;
     let column = before

@@ -134,13 +134,7 @@ pub fn run(
             .wait_real(&c.clock, Some(next.max(now)), &cfg)
             .map_err(hub_error)?;
     };
-    fig.virtual_s = c.clock.now_ns() as f64 / 1e9;
-    fig.wall_s = started.elapsed().as_secs_f64();
-    fig.real_time_factor = if fig.wall_s > 0.0 {
-        fig.virtual_s / fig.wall_s
-    } else {
-        0.0
-    };
+    fig.finish(c.clock.now_ns(), started);
     Ok((end, fig))
 }
 

@@ -104,6 +104,19 @@ pub struct ClockFigures {
     pub rx_overruns: u64,
 }
 
+impl ClockFigures {
+    /// Sets the time covered (`run_ns` of the run's clock) and the wall time since `started`.
+    pub(super) fn finish(&mut self, run_ns: u64, started: Instant) {
+        self.virtual_s = run_ns as f64 / 1e9;
+        self.wall_s = started.elapsed().as_secs_f64();
+        self.real_time_factor = if self.wall_s > 0.0 {
+            self.virtual_s / self.wall_s
+        } else {
+            0.0
+        };
+    }
+}
+
 /// Why the loop stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum End {
@@ -267,12 +280,6 @@ pub fn run(
         fig.sleeps += sleeps;
         let _ = b.io.drain_sockets();
     }
-    fig.virtual_s = t as f64 / 1e9;
-    fig.wall_s = started.elapsed().as_secs_f64();
-    fig.real_time_factor = if fig.wall_s > 0.0 {
-        fig.virtual_s / fig.wall_s
-    } else {
-        0.0
-    };
+    fig.finish(t, started);
     (end, fig)
 }

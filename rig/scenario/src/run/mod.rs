@@ -172,14 +172,16 @@ pub enum RunError {
     },
 }
 
+/// Creates the run directory (and its `logs/`).
+fn make_out_dir(opts: &RunOptions) -> Result<(), RunError> {
+    let logs = opts.out_dir.join("logs");
+    std::fs::create_dir_all(&logs).map_err(|source| RunError::Output { path: logs, source })
+}
+
 /// Runs `scenario`; writes `trace.jsonl`, `frames.jsonl`, `golden.txt`, `servos.csv`,
 /// `logs/<node>.log` and `report.json` into `opts.out_dir`.
 pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
-    let out = |name: &str| opts.out_dir.join(name);
-    std::fs::create_dir_all(out("logs")).map_err(|source| RunError::Output {
-        path: out("logs"),
-        source,
-    })?;
+    make_out_dir(opts)?;
     let mut boards = boot::boot(scenario, opts)?;
     let mut setup = setup::setup(scenario, opts, setup::Boards::Lockstep(&boards))?;
     let quantum_ns = opts.quantum_ns.unwrap_or(setup.char_ns_min).max(1);
@@ -229,11 +231,7 @@ pub fn run_on_host(
     opts: &RunOptions,
     mut host: host::HostBoards,
 ) -> Result<Report, RunError> {
-    let out = |name: &str| opts.out_dir.join(name);
-    std::fs::create_dir_all(out("logs")).map_err(|source| RunError::Output {
-        path: out("logs"),
-        source,
-    })?;
+    make_out_dir(opts)?;
     for node in &scenario.nodes {
         if let NodeSpec::Qemu { name, .. } = node {
             if !host.boards.iter().any(|b| &b.name == name) {

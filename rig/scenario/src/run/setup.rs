@@ -161,12 +161,7 @@ pub(super) fn setup(
                     vec![node, Box::new(ResponderNode::new("ax12", servos))],
                 )?);
             }
-            let char_ns_min = world
-                .wires
-                .iter()
-                .map(|w| w.hub.chars_time_ns(1))
-                .min()
-                .unwrap_or(10_000);
+            let char_ns_min = world.char_ns_min();
             super::boot::say(
                 opts,
                 format!(
@@ -256,12 +251,7 @@ pub(super) fn setup(
             ],
         )?);
     }
-    let char_ns_min = world
-        .wires
-        .iter()
-        .map(|w| w.hub.chars_time_ns(1))
-        .min()
-        .unwrap_or(10_000);
+    let char_ns_min = world.char_ns_min();
     super::boot::say(
         opts,
         format!(

@@ -94,6 +94,15 @@ impl World {
         self.lookahead.iter().map(|f| f()).min().unwrap_or(u64::MAX)
     }
 
+    /// The shortest character time of any line: the lockstep's exact quantum.
+    pub fn char_ns_min(&self) -> u64 {
+        self.wires
+            .iter()
+            .map(|w| w.hub.chars_time_ns(1))
+            .min()
+            .unwrap_or(10_000)
+    }
+
     /// The next time something in the world is due.
     pub fn next_deadline(&self) -> u64 {
         self.wires
