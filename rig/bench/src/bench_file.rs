@@ -34,7 +34,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use rig_scenario::spec::NodeSpec;
+use rig_scenario::spec::{Expectation, NodeSpec};
 use rig_scenario::Scenario;
 use serde::Deserialize;
 
@@ -264,9 +264,22 @@ impl BenchFile {
     }
 
     /// `scenario` as it runs on this bench: the emulated IA waits [`BenchBus::answer_timeout_ms`]
-    /// for an answer if the spec's window is shorter, and a warning says so.
+    /// for an answer if the spec's window is shorter, and answer-latency budgets are not
+    /// judged (the rig measures behind the adapters: the figures stay in the report); a
+    /// warning says each.
     pub fn adapt(&self, scenario: &Scenario) -> Scenario {
         let mut s = scenario.clone();
+        let path = self.path.display().to_string();
+        let warnings = &mut s.warnings;
+        s.expectations.retain(|e| match e {
+            Expectation::Latency { node, max_us } => {
+                warnings.push(format!(
+                    "{path}: {node}'s answer latency < {max_us} µs is not judged on the bench: the rig measures it behind the adapter, on the host clock (the figures are in the report)"
+                ));
+                false
+            }
+            _ => true,
+        });
         let bench_ms = self.bus.answer_timeout_ms;
         for node in &mut s.nodes {
             if let NodeSpec::EmulatedIa {
@@ -392,6 +405,26 @@ mod tests {
         assert!(same.warnings.is_empty());
         assert!(err("[bus]\nanswer_timeout_ms = 0\n")
             .starts_with("bench.toml:2:1: `answer_timeout_ms` must be at least 1 ms"));
+    }
+
+    #[test]
+    fn latency_budgets_are_not_judged_behind_an_adapter_and_a_warning_says_so() {
+        let spec = Scenario::parse(
+            "name = \"t\"\nduration_ms = 10\n[bus]\nbaud = 1_000_000\n[[node]]\nkind = \"emulated-ia\"\nname = \"ia\"\npoll = [1]\nanswer_timeout_ms = 5\n[[node]]\nkind = \"qemu\"\nname = \"mf1\"\nfirmware = \"mf\"\naddress = 1\n[[expect]]\nkind = \"latency\"\nnode = \"mf1\"\nmax_us = 500.0\n[[expect]]\nkind = \"no-bus-errors\"\n",
+            Path::new("t.toml"),
+        )
+        .unwrap();
+        let f = BenchFile::parse("[board.mf1]\nqemu = true\n", Path::new("b.toml")).unwrap();
+        let adapted = f.adapt(&spec);
+        assert_eq!(spec.expectations.len(), 2);
+        assert_eq!(adapted.expectations.len(), 1);
+        assert!(!matches!(
+            adapted.expectations[0],
+            Expectation::Latency { .. }
+        ));
+        assert_eq!(adapted.warnings.len(), 1, "{:?}", adapted.warnings);
+        assert!(adapted.warnings[0]
+            .contains("mf1's answer latency < 500 µs is not judged on the bench"));
     }
 
     #[test]
