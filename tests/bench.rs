@@ -8,7 +8,8 @@ use std::path::Path;
 use hil_suites::{firmware_dir, repo_root, spec};
 use rig_bench::bench_file::BenchFile;
 use rig_bench::connect::connect;
-use rig_scenario::RunOptions;
+use rig_scenario::run::host::HostBoards;
+use rig_scenario::{Report, RunOptions, Scenario};
 
 /// A golden trace's frames, without what the host clock changes: each answer's `(+N µs)`
 /// and how often a block of lines repeats. The golden file's repeat markers are expanded,
@@ -64,6 +65,23 @@ fn frames_only(golden: &str) -> Vec<String> {
     out
 }
 
+/// The seed scenario as the bench file `just bench-rehearsal` uses adapts it, and its boards
+/// connected (booted in QEMU behind pseudo-terminals).
+fn rehearsal() -> (Scenario, HostBoards) {
+    let bench = BenchFile::load(&repo_root().join("specs/bench/rehearsal.toml")).unwrap();
+    let scenario = bench.adapt(&spec("servo-move-seed"));
+    let lpc = repo_root().join("firmware/target/lpc/thumbv7m-none-eabi/release");
+    let boards =
+        connect(&scenario, &bench, &firmware_dir(), &lpc).unwrap_or_else(|e| panic!("{e}"));
+    (scenario, boards)
+}
+
+/// Runs `scenario` on the host clock around `boards`, into `out`.
+fn run(scenario: &Scenario, boards: HostBoards, out: &Path) -> Report {
+    rig_scenario::run::run_on_host(scenario, &RunOptions::new(out, firmware_dir()), boards)
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
 /// The body of an insta snapshot (after its front matter).
 fn snapshot_body(path: &Path) -> String {
     let text = std::fs::read_to_string(path).expect("the golden trace");
@@ -75,21 +93,10 @@ fn snapshot_body(path: &Path) -> String {
 
 #[test]
 fn the_seed_scenario_through_pseudo_terminals_decodes_to_its_golden_frames() {
-    // The bench file `just bench-rehearsal` uses.
-    let bench = BenchFile::load(&repo_root().join("specs/bench/rehearsal.toml")).unwrap();
-    let scenario = bench.adapt(&spec("servo-move-seed"));
+    let (scenario, boards) = rehearsal();
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path();
-    let boards = connect(
-        &scenario,
-        &bench,
-        &firmware_dir(),
-        &repo_root().join("firmware/target/lpc/thumbv7m-none-eabi/release"),
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
-    let report =
-        rig_scenario::run::run_on_host(&scenario, &RunOptions::new(out, firmware_dir()), boards)
-            .unwrap_or_else(|e| panic!("{e}"));
+    let report = run(&scenario, boards, out);
     let summary = rig_scenario::report::summary(&report);
     assert_eq!(report.clock.clock, "host", "{summary}");
     assert_eq!(report.bus.decode_errors, 0, "{summary}");
@@ -106,7 +113,16 @@ fn the_seed_scenario_through_pseudo_terminals_decodes_to_its_golden_frames() {
     assert!(report.bus.absent.is_empty(), "{summary}");
     let got = std::fs::read_to_string(out.join("golden.txt")).unwrap();
     let want = snapshot_body(&repo_root().join("specs/golden/servo-move-seed.snap"));
-    assert_eq!(frames_only(&got), frames_only(&want), "{summary}");
+    let (got, want) = (frames_only(&got), frames_only(&want));
+    if got != want {
+        let at = got.iter().zip(&want).take_while(|(a, b)| a == b).count();
+        let around = |v: &[String]| v[at.saturating_sub(3)..(at + 4).min(v.len())].join("\n  ");
+        panic!(
+            "the frames differ at line {at}:\nhere:\n  {}\nin the golden trace:\n  {}\n{summary}",
+            around(&got),
+            around(&want)
+        );
+    }
     // The boards' own logs are kept, as in a QEMU run.
     for (board, address) in [("mf1", 1), ("mf3", 3)] {
         let log = std::fs::read_to_string(out.join(format!("logs/{board}.log"))).unwrap();
@@ -139,17 +155,9 @@ fn frames_only_keeps_the_frames_and_drops_the_hosts_figures() {
 /// is written.
 #[test]
 fn a_board_that_goes_away_mid_run_is_reported_and_the_trace_is_kept() {
-    let bench = BenchFile::load(&repo_root().join("specs/bench/rehearsal.toml")).unwrap();
-    let scenario = bench.adapt(&spec("servo-move-seed"));
+    let (scenario, boards) = rehearsal();
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path();
-    let boards = connect(
-        &scenario,
-        &bench,
-        &firmware_dir(),
-        &repo_root().join("firmware/target/lpc/thumbv7m-none-eabi/release"),
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
     let pid = boards.boards[1]
         .qemu
         .as_ref()
@@ -160,9 +168,7 @@ fn a_board_that_goes_away_mid_run_is_reported_and_the_trace_is_kept() {
         // SAFETY: kill(2) on QEMU's pid, a child of this process.
         unsafe { libc::kill(pid, libc::SIGKILL) };
     });
-    let report =
-        rig_scenario::run::run_on_host(&scenario, &RunOptions::new(out, firmware_dir()), boards)
-            .unwrap_or_else(|e| panic!("{e}"));
+    let report = run(&scenario, boards, out);
     killer.join().unwrap();
     let summary = rig_scenario::report::summary(&report);
     let faults: Vec<&String> = report.faults.keys().collect();

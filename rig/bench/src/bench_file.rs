@@ -27,9 +27,10 @@
 //! # waits for an answer on the bench (default 5 ms; the spec's window if that is longer).
 //! [bus]
 //! answer_timeout_ms = 5
-//! # An adapter hands over a frame in pieces: the rig puts a bus frame on its wire once it is
-//! # complete, and joins other bytes that arrive with gaps shorter than this (default 2000 µs).
-//! reassembly_us = 2000
+//! # An adapter hands over a frame in pieces: the rig puts a frame on its wire once it is
+//! # complete (bus frames, AX-12 packets), and gives up on one that stays incomplete this
+//! # long (default 20 ms: a board whose emulator was descheduled mid-frame resumes it).
+//! reassembly_us = 20000
 //! ```
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -106,7 +107,7 @@ impl Default for BenchBus {
 }
 
 fn default_reassembly() -> u64 {
-    2000
+    20_000
 }
 
 fn default_answer_timeout() -> u64 {

@@ -21,7 +21,7 @@ use rig_scenario::Scenario;
 
 use crate::bench_file::{BenchBoard, BenchFile, BenchFileError};
 use crate::serial::{open, SerialSettings};
-use crate::serial_node::SerialNode;
+use crate::serial_node::{DynamixelFrames, SerialNode};
 use crate::BenchError;
 
 /// How long a rehearsed board may take to log its boot line (wall time).
@@ -256,7 +256,7 @@ struct PortUse {
     echo: bool,
     reassembly_ns: u64,
     clock: MonotonicClock,
-    /// The robot's bus (frames released as they complete), not an AX-12 bus.
+    /// The robot's bus (bus frames), not an AX-12 bus (Dynamixel packets).
     bus: bool,
 }
 
@@ -322,15 +322,18 @@ fn serial_node(
         source,
     })?;
     let node = node.with_reassembly(reassembly_ns).with_clock(clock);
-    Ok(Box::new(if bus { node.with_bus_frames() } else { node }))
+    Ok(Box::new(if bus {
+        node.with_bus_frames()
+    } else {
+        node.with_frames(DynamixelFrames::default())
+    }))
 }
 
 /// A rehearsed board, its bus node and its AX-12 bus node.
 type Rehearsed = (HostBoard, Box<dyn BusNode>, Box<dyn BusNode>);
 
-/// Boots `elf` in QEMU on the host clock ([`Timing::HostClock`]: a real board's clock is its
-/// crystal, not an instruction count; it idles with `wfi`, so QEMU sleeps as the chip would)
-/// with its bus and AX-12 UARTs on pseudo-terminals, and
+/// Boots `elf` in QEMU with guest time following host time ([`Timing::Realtime`]: QEMU's
+/// instruction clock, aligned to the host's, and `wfi` in idle, which QEMU sleeps through) with its bus and AX-12 UARTs on pseudo-terminals, and
 /// opens them as adapters.
 fn rehearse(
     name: &str,
@@ -346,7 +349,7 @@ fn rehearse(
     })?;
     let config = BoardConfig {
         straps,
-        timing: Timing::HostClock,
+        timing: Timing::Realtime,
         pty: [true, true, false],
         ..BoardConfig::new(name)
     };

@@ -36,9 +36,54 @@ pub struct SerialNode {
     last_read_ns: u64,
     reassembly_ns: u64,
     clock: Option<MonotonicClock>,
-    /// With bus framing: the decoder the held bytes go through, and how many of them end
-    /// in a complete frame (or a decode error) and may go on the wire now.
-    frames: Option<(Box<bus_protocol::Decoder>, usize)>,
+    /// With framing: what the held bytes go through, and how many of them end in a complete
+    /// frame (or a decode error) and may go on the wire now.
+    frames: Option<(Box<dyn Framer>, usize)>,
+}
+
+/// What tells where a frame of the line's protocol ends: one byte at a time, `true` when the
+/// byte completes a frame (or what turned out to be garbage).
+pub trait Framer: Send {
+    /// Feeds one byte.
+    fn push(&mut self, byte: u8) -> bool;
+    /// What is buffered was released without completing: forget it.
+    fn reset(&mut self);
+}
+
+/// The robot's bus: the bus protocol's decoder (its header gives a frame's length).
+#[derive(Default)]
+pub struct BusFrames(bus_protocol::Decoder);
+
+impl Framer for BusFrames {
+    fn push(&mut self, byte: u8) -> bool {
+        let mut done = false;
+        let mut event = self.0.push(byte).is_some();
+        while event {
+            done = true;
+            event = self.0.poll().is_some();
+        }
+        done
+    }
+    fn reset(&mut self) {
+        while self.0.idle().is_some() {}
+    }
+}
+
+/// An AX-12 bus: the Dynamixel 1.0 packet decoder.
+#[derive(Default)]
+pub struct DynamixelFrames(dynamixel::PacketDecoder);
+
+impl Framer for DynamixelFrames {
+    fn push(&mut self, byte: u8) -> bool {
+        let mut done = self.0.push(byte).is_some();
+        while self.0.poll().is_some() {
+            done = true;
+        }
+        done
+    }
+    fn reset(&mut self) {
+        self.0.reset();
+    }
 }
 
 impl SerialNode {
@@ -67,11 +112,16 @@ impl SerialNode {
         })
     }
 
-    /// The port carries the robot's bus: held bytes that complete a frame (or a decode
-    /// error) are released at once, the reassembly gap only bounds the rest.
-    pub fn with_bus_frames(mut self) -> Self {
-        self.frames = Some((Box::new(bus_protocol::Decoder::new()), 0));
+    /// Held bytes that complete a frame of the line's protocol (or a decode error) are
+    /// released at once; the reassembly gap only bounds the rest.
+    pub fn with_frames(mut self, framer: impl Framer + 'static) -> Self {
+        self.frames = Some((Box::new(framer), 0));
         self
+    }
+
+    /// [`with_frames`](Self::with_frames) of the robot's bus.
+    pub fn with_bus_frames(self) -> Self {
+        self.with_frames(BusFrames::default())
     }
 
     /// Stamps what it reads with `clock`'s time when it read it, even when the hub steps
@@ -153,12 +203,10 @@ impl BusNode for SerialNode {
         let read = self.read_port();
         if self.held.len() > before {
             self.last_read_ns = self.clock.map_or(now_ns, |c| c.now_ns().max(now_ns));
-            if let Some((decoder, ready)) = self.frames.as_mut() {
+            if let Some((framer, ready)) = self.frames.as_mut() {
                 for (i, &b) in self.held.iter().enumerate().skip(before) {
-                    let mut event = decoder.push(b);
-                    while event.is_some() {
+                    if framer.push(b) {
                         *ready = i + 1;
-                        event = decoder.poll();
                     }
                 }
             }
@@ -168,9 +216,9 @@ impl BusNode for SerialNode {
         let quiet = now_ns >= self.last_read_ns.saturating_add(self.reassembly_ns);
         if read.is_err() || (due && quiet) {
             out.append(&mut self.held);
-            if let Some((decoder, ready)) = self.frames.as_mut() {
-                // Whatever the decoder still holds was released without completing.
-                while decoder.idle().is_some() {}
+            if let Some((framer, ready)) = self.frames.as_mut() {
+                // Whatever the framer still holds was released without completing.
+                framer.reset();
                 *ready = 0;
             }
         } else if let Some((_, ready)) = self.frames.as_mut().filter(|(_, r)| due && *r > 0) {

@@ -22,8 +22,11 @@ pub struct QemuArgs {
     #[arg(long, default_value_t = 0)]
     pub jumpers: u8,
     /// Let guest time run free (`-icount align=off,sleep=off`) instead of tracking host time.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "host_clock")]
     pub free_running: bool,
+    /// No `-icount`: guest time is the host's clock, as a real board's is its crystal.
+    #[arg(long)]
+    pub host_clock: bool,
     /// Stop after this many seconds of host time (default: run until the firmware exits or
     /// Ctrl-C).
     #[arg(long)]
@@ -44,6 +47,8 @@ pub fn run(args: QemuArgs) -> Result<ExitCode, String> {
         },
         timing: if args.free_running {
             Timing::FreeRunning
+        } else if args.host_clock {
+            Timing::HostClock
         } else {
             Timing::Realtime
         },

@@ -36,6 +36,20 @@ fn short_seed(dir: &Path, name: &str, edit: impl Fn(String) -> String) -> PathBu
     spec
 }
 
+/// `rig replay REC --as ia --out OUT` with `extra` arguments.
+fn replay(rec: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "replay",
+        rec.to_str().unwrap(),
+        "--as",
+        "ia",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    rig(&args)
+}
+
 fn replay_json(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("replay.json")).unwrap()).unwrap()
 }
@@ -61,14 +75,7 @@ fn a_replay_answers_as_recorded_and_names_what_changed() {
 
     // The same firmware: every question answered alike, no latency change.
     let same = tmp.path().join("same");
-    let o = rig(&[
-        "replay",
-        rec.to_str().unwrap(),
-        "--as",
-        "ia",
-        "--out",
-        same.to_str().unwrap(),
-    ]);
+    let o = replay(&rec, &same, &[]);
     assert!(o.status.success(), "{}", text(&o));
     let j = replay_json(&same);
     assert_eq!(j["differences"].as_array().unwrap().len(), 0, "{j}");
@@ -94,18 +101,16 @@ fn a_replay_answers_as_recorded_and_names_what_changed() {
         )
     });
     let out = tmp.path().join("slow-out");
-    let o = rig(&[
-        "replay",
-        rec.to_str().unwrap(),
-        "--as",
-        "ia",
-        "--out",
-        out.to_str().unwrap(),
-        "--spec",
-        slow.to_str().unwrap(),
-        "--max-latency-change-us",
-        "10",
-    ]);
+    let o = replay(
+        &rec,
+        &out,
+        &[
+            "--spec",
+            slow.to_str().unwrap(),
+            "--max-latency-change-us",
+            "10",
+        ],
+    );
     assert!(
         !o.status.success(),
         "a 50 µs change fails a 10 µs limit: {}",
@@ -130,16 +135,7 @@ fn a_replay_answers_as_recorded_and_names_what_changed() {
             .replace("id = 38", "id = 48")
     });
     let out = tmp.path().join("moved-out");
-    let o = rig(&[
-        "replay",
-        rec.to_str().unwrap(),
-        "--as",
-        "ia",
-        "--out",
-        out.to_str().unwrap(),
-        "--spec",
-        moved.to_str().unwrap(),
-    ]);
+    let o = replay(&rec, &out, &["--spec", moved.to_str().unwrap()]);
     assert!(!o.status.success(), "{}", text(&o));
     let j = replay_json(&out);
     let diffs = j["differences"].as_array().unwrap();
@@ -161,26 +157,12 @@ fn bad_replays_are_refused_with_the_fix() {
     let capture = tmp.path().join("capture");
     std::fs::create_dir(&capture).unwrap();
     std::fs::write(capture.join("frames.jsonl"), "").unwrap();
-    let o = rig(&[
-        "replay",
-        capture.to_str().unwrap(),
-        "--as",
-        "ia",
-        "--out",
-        tmp.path().join("o").to_str().unwrap(),
-    ]);
+    let o = replay(&capture, &tmp.path().join("o"), &[]);
     assert!(!o.status.success());
     assert!(text(&o).contains("has no scenario.toml"), "{}", text(&o));
     assert!(text(&o).contains("give --spec SPEC"), "{}", text(&o));
     // The replay must not overwrite its recording.
-    let o = rig(&[
-        "replay",
-        capture.to_str().unwrap(),
-        "--as",
-        "ia",
-        "--out",
-        capture.to_str().unwrap(),
-    ]);
+    let o = replay(&capture, &capture, &[]);
     assert!(!o.status.success());
     assert!(
         text(&o).contains("the replay would overwrite it"),
@@ -189,16 +171,11 @@ fn bad_replays_are_refused_with_the_fix() {
     );
     // A recording with nothing from the IA.
     let spec = repo().join("specs/servo-move-seed.toml");
-    let o = rig(&[
-        "replay",
-        capture.to_str().unwrap(),
-        "--as",
-        "ia",
-        "--out",
-        tmp.path().join("o2").to_str().unwrap(),
-        "--spec",
-        spec.to_str().unwrap(),
-    ]);
+    let o = replay(
+        &capture,
+        &tmp.path().join("o2"),
+        &["--spec", spec.to_str().unwrap()],
+    );
     assert!(!o.status.success());
     assert!(text(&o).contains("trace.jsonl"), "{}", text(&o));
 }

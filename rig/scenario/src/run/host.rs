@@ -87,8 +87,12 @@ pub fn run(
     };
     let mut waiter = Waiter::new().map_err(hub_error)?;
     let mut watched: Vec<std::os::fd::RawFd> = Vec::new();
+    // No spinning before deadlines: the boards (QEMU stand-ins among them) need the CPUs more
+    // than the rig needs µs-exact wake-ups, and what the rig stamps on the host clock is
+    // late by the adapters' delay anyway.
     let cfg = HubConfig {
         idle_wait_ns: IDLE_WAIT.as_nanos() as u64,
+        spin_ns: 0,
         ..HubConfig::new(1_000_000)
     };
     let mut last_progress = Instant::now();
