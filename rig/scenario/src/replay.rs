@@ -230,7 +230,7 @@ impl Responder for ReplayIa {
     fn poll(&mut self, now_ns: u64, out: &mut Vec<u8>) {
         if let Some(f) = self.frames.front() {
             // One frame per call: the next waits for what this one brings.
-            if self.due_ns(f) <= now_ns && (self.heard_end_ns.is_none_or(|e| e <= now_ns)) {
+            if self.due_ns(f) <= now_ns {
                 let f = self.frames.pop_front().expect("checked");
                 self.delay_ns = now_ns.saturating_sub(f.at_ns);
                 self.prev = Some((f.at_ns, f.answered, now_ns));

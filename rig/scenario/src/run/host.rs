@@ -87,6 +87,7 @@ pub fn run(
     };
     let mut waiter = Waiter::new().map_err(hub_error)?;
     let mut watched: Vec<std::os::fd::RawFd> = Vec::new();
+    let mut watched_at: Option<usize> = None;
     // No spinning before deadlines: the boards (QEMU stand-ins among them) need the CPUs more
     // than the rig needs µs-exact wake-ups, and what the rig stamps on the host clock is
     // late by the adapters' delay anyway.
@@ -119,19 +120,13 @@ pub fn run(
             last_progress = Instant::now();
             (c.progress)(now);
         }
-        // Watch the ports of the nodes still connected.
-        let fds: Vec<_> = world.wires.iter().flat_map(|w| w.hub.node_fds()).collect();
-        for fd in watched.clone() {
-            if !fds.contains(&fd) {
-                waiter.deregister(fd);
-                watched.retain(|&f| f != fd);
-            }
-        }
-        for fd in fds {
-            if !watched.contains(&fd) {
-                waiter.register(fd, fd as u64).map_err(hub_error)?;
-                watched.push(fd);
-            }
+        // Watch the ports of the nodes still connected: the set changes only when a node
+        // leaves a line.
+        let departures: usize = world.wires.iter().map(|w| w.node_events.len()).sum();
+        if Some(departures) != watched_at {
+            watched_at = Some(departures);
+            let fds: Vec<_> = world.wires.iter().flat_map(|w| w.hub.node_fds()).collect();
+            resync(&mut waiter, &mut watched, &fds)?;
         }
         let next = world.next_deadline();
         waiter
@@ -140,6 +135,29 @@ pub fn run(
     };
     fig.finish(c.clock.now_ns(), started);
     Ok((end, fig))
+}
+
+/// Makes `waiter` watch exactly `fds`.
+fn resync(
+    waiter: &mut Waiter,
+    watched: &mut Vec<std::os::fd::RawFd>,
+    fds: &[std::os::fd::RawFd],
+) -> Result<(), RunError> {
+    for fd in watched.clone() {
+        if !fds.contains(&fd) {
+            waiter.deregister(fd);
+            watched.retain(|&f| f != fd);
+        }
+    }
+    for &fd in fds {
+        if !watched.contains(&fd) {
+            waiter
+                .register(fd, fd as u64)
+                .map_err(|e| RunError::Hub(e.to_string()))?;
+            watched.push(fd);
+        }
+    }
+    Ok(())
 }
 
 /// Boards whose port left a line (unplugged, a stand-in's QEMU gone) and that have no fate

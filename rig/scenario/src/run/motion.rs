@@ -42,8 +42,12 @@ pub struct Leg {
     pub stimulus: usize,
     /// The target: (x, y) mm, or the heading (mrad) for a rotation.
     pub target: String,
-    /// Time from the order on the wire to the board's arrival (its log), ms.
+    /// Time from the order on the wire until the chassis came to rest (ground truth: from then
+    /// to the end of the leg it stays within [`REST_MM`] and [`REST_RAD`] of where it ends),
+    /// ms; only for a leg the board reported arrived.
     pub time_ms: Option<f64>,
+    /// The same as the board's log says it (its `motion state=arrived` line): a cross-check.
+    pub board_time_ms: Option<f64>,
     /// The trapezoid's theoretical time, ms.
     pub theoretical_ms: f64,
     /// Odometry to target at arrival (mm; mrad for a rotation).
@@ -129,6 +133,27 @@ fn wrap(a: f64) -> f64 {
     } else {
         a
     }
+}
+
+/// How close to its final pose the chassis must stay to be at rest (mm, rad).
+pub const REST_MM: f64 = 0.5;
+/// See [`REST_MM`].
+pub const REST_RAD: f64 = 0.002;
+
+/// When the ground truth came to rest in `[from, until)`: the first sample from which every
+/// later one of the window stays within [`REST_MM`] and [`REST_RAD`] of the last.
+fn rest_since(truth: &[TruthSample], from: u64, until: u64) -> Option<u64> {
+    let window: Vec<&TruthSample> = truth
+        .iter()
+        .filter(|s| s.t_us >= from && s.t_us < until)
+        .collect();
+    let last = *window.last()?;
+    let near = |s: &TruthSample| {
+        (s.x_mm - last.x_mm).hypot(s.y_mm - last.y_mm) <= REST_MM
+            && (s.theta_rad - last.theta_rad).abs() <= REST_RAD
+    };
+    let moving = window.iter().rposition(|s| !near(s));
+    window.get(moving.map_or(0, |i| i + 1)).map(|s| s.t_us)
 }
 
 fn truth_at(truth: &[TruthSample], t_us: u64) -> Option<&TruthSample> {
@@ -241,7 +266,10 @@ pub fn judge(
                 (_, Some((x, y))) => format!("({x:.1}, {y:.1}) mm"),
                 _ => String::new(),
             },
-            time_ms: arrival.map(|a| (a.t_us - sent) as f64 / 1e3),
+            time_ms: arrival
+                .and_then(|_| rest_since(&chassis.truth, sent, until))
+                .map(|t| t.saturating_sub(sent) as f64 / 1e3),
+            board_time_ms: arrival.map(|a| (a.t_us - sent) as f64 / 1e3),
             theoretical_ms: theoretical_s * 1e3,
             final_error: None,
             overshoot_mm: None,
