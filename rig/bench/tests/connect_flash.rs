@@ -29,6 +29,9 @@ impl BoardProbe for Shared {
     fn cpuid(&mut self) -> Result<u32, ProbeError> {
         self.0.lock().unwrap().cpuid()
     }
+    fn part_id(&mut self) -> Result<u32, ProbeError> {
+        self.0.lock().unwrap().part_id()
+    }
     fn flash(
         &mut self,
         image: &FlashImage,
@@ -66,6 +69,14 @@ fn connect_mf1(
     extra: &str,
     chip: Chip,
 ) -> (Result<(), ConnectError>, Arc<Mutex<FakeProbe>>, usize) {
+    connect_mf1_through(extra, FakeProbe::new(chip).unwrap())
+}
+
+/// Connects `mf1` on a pty with `extra` in its bench entry, through `fake`.
+fn connect_mf1_through(
+    extra: &str,
+    fake: FakeProbe,
+) -> (Result<(), ConnectError>, Arc<Mutex<FakeProbe>>, usize) {
     let (_far, slave) = serialport::TTYPort::pair().unwrap();
     let port = slave.name().unwrap();
     drop(slave);
@@ -74,7 +85,7 @@ fn connect_mf1(
         Path::new("bench.toml"),
     )
     .unwrap();
-    let fake = Arc::new(Mutex::new(FakeProbe::new(chip).unwrap()));
+    let fake = Arc::new(Mutex::new(fake));
     let mut opened = 0;
     let handle = fake.clone();
     let result = connect_with(
@@ -143,4 +154,24 @@ fn a_probe_on_the_wrong_chip_is_refused_and_nothing_is_written() {
     assert_eq!(opened, 1);
     assert!(e.contains("board mf1: flashing"), "{e}");
     assert!(fake.lock().unwrap().flash_map().is_empty(), "{e}");
+}
+
+#[test]
+fn a_probe_attached_as_the_right_chip_but_wired_to_other_silicon_is_refused_before_writing() {
+    // The probe attaches as an LPC1769 (both chips are a Cortex-M3 to it), but the boot ROM
+    // answers an LPC1347's part ID: the power board is on the probe.
+    let fake = FakeProbe::new(Chip::Lpc1769)
+        .unwrap()
+        .with_part_id(rig_probe::identity::part_id(Chip::Lpc1347));
+    let (result, fake, opened) = connect_mf1_through("", fake);
+    let e = result.unwrap_err().to_string();
+    assert_eq!(opened, 1);
+    assert!(
+        e.contains("board mf1: flashing") && e.contains("reaches an LPC1347 (part ID 0x08020543), not an LPC1769"),
+        "{e}"
+    );
+    let fake = fake.lock().unwrap();
+    assert!(fake.flash_map().is_empty(), "{e}");
+    assert!(!fake.calls().contains(&Call::Flash), "{:?}", fake.calls());
+    assert_eq!(fake.core().iap_calls(), 1);
 }

@@ -1,54 +1,27 @@
-//! defmt over RTT, decoded in one place for the real probe and the fake: the image's defmt
-//! table (`defmt-decoder`), a stream decoder fed with what `rtt_read` returns, one
-//! [`LogLine`] per frame.
-use std::path::PathBuf;
+//! defmt over RTT: what `rtt_read` returns, fed to the rig's one defmt stream decoder
+//! ([`rig_qemu::Splitter`], which QEMU boards' logs go through too), one [`LogLine`] per
+//! frame, the same for the real probe and the fake.
+use std::sync::Arc;
+use std::time::{Duration, Instant};
 
-use defmt_decoder::{DecodeError, StreamDecoder, Table};
+use rig_qemu::{Firmware, LineSource, Splitter};
+
+pub use rig_qemu::{LogLevel, LogLine};
 
 use crate::{error::ProbeError, BoardProbe, Elf};
 
 /// Why the log could not be streamed.
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
-    /// The image's defmt table does not parse.
-    #[error("the defmt table of {path} does not parse: {source} (rebuild the image with the defmt version the rig uses, 1.x)")]
-    Table {
-        path: PathBuf,
-        #[source]
-        source: Box<dyn std::error::Error + Send + Sync>,
-    },
-    /// The image has no defmt table.
-    #[error("{path} has no defmt table (.defmt section): it does not log with defmt")]
-    NoTable { path: PathBuf },
+    /// The image's defmt table is missing or does not parse.
+    #[error(transparent)]
+    Table(#[from] rig_qemu::FirmwareError),
     /// The probe failed.
     #[error(transparent)]
     Probe(#[from] ProbeError),
 }
 
-/// One decoded defmt frame.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct LogLine {
-    /// The firmware's timestamp as defmt shows it (`bsp`: µs since reset), if any.
-    pub timestamp: Option<String>,
-    /// The level (`INFO`, `WARN`, ...), if the frame has one.
-    pub level: Option<String>,
-    /// The formatted message.
-    pub message: String,
-}
-
-impl std::fmt::Display for LogLine {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        if let Some(t) = &self.timestamp {
-            write!(f, "{t} ")?;
-        }
-        if let Some(l) = &self.level {
-            write!(f, "{l:<5} ")?;
-        }
-        f.write_str(&self.message)
-    }
-}
-
-/// What [`stream`] saw.
+/// What was read and decoded so far.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct StreamStats {
     /// Frames decoded.
@@ -59,56 +32,59 @@ pub struct StreamStats {
     pub malformed: usize,
 }
 
-/// An image's defmt table.
-pub struct DefmtTable {
-    table: Table,
+/// A board's defmt log over RTT: attached to the image's control block, read in pieces.
+pub struct RttLog {
+    splitter: Splitter,
+    started: Instant,
+    stats: StreamStats,
 }
 
-impl DefmtTable {
-    /// The defmt table of `elf`.
-    pub fn of(elf: &Elf) -> Result<Self, LogError> {
-        let table = Table::parse(elf.bytes())
-            .map_err(|e| LogError::Table {
-                path: elf.path().to_path_buf(),
-                source: e.into(),
-            })?
-            .ok_or_else(|| LogError::NoTable {
-                path: elf.path().to_path_buf(),
-            })?;
-        Ok(Self { table })
+impl RttLog {
+    /// Attaches `probe` to `elf`'s RTT control block; lines are stamped with the host time
+    /// since `started`.
+    pub fn attach(
+        probe: &mut dyn BoardProbe,
+        elf: &Elf,
+        started: Instant,
+    ) -> Result<Self, LogError> {
+        let control_block = elf.rtt_control_block().ok_or_else(|| ProbeError::NoRtt {
+            path: elf.path().to_path_buf(),
+        })?;
+        let firmware = Arc::new(Firmware::load(elf.path())?);
+        probe.rtt_attach(control_block)?;
+        Ok(Self {
+            splitter: Splitter::new(firmware),
+            started,
+            stats: StreamStats::default(),
+        })
     }
 
-    /// A decoder for a byte stream of this table's frames.
-    pub fn decoder(&self) -> Decoder<'_> {
-        Decoder {
-            inner: self.table.new_stream_decoder(),
-        }
-    }
-}
-
-/// Decodes a defmt byte stream fed in pieces.
-pub struct Decoder<'t> {
-    inner: Box<dyn StreamDecoder + Send + Sync + 't>,
-}
-
-impl Decoder<'_> {
-    /// Feeds `bytes`; returns the frames now complete, and how many malformed stretches.
-    pub fn feed(&mut self, bytes: &[u8]) -> (Vec<LogLine>, usize) {
-        self.inner.received(bytes);
+    /// Reads what the firmware wrote since the last call (until a read returns nothing) and
+    /// returns the lines now complete, malformed stretches among them.
+    pub fn poll(&mut self, probe: &mut dyn BoardProbe) -> Result<Vec<LogLine>, ProbeError> {
+        let mut buf = [0u8; 1024];
         let mut lines = Vec::new();
-        let mut malformed = 0;
         loop {
-            match self.inner.decode() {
-                Ok(frame) => lines.push(LogLine {
-                    timestamp: frame.display_timestamp().map(|t| t.to_string()),
-                    level: frame.level().map(|l| l.as_str().to_uppercase()),
-                    message: frame.display_message().to_string(),
-                }),
-                Err(DecodeError::UnexpectedEof) => break,
-                Err(DecodeError::Malformed) => malformed += 1,
+            let n = probe.rtt_read(&mut buf)?;
+            if n == 0 {
+                break;
+            }
+            self.stats.bytes += n;
+            let host_us = self.started.elapsed().as_micros() as u64;
+            lines.extend(self.splitter.feed(&buf[..n], host_us));
+        }
+        for line in &lines {
+            match line.source {
+                LineSource::Malformed => self.stats.malformed += 1,
+                _ => self.stats.frames += 1,
             }
         }
-        (lines, malformed)
+        Ok(lines)
+    }
+
+    /// What was read so far.
+    pub fn stats(&self) -> StreamStats {
+        self.stats
     }
 }
 
@@ -122,30 +98,17 @@ pub fn stream(
     mut keep_going: impl FnMut() -> bool,
     until_idle: bool,
 ) -> Result<StreamStats, LogError> {
-    let control_block = elf.rtt_control_block().ok_or_else(|| ProbeError::NoRtt {
-        path: elf.path().to_path_buf(),
-    })?;
-    let table = DefmtTable::of(elf)?;
-    let mut decoder = table.decoder();
-    probe.rtt_attach(control_block)?;
-    let mut stats = StreamStats::default();
-    let mut buf = [0u8; 1024];
+    let mut log = RttLog::attach(probe, elf, Instant::now())?;
     while keep_going() {
-        let n = probe.rtt_read(&mut buf)?;
-        if n == 0 {
+        let lines = log.poll(probe)?;
+        if lines.is_empty() {
             if until_idle {
                 break;
             }
-            std::thread::sleep(std::time::Duration::from_millis(10));
+            std::thread::sleep(Duration::from_millis(10));
             continue;
         }
-        stats.bytes += n;
-        let (lines, malformed) = decoder.feed(&buf[..n]);
-        stats.malformed += malformed;
-        for line in &lines {
-            on_line(line);
-        }
-        stats.frames += lines.len();
+        lines.iter().for_each(&mut on_line);
     }
-    Ok(stats)
+    Ok(log.stats())
 }

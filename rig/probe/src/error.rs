@@ -44,6 +44,15 @@ pub enum ProbeError {
     /// The core that answers cannot be the expected chip.
     #[error("the probe reaches a {found}, not the {expected}'s Cortex-M3: the probe is wired to another board; connect it to the {expected} board or pass the right --chip")]
     WrongChip { expected: Chip, found: String },
+    /// The silicon behind the probe is another part.
+    #[error("the probe reaches an {found}, not an {expected}: the probe is wired to another board; connect it to the {expected} board or pass the right --chip")]
+    WrongPart { expected: Chip, found: String },
+    /// The boot ROM's part-ID call did not come back.
+    #[error("the chip behind the probe did not return from the boot ROM's part-ID call ({}, pc {pc:#010x}): it is not an NXP LPC17xx/LPC13xx, or its code read protection (CRP) shuts the debugger out", if *halted { "halted elsewhere" } else { "still running after 100 ms" })]
+    NoIapReturn { halted: bool, pc: u32 },
+    /// The boot ROM refused the part-ID call.
+    #[error("the boot ROM refused the part-ID call (IAP status {status}): not an NXP LPC17xx/LPC13xx boot ROM")]
+    IapStatus { status: u32 },
     /// An image checked for one chip, handed to a probe attached as another.
     #[error("the image was checked for the {image}, but the probe is attached as the {probe}: pass --chip {}", image.arg())]
     ImageForOtherChip { image: Chip, probe: Chip },

@@ -7,7 +7,8 @@
 //! - [`Elf`] and [`FlashImage`]: an image is checked against the chip and board before any
 //!   probe is opened (machine, segments in flash, the bsp's `RIG_BOARD_ID`), and gets the boot
 //!   ROM's vector-table checksum;
-//! - [`BoardProbe`]: flash, reset, halt, run, RTT; [`ProbeRsProbe`] on a real probe,
+//! - [`BoardProbe`]: identify (CPUID, the boot ROM's part ID through [`iap`]), flash, reset,
+//!   halt, run, RTT; [`ProbeRsProbe`] on a real probe,
 //!   [`FakeProbe`] without one;
 //! - [`defmt_log`]: defmt over RTT, decoded the same way for both.
 pub mod algo;
@@ -17,6 +18,7 @@ pub mod elf;
 mod error;
 pub mod fake;
 pub mod gen_target;
+pub mod iap;
 pub mod identity;
 mod image;
 mod probe;
@@ -34,8 +36,9 @@ pub use real::{list_probes, ProbeRsProbe};
 pub use selector::{BadSelector, ProbeInfo, Selector};
 pub use target::{MemoryLayout, TargetError};
 
-/// Flashes a checked image, then resets the board and lets it run: the core is checked first
-/// (CPUID), so a probe wired to another kind of chip is refused before anything is erased.
+/// Flashes a checked image, then resets the board and lets it run: the core (CPUID) and the
+/// silicon (the boot ROM's part ID) are checked first, so a probe wired to another chip is
+/// refused before anything is erased.
 pub fn flash_and_run(
     probe: &mut dyn BoardProbe,
     image: &FlashImage,
@@ -49,6 +52,8 @@ pub fn flash_and_run(
     }
     let cpuid = probe.cpuid()?;
     identity::check_core(probe.chip(), cpuid)?;
+    let part = probe.part_id()?;
+    identity::check_part(probe.chip(), part)?;
     let report = probe.flash(image, progress)?;
     probe.reset_and_run()?;
     Ok(report)

@@ -54,6 +54,10 @@ pub trait BoardProbe {
     /// The core's CPUID register (0xE000_ED00): which core answers on the probe.
     fn cpuid(&mut self) -> Result<u32, ProbeError>;
 
+    /// The part ID the chip's boot ROM answers (IAP command 54, [`crate::iap`]): resets the
+    /// core, calls the ROM with it halted, and leaves it halted at the reset vector.
+    fn part_id(&mut self) -> Result<u32, ProbeError>;
+
     /// Erases what `image` covers and writes it (an image checked for this probe's chip).
     fn flash(
         &mut self,

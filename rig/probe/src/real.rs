@@ -6,11 +6,12 @@ use probe_rs::{
     flashing::{self, DownloadOptions, ProgressEvent, ProgressOperation},
     probe::{list::Lister, DebugProbeInfo},
     rtt::Rtt,
-    MemoryInterface, Permissions, Session,
+    MemoryInterface, Permissions, RegisterId, Session,
 };
 
 use crate::{
     error::ProbeError,
+    iap::{self, HaltedCore, Reg},
     identity,
     probe::{BoardProbe, FlashProgress, FlashReport, Phase},
     selector::{self, ProbeInfo, Selector},
@@ -108,6 +109,33 @@ impl BoardProbe for ProbeRsProbe {
 
     fn cpuid(&mut self) -> Result<u32, ProbeError> {
         self.core_op("reading CPUID", |core| core.read_word_32(CPUID))
+    }
+
+    fn part_id(&mut self) -> Result<u32, ProbeError> {
+        self.rtt = None;
+        let chip = self.chip;
+        let mut core = self.session.core(0).map_err(|source| ProbeError::Core {
+            operation: "the part-ID call",
+            chip,
+            source,
+        })?;
+        let reset = |core: &mut probe_rs::Core<'_>| {
+            core.reset_and_halt(HALT_TIMEOUT)
+                .map(drop)
+                .map_err(|source| ProbeError::Core {
+                    operation: "reset before the part-ID call",
+                    chip,
+                    source,
+                })
+        };
+        reset(&mut core)?;
+        let part = iap::read_part_id(&mut IapCore {
+            core: &mut core,
+            chip,
+        });
+        // Registers and scratch RAM are the call's now: start the core afresh.
+        reset(&mut core)?;
+        part
     }
 
     fn flash(
@@ -213,5 +241,64 @@ impl BoardProbe for ProbeRsProbe {
         channel
             .read(&mut core, buf)
             .map_err(|source| ProbeError::RttRead { chip, source })
+    }
+}
+
+/// A probe-rs core as the IAP call sees it.
+struct IapCore<'a, 'c> {
+    core: &'a mut probe_rs::Core<'c>,
+    chip: Chip,
+}
+
+impl IapCore<'_, '_> {
+    fn failed(&self, operation: &'static str) -> impl FnOnce(probe_rs::Error) -> ProbeError {
+        let chip = self.chip;
+        move |source| ProbeError::Core {
+            operation,
+            chip,
+            source,
+        }
+    }
+}
+
+impl HaltedCore for IapCore<'_, '_> {
+    fn read_word(&mut self, address: u32) -> Result<u32, ProbeError> {
+        let failed = self.failed("reading memory for the part-ID call");
+        self.core.read_word_32(u64::from(address)).map_err(failed)
+    }
+
+    fn write_word(&mut self, address: u32, value: u32) -> Result<(), ProbeError> {
+        let failed = self.failed("writing memory for the part-ID call");
+        self.core
+            .write_word_32(u64::from(address), value)
+            .map_err(failed)
+    }
+
+    fn read_reg(&mut self, reg: Reg) -> Result<u32, ProbeError> {
+        let failed = self.failed("reading a register after the part-ID call");
+        self.core
+            .read_core_reg::<u32>(RegisterId(reg.selector()))
+            .map_err(failed)
+    }
+
+    fn write_reg(&mut self, reg: Reg, value: u32) -> Result<(), ProbeError> {
+        let failed = self.failed("writing a register for the part-ID call");
+        self.core
+            .write_core_reg(RegisterId(reg.selector()), value)
+            .map_err(failed)
+    }
+
+    fn run_until_halted(&mut self, timeout: Duration) -> Result<bool, ProbeError> {
+        let failed = self.failed("running the part-ID call");
+        self.core.run().map_err(failed)?;
+        match self.core.wait_for_core_halted(timeout) {
+            Ok(()) => Ok(true),
+            Err(probe_rs::Error::Timeout) => {
+                let failed = self.failed("halting after the part-ID call");
+                self.core.halt(HALT_TIMEOUT).map_err(failed)?;
+                Ok(false)
+            }
+            Err(source) => Err(self.failed("waiting for the part-ID call")(source)),
+        }
     }
 }

@@ -68,7 +68,7 @@ fn flashing_writes_every_segment_byte_for_byte_then_runs_the_board() {
             .unwrap();
         let last_written = *fake.flash_map().keys().next_back().unwrap();
         assert!(last_written < end, "{board}: {last_written:#x} >= {end:#x}");
-        assert_eq!(fake.calls(), [Call::Flash, Call::ResetAndRun]);
+        assert_eq!(fake.calls(), [Call::PartId, Call::Flash, Call::ResetAndRun]);
         assert_eq!(report.bytes, image.len());
         // 4 KB sectors at the start of both chips; 1 KB pages.
         assert_eq!(
@@ -195,13 +195,17 @@ fn defmt_over_rtt_decodes_from_the_images_control_block_in_pieces() {
         defmt_log::stream(&mut fake, &elf, |l| lines.push(l.clone()), || true, true).unwrap();
     assert_eq!(fake.rtt_control_block(), elf.rtt_control_block());
     let messages: Vec<&str> = lines.iter().map(|l| l.message.as_str()).collect();
-    assert_eq!(messages, ["alive uptime_ms=1000", "alive uptime_ms=2000"]);
-    assert_eq!(lines[0].level.as_deref(), Some("INFO"));
-    assert!(
-        lines[1].timestamp.as_deref().unwrap().contains('2'),
-        "{:?}",
-        lines[1]
+    assert_eq!(
+        messages,
+        [
+            "alive uptime_ms=1000",
+            "2 bytes that are not a defmt frame",
+            "alive uptime_ms=2000"
+        ]
     );
+    assert_eq!(lines[0].level, Some(defmt_log::LogLevel::Info));
+    assert_eq!(lines[0].guest_us, Some(1_000_000));
+    assert_eq!(lines[2].guest_us, Some(2_000_000));
     assert_eq!(stats.bytes, stream.len());
     assert_eq!(stats.frames, 2);
     assert_eq!(stats.malformed, 1);

@@ -1,4 +1,5 @@
-//! Live decoding of a board's defmt stream (QEMU's stdout) into log lines.
+//! Live decoding of a board's defmt stream into log lines: QEMU's stdout here, a real board's
+//! RTT up-channel on the bench (`rig_probe::defmt_log`), through the one [`Splitter`].
 //!
 //! QEMU writes some warnings of its own to the same stdout ("The guest is now late by ...").
 //! With defmt's default rzcobs encoding every frame ends with `0x00`, so the stream is split
@@ -148,7 +149,7 @@ pub(crate) fn pump(
     started: Instant,
     out: Sender<LogLine>,
 ) {
-    let mut splitter = Splitter::new(&firmware);
+    let mut splitter = Splitter::new(firmware);
     let mut buf = [0u8; 4096];
     loop {
         let n = match stream.read(&mut buf) {
@@ -168,21 +169,23 @@ pub(crate) fn pump(
     }
 }
 
-/// Turns stream bytes into log lines; see the module docs.
-pub(crate) struct Splitter<'f> {
-    firmware: &'f Firmware,
+/// Turns a defmt byte stream, fed in pieces as it arrives, into log lines; see the module docs.
+pub struct Splitter {
+    firmware: Arc<Firmware>,
     pending: Vec<u8>,
 }
 
-impl<'f> Splitter<'f> {
-    pub(crate) fn new(firmware: &'f Firmware) -> Self {
+impl Splitter {
+    /// A decoder for `firmware`'s frames.
+    pub fn new(firmware: Arc<Firmware>) -> Self {
         Splitter {
             firmware,
             pending: Vec::new(),
         }
     }
 
-    pub(crate) fn feed(&mut self, bytes: &[u8], host_us: u64) -> Vec<LogLine> {
+    /// Feeds the bytes that arrived at `host_us`; returns the lines now complete.
+    pub fn feed(&mut self, bytes: &[u8], host_us: u64) -> Vec<LogLine> {
         self.pending.extend_from_slice(bytes);
         let mut lines = Vec::new();
         match self.firmware.table().encoding() {
@@ -212,7 +215,7 @@ impl<'f> Splitter<'f> {
     }
 
     /// Whatever is left when the stream closes: QEMU's buffered text, typically.
-    pub(crate) fn finish(&mut self, host_us: u64) -> Vec<LogLine> {
+    pub fn finish(&mut self, host_us: u64) -> Vec<LogLine> {
         let rest = std::mem::take(&mut self.pending);
         if rest.is_empty() {
             return Vec::new();

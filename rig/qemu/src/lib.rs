@@ -13,7 +13,7 @@ mod plugin;
 mod rundir;
 
 pub use board::{BoardConfig, Exit, QemuBoard, QemuError, Timing, Uart};
-pub use defmt_log::{Drift, LineSource, LogLevel, LogLine};
+pub use defmt_log::{Drift, LineSource, LogLevel, LogLine, Splitter};
 pub use firmware::{Firmware, FirmwareError};
 pub use io_link::{BoardKind, FromBoard, Straps};
 pub use lockstep;

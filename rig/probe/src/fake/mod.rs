@@ -1,11 +1,15 @@
 //! A probe without hardware, behind the same [`BoardProbe`] trait as the real one: it keeps
 //! the flash as a memory map (address → byte, erased = 0xFF, by the chip's sectors), counts
-//! resets and halts, and serves RTT up-channel 0 from a byte buffer.
+//! resets and halts, answers the part-ID call through a [`FakeCore`] with a boot ROM, and
+//! serves RTT up-channel 0 from a byte buffer.
 use std::collections::BTreeMap;
 
+mod core;
+
+pub use self::core::FakeCore;
 use crate::{
     error::ProbeError,
-    identity,
+    iap, identity,
     probe::{BoardProbe, FlashProgress, FlashReport, Phase},
     Chip, FlashImage, MemoryLayout,
 };
@@ -23,6 +27,8 @@ pub enum Call {
     Flash,
     /// `rtt_attach`.
     RttAttach,
+    /// `part_id` (reset, the ROM's part-ID call, reset).
+    PartId,
 }
 
 /// A fake board behind a fake probe.
@@ -38,6 +44,7 @@ pub struct FakeProbe {
     rtt_up: Vec<u8>,
     rtt_at: usize,
     rtt_chunk: usize,
+    core: FakeCore,
 }
 
 /// Cortex-M3 r2p0, what an LPC1769 answers.
@@ -69,6 +76,7 @@ impl FakeProbe {
                 at += group.size;
             }
         }
+        let core = FakeCore::new(Some(identity::part_id(chip)), sram(&layout));
         Ok(Self {
             chip,
             cpuid: CORTEX_M3_CPUID,
@@ -81,7 +89,25 @@ impl FakeProbe {
             rtt_up: Vec::new(),
             rtt_at: 0,
             rtt_chunk: 64,
+            core,
         })
+    }
+
+    /// Makes the fake silicon another part: its boot ROM answers `part_id`.
+    pub fn with_part_id(mut self, part_id: u32) -> Self {
+        self.core = FakeCore::new(Some(part_id), sram(&self.layout));
+        self
+    }
+
+    /// Makes the fake silicon a chip without an NXP boot ROM (the part-ID call runs away).
+    pub fn without_boot_rom(mut self) -> Self {
+        self.core = FakeCore::new(None, sram(&self.layout));
+        self
+    }
+
+    /// The fake core behind the probe.
+    pub fn core(&self) -> &FakeCore {
+        &self.core
     }
 
     /// Makes the fake core answer `cpuid` (another core than the chip's, for wrong-chip tests).
@@ -136,6 +162,11 @@ impl BoardProbe for FakeProbe {
 
     fn cpuid(&mut self) -> Result<u32, ProbeError> {
         Ok(self.cpuid)
+    }
+
+    fn part_id(&mut self) -> Result<u32, ProbeError> {
+        self.calls.push(Call::PartId);
+        iap::read_part_id(&mut self.core)
     }
 
     fn flash(
@@ -242,4 +273,14 @@ impl BoardProbe for FakeProbe {
         self.rtt_at += n;
         Ok(n)
     }
+}
+
+/// The SRAM block at 0x1000_0000 of a chip's layout (the one the part-ID call uses).
+fn sram(layout: &MemoryLayout) -> std::ops::Range<u32> {
+    let block = layout
+        .ram
+        .iter()
+        .find(|r| r.contains(&u64::from(iap::SCRATCH)))
+        .expect("both chips have SRAM at 0x1000_0000");
+    block.start as u32..block.end as u32
 }
