@@ -20,6 +20,7 @@ use rig_scenario::spec::NodeSpec;
 use rig_scenario::Scenario;
 
 use crate::bench_file::{BenchBoard, BenchFile, BenchFileError};
+use crate::rtt_log::RttBoardLog;
 use crate::serial::{open, SerialSettings};
 use crate::serial_node::{DynamixelFrames, SerialNode};
 use crate::BenchError;
@@ -35,7 +36,7 @@ pub const AX12_BAUD: u32 = 1_000_000;
 pub type OpenProbe<'a> = dyn FnMut(
         Option<&rig_probe::Selector>,
         rig_probe::Chip,
-    ) -> Result<Box<dyn rig_probe::BoardProbe>, rig_probe::ProbeError>
+    ) -> Result<Box<dyn rig_probe::BoardProbe + Send>, rig_probe::ProbeError>
     + 'a;
 
 /// Why flashing a board before the run failed.
@@ -104,6 +105,22 @@ pub enum ConnectError {
         /// Why.
         source: rig_qemu::QemuError,
     },
+    /// A flashed board's log over RTT did not show it booting.
+    #[error("board {board}: flashed, but {source}")]
+    Log {
+        /// The board.
+        board: String,
+        /// Why.
+        source: crate::rtt_log::BootError,
+    },
+    /// The thread that reads a flashed board's RTT log did not start.
+    #[error("board {board}: cannot start reading its RTT log: {source}")]
+    LogThread {
+        /// The board.
+        board: String,
+        /// Why.
+        source: std::io::Error,
+    },
     /// A rehearsed board did not log its boot line.
     #[error(
         "board {board}: QEMU did not log the firmware's boot line within {secs} s (its log: {log})"
@@ -142,7 +159,7 @@ pub fn connect(
         lpc_firmware_dir,
         &mut |selector, chip| {
             rig_probe::ProbeRsProbe::open(selector, chip)
-                .map(|p| Box::new(p) as Box<dyn rig_probe::BoardProbe>)
+                .map(|p| Box::new(p) as Box<dyn rig_probe::BoardProbe + Send>)
         },
     )
 }
@@ -156,22 +173,38 @@ pub fn connect_with(
     open_probe: &mut OpenProbe<'_>,
 ) -> Result<HostBoards, ConnectError> {
     bench.check_against(scenario)?;
-    // Every image is flashed (and so checked) before any port opens.
+    // Every image is flashed (and so checked) before any port opens; a flashed board's log is
+    // read over RTT from then on, and it must show the board booting.
+    let mut rtt: BTreeMap<String, (RttBoardLog, Vec<rig_qemu::LogLine>)> = BTreeMap::new();
     for node in &scenario.nodes {
         let NodeSpec::Qemu { name, firmware, .. } = node else {
             continue;
         };
         let b = &bench.boards[name];
         if b.flash {
-            let elf = b
+            let path = b
                 .elf
                 .clone()
                 .unwrap_or_else(|| resolve_firmware(lpc_firmware_dir, firmware));
-            flash(firmware, b, &elf, open_probe).map_err(|source| ConnectError::Flash {
-                board: name.clone(),
-                elf,
-                source: Box::new(source),
-            })?;
+            let (probe, elf) =
+                flash(firmware, b, &path, open_probe).map_err(|source| ConnectError::Flash {
+                    board: name.clone(),
+                    elf: path,
+                    source: Box::new(source),
+                })?;
+            let mut log = RttBoardLog::start(name, probe, elf, Instant::now()).map_err(
+                |source| ConnectError::LogThread {
+                    board: name.clone(),
+                    source,
+                },
+            )?;
+            let lines = log
+                .wait_for_boot(BOOT_TIMEOUT)
+                .map_err(|source| ConnectError::Log {
+                    board: name.clone(),
+                    source,
+                })?;
+            rtt.insert(name.clone(), (log, lines));
         }
     }
     let reassembly_ns = bench.bus.reassembly_us * 1000;
@@ -229,8 +262,12 @@ pub fn connect_with(
             let node = serial_node(name, name, ax12, p)?;
             host.ax12.push((name.clone(), node));
         }
-        host.boards
-            .push(HostBoard::hardware(name.clone(), *address));
+        let mut board = HostBoard::hardware(name.clone(), *address);
+        if let Some((log, lines)) = rtt.remove(name) {
+            board.log = Some(Box::new(log));
+            board.logs = lines;
+        }
+        host.boards.push(board);
     }
     for port in port_order {
         let (names, b) = &ports[&port];
@@ -261,13 +298,13 @@ struct PortUse {
 }
 
 /// Checks `elf` for the board the spec's `firmware` names and its chip, then flashes it through
-/// the probe and lets the board run.
+/// the probe and lets the board run; returns the probe, still attached, and the image.
 fn flash(
     firmware: &str,
     b: &BenchBoard,
     elf: &Path,
     open_probe: &mut OpenProbe<'_>,
-) -> Result<rig_probe::FlashReport, FlashError> {
+) -> Result<(Box<dyn rig_probe::BoardProbe + Send>, rig_probe::Elf), FlashError> {
     let stem = Path::new(firmware)
         .file_stem()
         .map_or(firmware.to_string(), |s| s.to_string_lossy().into_owned());
@@ -275,8 +312,9 @@ fn flash(
         firmware: firmware.to_string(),
     })?;
     let chip = board.chip();
+    let elf = rig_probe::Elf::read(elf)?;
     let image = rig_probe::FlashImage::check(
-        &rig_probe::Elf::read(elf)?,
+        &elf,
         chip,
         Some(board),
         &rig_probe::MemoryLayout::of(chip)?,
@@ -287,12 +325,15 @@ fn flash(
         .map(str::parse::<rig_probe::Selector>)
         .transpose()?;
     let mut probe = open_probe(selector.as_ref(), chip)?;
-    tracing::info!(elf = %elf.display(), %chip, "flashing");
-    Ok(rig_probe::flash_and_run(
-        probe.as_mut(),
-        &image,
-        &mut rig_probe::NoProgress,
-    )?)
+    tracing::info!(elf = %elf.path().display(), %chip, "flashing");
+    let report = rig_probe::flash_and_run(probe.as_mut(), &image, &mut rig_probe::NoProgress)?;
+    tracing::info!(
+        bytes = report.bytes,
+        sectors = report.sectors_erased,
+        pages = report.pages_programmed,
+        "flashed"
+    );
+    Ok((probe, elf))
 }
 
 fn serial_node(

@@ -12,13 +12,15 @@
 //! - [`serial_node`]: a bus-hub node on a port (a real board behind a USB-RS485 adapter);
 //! - [`record`]: a bus trace captured from a port, in the QEMU runs' format (`rig record`);
 //! - [`bench_file`] and [`connect`]: a spec's boards placed on the bench (`rig run SPEC
-//!   --bench BENCH.toml`), or rehearsed in QEMU behind pseudo-terminals.
+//!   --bench BENCH.toml`), or rehearsed in QEMU behind pseudo-terminals;
+//! - [`rtt_log`]: a flashed board's defmt log over RTT, read through its probe during the run.
 pub mod ax12_server;
 pub mod bench_file;
 pub mod connect;
 pub mod echo;
 pub mod error;
 pub mod record;
+pub mod rtt_log;
 pub mod serial;
 pub mod serial_node;
 

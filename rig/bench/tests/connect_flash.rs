@@ -1,6 +1,9 @@
 //! `rig run --bench` flashes the boards that say `flash = true` through their probe before the
 //! run, with the image checked against the board's chip first: here through the same trait
 //! the real probe-rs backend implements, on a fake probe, with a pty as the board's adapter.
+//! A flashed board's log is then read over RTT, and it must show the board booting.
+mod support;
+
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
@@ -8,6 +11,7 @@ use rig_bench::bench_file::BenchFile;
 use rig_bench::connect::{connect_with, ConnectError};
 use rig_probe::fake::Call;
 use rig_probe::{BoardProbe, Chip, FakeProbe, FlashImage, FlashProgress, FlashReport, ProbeError};
+use rig_scenario::run::host::HostBoards;
 use rig_scenario::Scenario;
 use serialport::SerialPort;
 
@@ -64,19 +68,32 @@ fn one_board_spec() -> Scenario {
     .unwrap()
 }
 
-/// Connects `mf1` on a pty with `extra` in its bench entry, the fake probe on `chip`.
+/// Connects `mf1` on a pty with `extra` in its bench entry, the fake probe on `chip` (whose
+/// RTT buffer holds the MF's boot line).
 fn connect_mf1(
     extra: &str,
     chip: Chip,
 ) -> (Result<(), ConnectError>, Arc<Mutex<FakeProbe>>, usize) {
-    connect_mf1_through(extra, FakeProbe::new(chip).unwrap())
+    let boot = support::defmt_frames::mf_boot_then_alive(&lpc_dir().join("mf"));
+    connect_mf1_through(extra, FakeProbe::new(chip).unwrap().with_rtt(boot, 7))
+        .map_first(|r| r.map(drop))
+}
+
+trait MapFirst<A, B, C> {
+    fn map_first<D>(self, f: impl FnOnce(A) -> D) -> (D, B, C);
+}
+
+impl<A, B, C> MapFirst<A, B, C> for (A, B, C) {
+    fn map_first<D>(self, f: impl FnOnce(A) -> D) -> (D, B, C) {
+        (f(self.0), self.1, self.2)
+    }
 }
 
 /// Connects `mf1` on a pty with `extra` in its bench entry, through `fake`.
 fn connect_mf1_through(
     extra: &str,
     fake: FakeProbe,
-) -> (Result<(), ConnectError>, Arc<Mutex<FakeProbe>>, usize) {
+) -> (Result<HostBoards, ConnectError>, Arc<Mutex<FakeProbe>>, usize) {
     let (_far, slave) = serialport::TTYPort::pair().unwrap();
     let port = slave.name().unwrap();
     drop(slave);
@@ -95,10 +112,9 @@ fn connect_mf1_through(
         &lpc_dir(),
         &mut |_selector, _chip| {
             opened += 1;
-            Ok(Box::new(Shared(handle.clone())) as Box<dyn BoardProbe>)
+            Ok(Box::new(Shared(handle.clone())) as Box<dyn BoardProbe + Send>)
         },
-    )
-    .map(|_| ());
+    );
     (result, fake, opened)
 }
 
@@ -110,12 +126,10 @@ fn the_board_is_flashed_with_its_checked_image_and_left_running() {
     result.unwrap();
     assert_eq!(opened, 1);
     let fake = fake.lock().unwrap();
-    assert!(fake.calls().contains(&Call::Flash), "{:?}", fake.calls());
+    // Identified, flashed, left running, and its log read.
     assert_eq!(
-        fake.calls().last(),
-        Some(&Call::ResetAndRun),
-        "{:?}",
-        fake.calls()
+        fake.calls(),
+        [Call::PartId, Call::Flash, Call::ResetAndRun, Call::RttAttach]
     );
     // The vector table is in flash, with the checksum the boot ROM wants at 0x1C.
     let words: Vec<u32> = fake
@@ -164,7 +178,7 @@ fn a_probe_attached_as_the_right_chip_but_wired_to_other_silicon_is_refused_befo
         .unwrap()
         .with_part_id(rig_probe::identity::part_id(Chip::Lpc1347));
     let (result, fake, opened) = connect_mf1_through("", fake);
-    let e = result.unwrap_err().to_string();
+    let e = result.err().unwrap().to_string();
     assert_eq!(opened, 1);
     assert!(
         e.contains("board mf1: flashing") && e.contains("reaches an LPC1347 (part ID 0x08020543), not an LPC1769"),
@@ -174,4 +188,59 @@ fn a_probe_attached_as_the_right_chip_but_wired_to_other_silicon_is_refused_befo
     assert!(fake.flash_map().is_empty(), "{e}");
     assert!(!fake.calls().contains(&Call::Flash), "{:?}", fake.calls());
     assert_eq!(fake.core().iap_calls(), 1);
+}
+
+#[test]
+fn a_flashed_boards_log_is_read_over_rtt_from_its_boot_line_through_the_run() {
+    let boot = support::defmt_frames::mf_boot_then_alive(&lpc_dir().join("mf"));
+    let fake = FakeProbe::new(Chip::Lpc1769).unwrap().with_rtt(boot, 7);
+    let (result, fake, _) = connect_mf1_through("", fake);
+    let mut host = result.unwrap();
+    let board = &mut host.boards[0];
+    assert_eq!(board.name, "mf1");
+    // Connecting waited for the boot line: it is the last line read so far.
+    let last = board.logs.last().expect("the boot line");
+    assert_eq!(
+        last.message,
+        "boot board=MF address=1 version=0.1.0 chip=LPC1769"
+    );
+    assert_eq!(last.guest_us, Some(120));
+    // The rest arrives while the run goes, and the end reads what is left.
+    let log = board.log.as_mut().expect("an RTT log");
+    let mut rest = Vec::new();
+    for _ in 0..100 {
+        rest.extend(log.poll());
+        if !rest.is_empty() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    rest.extend(log.finish());
+    let messages: Vec<&str> = rest.iter().map(|l| l.message.as_str()).collect();
+    assert_eq!(messages, ["alive uptime_ms=1000"]);
+    let calls = fake.lock().unwrap().calls().to_vec();
+    let flashed = calls.iter().position(|c| *c == Call::ResetAndRun).unwrap();
+    let attached = calls.iter().position(|c| *c == Call::RttAttach).unwrap();
+    assert!(flashed < attached, "{calls:?}");
+}
+
+#[test]
+fn a_flashed_board_whose_log_stops_before_booting_is_refused_naming_what_it_logged() {
+    // The probe goes away after a line that is not the boot line.
+    let alive = support::defmt_frames::frame(
+        &lpc_dir().join("mf"),
+        "alive uptime_ms={=u32}",
+        5,
+        &[support::defmt_frames::Arg::U32(0)],
+    );
+    let fake = FakeProbe::new(Chip::Lpc1769)
+        .unwrap()
+        .with_rtt(alive, 64)
+        .with_rtt_lost_at_end();
+    let (result, _, _) = connect_mf1_through("", fake);
+    let e = result.err().unwrap().to_string();
+    assert!(
+        e.starts_with("board mf1: flashed, but its defmt log over RTT could not be read: no debug probe is attached"),
+        "{e}"
+    );
 }

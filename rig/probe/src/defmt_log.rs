@@ -59,27 +59,25 @@ impl RttLog {
         })
     }
 
-    /// Reads what the firmware wrote since the last call (until a read returns nothing) and
-    /// returns the lines now complete, malformed stretches among them.
-    pub fn poll(&mut self, probe: &mut dyn BoardProbe) -> Result<Vec<LogLine>, ProbeError> {
+    /// One read of the up-channel: the bytes read (0: nothing new) and the lines they
+    /// completed, malformed stretches among them. A read that fails loses nothing decoded
+    /// before it.
+    pub fn poll(&mut self, probe: &mut dyn BoardProbe) -> Result<(usize, Vec<LogLine>), ProbeError> {
         let mut buf = [0u8; 1024];
-        let mut lines = Vec::new();
-        loop {
-            let n = probe.rtt_read(&mut buf)?;
-            if n == 0 {
-                break;
-            }
-            self.stats.bytes += n;
-            let host_us = self.started.elapsed().as_micros() as u64;
-            lines.extend(self.splitter.feed(&buf[..n], host_us));
+        let n = probe.rtt_read(&mut buf)?;
+        if n == 0 {
+            return Ok((0, Vec::new()));
         }
+        self.stats.bytes += n;
+        let host_us = self.started.elapsed().as_micros() as u64;
+        let lines = self.splitter.feed(&buf[..n], host_us);
         for line in &lines {
             match line.source {
                 LineSource::Malformed => self.stats.malformed += 1,
                 _ => self.stats.frames += 1,
             }
         }
-        Ok(lines)
+        Ok((n, lines))
     }
 
     /// What was read so far.
@@ -100,15 +98,14 @@ pub fn stream(
 ) -> Result<StreamStats, LogError> {
     let mut log = RttLog::attach(probe, elf, Instant::now())?;
     while keep_going() {
-        let lines = log.poll(probe)?;
-        if lines.is_empty() {
+        let (n, lines) = log.poll(probe)?;
+        lines.iter().for_each(&mut on_line);
+        if n == 0 {
             if until_idle {
                 break;
             }
             std::thread::sleep(Duration::from_millis(10));
-            continue;
         }
-        lines.iter().for_each(&mut on_line);
     }
     Ok(log.stats())
 }

@@ -61,6 +61,9 @@ pub enum LineSource {
     Qemu,
     /// Bytes that decode neither as defmt nor as text.
     Malformed,
+    /// A note the rig wrote into the board's log (where a log read through a probe stopped,
+    /// and why).
+    Rig,
 }
 
 /// One decoded log line.
@@ -89,6 +92,7 @@ impl std::fmt::Display for LogLine {
             (LineSource::Firmware, None) => write!(f, "{:>11}", "-")?,
             (LineSource::Qemu, _) => write!(f, "{:>11}", "qemu")?,
             (LineSource::Malformed, _) => write!(f, "{:>11}", "??")?,
+            (LineSource::Rig, _) => write!(f, "{:>11}", "rig")?,
         }
         let level = self.level.map_or("", LogLevel::as_str);
         write!(f, " {level:<5} {}", self.message)

@@ -44,6 +44,7 @@ pub struct FakeProbe {
     rtt_up: Vec<u8>,
     rtt_at: usize,
     rtt_chunk: usize,
+    rtt_lost: bool,
     core: FakeCore,
 }
 
@@ -89,6 +90,7 @@ impl FakeProbe {
             rtt_up: Vec::new(),
             rtt_at: 0,
             rtt_chunk: 64,
+            rtt_lost: false,
             core,
         })
     }
@@ -120,6 +122,13 @@ impl FakeProbe {
     pub fn with_rtt(mut self, bytes: Vec<u8>, chunk: usize) -> Self {
         self.rtt_up = bytes;
         self.rtt_chunk = chunk.max(1);
+        self
+    }
+
+    /// Makes the probe go away once the RTT bytes are served: the next read fails as a probe
+    /// unplugged mid-run does.
+    pub fn with_rtt_lost_at_end(mut self) -> Self {
+        self.rtt_lost = true;
         self
     }
 
@@ -265,6 +274,9 @@ impl BoardProbe for FakeProbe {
     fn rtt_read(&mut self, buf: &mut [u8]) -> Result<usize, ProbeError> {
         if self.rtt_control_block.is_none() {
             return Err(ProbeError::RttNotAttached);
+        }
+        if self.rtt_lost && self.rtt_at == self.rtt_up.len() {
+            return Err(ProbeError::NoProbe);
         }
         let n = (self.rtt_up.len() - self.rtt_at)
             .min(buf.len())

@@ -30,6 +30,16 @@ pub struct HostBoards {
     pub boards: Vec<HostBoard>,
 }
 
+/// A real board's log, read while the run goes: on the bench, defmt over RTT through its debug
+/// probe (`rig_bench::rtt_log`). The host loop polls it on every turn: it must not block.
+pub trait BoardLog: Send {
+    /// The lines that arrived since the last call. Where the log stopped early (the probe
+    /// went away), a [`rig_qemu::LineSource::Rig`] line says so; the lines before it are kept.
+    fn poll(&mut self) -> Vec<LogLine>;
+    /// Stops reading after a last read, and returns what had not been polled yet.
+    fn finish(&mut self) -> Vec<LogLine>;
+}
+
 /// One board on host time.
 pub struct HostBoard {
     /// The spec node it plays.
@@ -39,6 +49,8 @@ pub struct HostBoard {
     /// A QEMU board standing in for hardware: the rig reads its log and its PWM outputs (a
     /// real board's are its own), and stops it at the end.
     pub qemu: Option<QemuBoard>,
+    /// A real board's log, when the rig can read it (a flashed board's RTT).
+    pub log: Option<Box<dyn BoardLog>>,
     /// Log lines read so far.
     pub logs: Vec<LogLine>,
     /// Set when it left the run early.
@@ -52,6 +64,7 @@ impl HostBoard {
             name: name.into(),
             address,
             qemu: None,
+            log: None,
             logs: Vec::new(),
             fate: None,
         }
@@ -109,6 +122,9 @@ pub fn run(
         fig.barriers += 1;
         for b in boards.iter_mut() {
             watch_qemu(b, world, now);
+            if let Some(log) = b.log.as_mut() {
+                b.logs.extend(log.poll());
+            }
         }
         if done(world) {
             break End::Done;

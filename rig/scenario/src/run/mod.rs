@@ -264,9 +264,13 @@ pub fn run_on_host(
                 results::Finished::stop_qemu(b.name, b.address, &mut qemu, b.logs, b.fate)
             }
             None => results::Finished {
+                logs: b.log.map(|mut log| {
+                    let mut logs = b.logs;
+                    logs.extend(log.finish());
+                    logs
+                }),
                 name: b.name,
                 address: b.address,
-                logs: None,
                 fate: b.fate,
             },
         })

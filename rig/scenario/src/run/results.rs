@@ -116,7 +116,8 @@ pub(super) struct Finished {
     pub name: String,
     /// Its bus address.
     pub address: u8,
-    /// Its log, when the rig could read one (QEMU boards); a bench board's log is its own.
+    /// Its log, when the rig could read one (QEMU boards, and bench boards it flashed: their
+    /// RTT); a board behind an adapter alone keeps its log to itself.
     pub logs: Option<Vec<LogLine>>,
     /// Set when it left the run early.
     pub fate: Option<Fate>,

@@ -1,0 +1,202 @@
+//! A flashed board's defmt log over RTT, read through its debug probe while a bench run goes:
+//! a thread of its own polls the probe (each read is a few USB transfers, which the bus loop
+//! must not wait for) and hands the decoded lines over; the host loop takes them without
+//! blocking ([`BoardLog`]). The run's `logs/<board>.log`, its `booted` check and the board's
+//! own latency figures (the cross-check) then come from the real board as they do from QEMU.
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use rig_probe::defmt_log::{LogError, RttLog};
+use rig_probe::{BoardProbe, Elf, ProbeError};
+use rig_qemu::{LineSource, LogLine};
+use rig_scenario::run::host::BoardLog;
+
+/// How long after reset the firmware may take to set up its RTT control block.
+const ATTACH_TIMEOUT: Duration = Duration::from_secs(2);
+/// Between two reads of the probe.
+const POLL: Duration = Duration::from_millis(10);
+
+/// What the reader thread hands over.
+enum Event {
+    Line(LogLine),
+    /// The log stopped: why.
+    Lost(String),
+}
+
+/// Why a board's log did not show its boot line.
+#[derive(Debug, thiserror::Error)]
+pub enum BootError {
+    /// The log could not be read at all.
+    #[error("its defmt log over RTT could not be read: {0}")]
+    Lost(String),
+    /// The log was read, without a boot line.
+    #[error("it logged no boot line over RTT within {secs} s of reset (its log: {log}); is the image the one flashed, and does the board run (power, crystal)?")]
+    NoBoot {
+        /// Time allowed.
+        secs: u64,
+        /// What it logged.
+        log: String,
+    },
+}
+
+/// A board's RTT log, read by a thread of its own; see the module docs.
+pub struct RttBoardLog {
+    events: Receiver<Event>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+    started: Instant,
+    lost: bool,
+}
+
+impl RttBoardLog {
+    /// Starts reading `elf`'s RTT log on the board behind `probe` (flashed and running); lines
+    /// are stamped with the host time since `started`.
+    pub fn start(
+        board: &str,
+        mut probe: Box<dyn BoardProbe + Send>,
+        elf: Elf,
+        started: Instant,
+    ) -> std::io::Result<Self> {
+        let (tx, events) = mpsc::channel();
+        let stop = Arc::new(AtomicBool::new(false));
+        let stopping = stop.clone();
+        let thread = std::thread::Builder::new()
+            .name(format!("rtt-{board}"))
+            .spawn(move || {
+                let probe = probe.as_mut();
+                let lost = |e: &dyn std::fmt::Display| tx.send(Event::Lost(e.to_string()));
+                let deadline = Instant::now() + ATTACH_TIMEOUT;
+                let mut log = loop {
+                    match RttLog::attach(probe, &elf, started) {
+                        Ok(log) => break log,
+                        // Not set up yet: the firmware's startup writes the control block.
+                        Err(LogError::Probe(ProbeError::RttAttach { .. }))
+                            if Instant::now() < deadline && !stopping.load(Ordering::Relaxed) =>
+                        {
+                            std::thread::sleep(POLL)
+                        }
+                        Err(e) => {
+                            let _ = lost(&e);
+                            return;
+                        }
+                    }
+                };
+                loop {
+                    // A last read after the stop, so nothing written before it is lost.
+                    let last = stopping.load(Ordering::Relaxed);
+                    match log.poll(probe) {
+                        Ok((n, lines)) => {
+                            for line in lines {
+                                if tx.send(Event::Line(line)).is_err() {
+                                    return;
+                                }
+                            }
+                            if n > 0 {
+                                continue;
+                            }
+                        }
+                        Err(e) => {
+                            let _ = lost(&e);
+                            return;
+                        }
+                    }
+                    if last {
+                        return;
+                    }
+                    std::thread::sleep(POLL);
+                }
+            })?;
+        Ok(Self {
+            events,
+            stop,
+            thread: Some(thread),
+            started,
+            lost: false,
+        })
+    }
+
+    /// Waits up to `timeout` for the firmware's boot line (`boot ...`); returns the lines
+    /// read so far, the boot line last.
+    pub fn wait_for_boot(&mut self, timeout: Duration) -> Result<Vec<LogLine>, BootError> {
+        let deadline = Instant::now() + timeout;
+        let mut lines = Vec::new();
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.events.recv_timeout(left) {
+                Ok(Event::Line(line)) => {
+                    let booted = line.source == LineSource::Firmware
+                        && line.message.starts_with("boot ");
+                    lines.push(line);
+                    if booted {
+                        return Ok(lines);
+                    }
+                }
+                Ok(Event::Lost(why)) => return Err(BootError::Lost(why)),
+                Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => {
+                    return Err(BootError::NoBoot {
+                        secs: timeout.as_secs(),
+                        log: lines
+                            .iter()
+                            .map(|l| l.message.clone())
+                            .collect::<Vec<_>>()
+                            .join(" | "),
+                    })
+                }
+            }
+        }
+    }
+
+    fn drain(&mut self) -> Vec<LogLine> {
+        let mut lines = Vec::new();
+        while let Ok(event) = self.events.try_recv() {
+            match event {
+                Event::Line(line) => lines.push(line),
+                Event::Lost(why) => {
+                    self.lost = true;
+                    tracing::warn!(%why, "a board's RTT log stopped");
+                    lines.push(LogLine {
+                        host_us: self.started.elapsed().as_micros() as u64,
+                        guest_us: None,
+                        level: None,
+                        message: format!("the RTT log stopped here: {why}"),
+                        module: None,
+                        source: LineSource::Rig,
+                    });
+                }
+            }
+        }
+        lines
+    }
+
+    /// Whether the log stopped early (its lines say where and why).
+    pub fn lost(&self) -> bool {
+        self.lost
+    }
+
+    fn stop_thread(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
+impl BoardLog for RttBoardLog {
+    fn poll(&mut self) -> Vec<LogLine> {
+        self.drain()
+    }
+
+    fn finish(&mut self) -> Vec<LogLine> {
+        self.stop_thread();
+        self.drain()
+    }
+}
+
+impl Drop for RttBoardLog {
+    fn drop(&mut self) {
+        self.stop_thread();
+    }
+}

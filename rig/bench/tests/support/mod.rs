@@ -1,0 +1,2 @@
+//! Helpers shared by the bench tests.
+pub mod defmt_frames;
