@@ -35,7 +35,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use rig_scenario::spec::{Expectation, NodeSpec};
+use rig_scenario::spec::{Expectation, NodeSpec, ServoKind};
 use rig_scenario::Scenario;
 use serde::Deserialize;
 
@@ -281,6 +281,30 @@ impl BenchFile {
             }
             _ => true,
         });
+        // A real board's servos are its own: the rig sees its AX-12s only when it serves them
+        // (`ax12_port`), its PWM outputs never.
+        for node in &scenario.nodes {
+            let NodeSpec::Qemu { name, address, .. } = node else {
+                continue;
+            };
+            let Some(b) = self.boards.get(name).filter(|b| !b.qemu) else {
+                continue;
+            };
+            for servo in scenario.servos.iter().filter(|v| v.board() == *address) {
+                let why = match servo.kind {
+                    ServoKind::Pwm => "the rig cannot see a real board's PWM outputs",
+                    ServoKind::Ax12 if b.ax12_port.is_none() => {
+                        "the board's AX-12 bus has no `ax12_port`, so the rig does not serve it"
+                    }
+                    ServoKind::Ax12 => continue,
+                };
+                s.unobserved_servos.push(servo.id);
+                s.warnings.push(format!(
+                    "{path}: servo {} on {name} is not judged on the bench (arrival, stillness): {why}",
+                    servo.id
+                ));
+            }
+        }
         let bench_ms = self.bus.answer_timeout_ms;
         for node in &mut s.nodes {
             if let NodeSpec::EmulatedIa {
@@ -426,6 +450,46 @@ mod tests {
         assert_eq!(adapted.warnings.len(), 1, "{:?}", adapted.warnings);
         assert!(adapted.warnings[0]
             .contains("mf1's answer latency < 500 µs is not judged on the bench"));
+    }
+
+    #[test]
+    fn servos_the_rig_cannot_see_on_the_bench_are_not_judged_and_a_warning_says_which() {
+        let spec = Scenario::parse(
+            &std::fs::read_to_string(
+                Path::new(env!("CARGO_MANIFEST_DIR")).join("../../specs/servo-move-seed.toml"),
+            )
+            .unwrap(),
+            Path::new("servo-move-seed.toml"),
+        )
+        .unwrap();
+        let adapt = |text: &str| {
+            BenchFile::parse(text, Path::new("b.toml"))
+                .unwrap()
+                .adapt(&spec)
+        };
+        // Rehearsed in QEMU: the rig reads its PWM over the I/O link.
+        let rehearsed = adapt("[board.mf1]\nqemu = true\n[board.mf3]\nqemu = true\n");
+        assert!(rehearsed.unobserved_servos.is_empty());
+        // mf1 (servos 10, 12 PWM; 17 AX-12) behind an adapter, its AX-12 bus served; mf3
+        // (36, 38 AX-12) behind one without: its AX-12s are its own.
+        let bench = adapt(
+            "[board.mf1]\nport = \"/dev/ttyUSB0\"\nax12_port = \"/dev/ttyUSB1\"\n[board.mf3]\nport = \"/dev/ttyUSB2\"\n",
+        );
+        assert_eq!(bench.unobserved_servos, [10, 12, 36, 38]);
+        let servo_warnings: Vec<&String> = bench
+            .warnings
+            .iter()
+            .filter(|w| w.contains("is not judged on the bench (arrival, stillness)"))
+            .collect();
+        assert_eq!(servo_warnings.len(), 4, "{:?}", bench.warnings);
+        assert!(
+            servo_warnings[1].contains("servo 12 on mf1")
+                && servo_warnings[1].contains("PWM outputs")
+        );
+        assert!(
+            servo_warnings[2].contains("servo 36 on mf3")
+                && servo_warnings[2].contains("no `ax12_port`")
+        );
     }
 
     #[test]

@@ -192,12 +192,13 @@ pub fn connect_with(
                     elf: path,
                     source: Box::new(source),
                 })?;
-            let mut log = RttBoardLog::start(name, probe, elf, Instant::now()).map_err(
-                |source| ConnectError::LogThread {
-                    board: name.clone(),
-                    source,
-                },
-            )?;
+            let mut log =
+                RttBoardLog::start(name, probe, elf, Instant::now()).map_err(|source| {
+                    ConnectError::LogThread {
+                        board: name.clone(),
+                        source,
+                    }
+                })?;
             let lines = log
                 .wait_for_boot(BOOT_TIMEOUT)
                 .map_err(|source| ConnectError::Log {
@@ -313,12 +314,8 @@ fn flash(
     })?;
     let chip = board.chip();
     let elf = rig_probe::Elf::read(elf)?;
-    let image = rig_probe::FlashImage::check(
-        &elf,
-        chip,
-        Some(board),
-        &rig_probe::MemoryLayout::of(chip)?,
-    )?;
+    let image =
+        rig_probe::FlashImage::check(&elf, chip, Some(board), &rig_probe::MemoryLayout::of(chip)?)?;
     let selector = b
         .probe
         .as_deref()

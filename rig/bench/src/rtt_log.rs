@@ -127,8 +127,8 @@ impl RttBoardLog {
             let left = deadline.saturating_duration_since(Instant::now());
             match self.events.recv_timeout(left) {
                 Ok(Event::Line(line)) => {
-                    let booted = line.source == LineSource::Firmware
-                        && line.message.starts_with("boot ");
+                    let booted =
+                        line.source == LineSource::Firmware && line.message.starts_with("boot ");
                     lines.push(line);
                     if booted {
                         return Ok(lines);

@@ -93,7 +93,11 @@ impl<A, B, C> MapFirst<A, B, C> for (A, B, C) {
 fn connect_mf1_through(
     extra: &str,
     fake: FakeProbe,
-) -> (Result<HostBoards, ConnectError>, Arc<Mutex<FakeProbe>>, usize) {
+) -> (
+    Result<HostBoards, ConnectError>,
+    Arc<Mutex<FakeProbe>>,
+    usize,
+) {
     let (_far, slave) = serialport::TTYPort::pair().unwrap();
     let port = slave.name().unwrap();
     drop(slave);
@@ -129,7 +133,12 @@ fn the_board_is_flashed_with_its_checked_image_and_left_running() {
     // Identified, flashed, left running, and its log read.
     assert_eq!(
         fake.calls(),
-        [Call::PartId, Call::Flash, Call::ResetAndRun, Call::RttAttach]
+        [
+            Call::PartId,
+            Call::Flash,
+            Call::ResetAndRun,
+            Call::RttAttach
+        ]
     );
     // The vector table is in flash, with the checksum the boot ROM wants at 0x1C.
     let words: Vec<u32> = fake
@@ -181,7 +190,8 @@ fn a_probe_attached_as_the_right_chip_but_wired_to_other_silicon_is_refused_befo
     let e = result.err().unwrap().to_string();
     assert_eq!(opened, 1);
     assert!(
-        e.contains("board mf1: flashing") && e.contains("reaches an LPC1347 (part ID 0x08020543), not an LPC1769"),
+        e.contains("board mf1: flashing")
+            && e.contains("reaches an LPC1347 (part ID 0x08020543), not an LPC1769"),
         "{e}"
     );
     let fake = fake.lock().unwrap();

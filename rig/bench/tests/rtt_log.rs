@@ -13,14 +13,20 @@ use rig_scenario::run::host::BoardLog;
 use support::defmt_frames::{frame, mf_boot_then_alive, Arg};
 
 fn mf() -> PathBuf {
-    let path =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../firmware/target/lpc/thumbv7m-none-eabi/release/mf");
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../firmware/target/lpc/thumbv7m-none-eabi/release/mf");
     assert!(path.exists(), "build it: just firmware-lpc");
     path
 }
 
 fn start(fake: FakeProbe) -> RttBoardLog {
-    RttBoardLog::start("mf1", Box::new(fake), Elf::read(&mf()).unwrap(), Instant::now()).unwrap()
+    RttBoardLog::start(
+        "mf1",
+        Box::new(fake),
+        Elf::read(&mf()).unwrap(),
+        Instant::now(),
+    )
+    .unwrap()
 }
 
 #[test]
@@ -45,7 +51,9 @@ fn a_probe_that_goes_away_mid_run_is_noted_where_the_log_stops() {
     assert_eq!(rest[0].message, "alive uptime_ms=1000");
     assert_eq!(rest[1].source, LineSource::Rig);
     assert!(
-        rest[1].message.starts_with("the RTT log stopped here: no debug probe is attached"),
+        rest[1]
+            .message
+            .starts_with("the RTT log stopped here: no debug probe is attached"),
         "{}",
         rest[1]
     );

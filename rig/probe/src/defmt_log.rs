@@ -62,7 +62,10 @@ impl RttLog {
     /// One read of the up-channel: the bytes read (0: nothing new) and the lines they
     /// completed, malformed stretches among them. A read that fails loses nothing decoded
     /// before it.
-    pub fn poll(&mut self, probe: &mut dyn BoardProbe) -> Result<(usize, Vec<LogLine>), ProbeError> {
+    pub fn poll(
+        &mut self,
+        probe: &mut dyn BoardProbe,
+    ) -> Result<(usize, Vec<LogLine>), ProbeError> {
         let mut buf = [0u8; 1024];
         let n = probe.rtt_read(&mut buf)?;
         if n == 0 {

@@ -112,7 +112,10 @@ mod tests {
             assert!(part_name(part_id(chip)).starts_with(chip.name()));
         }
         let err = check_part(Chip::Lpc1769, part_id(Chip::Lpc1347)).unwrap_err();
-        assert!(err.to_string().contains("LPC1347 (part ID 0x08020543)"), "{err}");
+        assert!(
+            err.to_string().contains("LPC1347 (part ID 0x08020543)"),
+            "{err}"
+        );
         let err = check_part(Chip::Lpc1769, 0x2601_3F37).unwrap_err();
         assert!(err.to_string().contains("LPC1768"), "{err}");
         assert!(part_name(0x1234_5678).contains("unknown"));

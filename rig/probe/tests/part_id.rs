@@ -57,10 +57,15 @@ fn other_silicon_behind_a_probe_attached_as_the_chip_is_refused_before_anything_
         );
         let text = err.to_string();
         assert!(
-            text.contains(&format!("reaches an {name} (part ID {silicon:#010x}), not an {chip}")),
+            text.contains(&format!(
+                "reaches an {name} (part ID {silicon:#010x}), not an {chip}"
+            )),
             "{text}"
         );
-        assert!(fake.flash_map().is_empty(), "{chip} on {name}: nothing written");
+        assert!(
+            fake.flash_map().is_empty(),
+            "{chip} on {name}: nothing written"
+        );
         assert_eq!(fake.calls(), [Call::PartId]);
     }
 }
@@ -73,7 +78,10 @@ fn a_core_without_an_nxp_boot_rom_is_refused_naming_the_cause() {
         matches!(err, ProbeError::NoIapReturn { halted: false, .. }),
         "{err:?}"
     );
-    assert!(err.to_string().contains("not an NXP LPC17xx/LPC13xx"), "{err}");
+    assert!(
+        err.to_string().contains("not an NXP LPC17xx/LPC13xx"),
+        "{err}"
+    );
     assert!(fake.flash_map().is_empty());
 }
 

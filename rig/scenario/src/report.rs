@@ -229,6 +229,9 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                 let mut these = Vec::new();
                 for entry in &mv.servos {
                     let (id, dest) = (entry[0] as u8, entry[1]);
+                    if scenario.unobserved_servos.contains(&id) {
+                        continue;
+                    }
                     // Judged until the next order that moves the same servo.
                     let next = scenario
                         .stimuli
@@ -264,6 +267,10 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                         after_ms,
                     });
                 }
+                if these.is_empty() {
+                    // Every servo of the order is out of the rig's sight (a warning said so).
+                    continue;
+                }
                 let times: Vec<f64> = these.iter().filter_map(|a| a.after_ms).collect();
                 let spread = (times.len() == these.len() && !times.is_empty()).then(|| {
                     times.iter().copied().fold(f64::MIN, f64::max)
@@ -281,7 +288,9 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                 arrivals.push(these);
             }
             Expectation::OthersStill { position_tolerance } => {
-                for &(id, initial) in m.initial.iter().filter(|(id, _)| !moved_ids.contains(id)) {
+                let judged =
+                    |id: &u8| !moved_ids.contains(id) && !scenario.unobserved_servos.contains(id);
+                for &(id, initial) in m.initial.iter().filter(|(id, _)| judged(id)) {
                     let worst = m
                         .samples
                         .iter()
@@ -483,5 +492,64 @@ mod tests {
             arrival_us(&samples, 10, 900, 5, 2_000_000, None),
             Some(3_000_000)
         );
+    }
+
+    /// A servo the rig cannot see (a bench board's PWM output) is not judged: neither its
+    /// arrival nor the spread, nor its stillness; the servos it sees still are.
+    #[test]
+    fn unobserved_servos_are_left_out_of_the_judgement() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../specs/servo-move-seed.toml");
+        let mut spec = Scenario::parse(&std::fs::read_to_string(&path).unwrap(), &path).unwrap();
+        // Servo 17 and 38 arrive at 1 s; 12 never moves (nobody saw its pulses).
+        let s = |t_us, id, position| ServoSample { t_us, id, position };
+        let samples = [s(1_300_000, 17, 512), s(1_300_000, 38, 125)];
+        let initial = [(10, 15000), (12, 15000), (17, 200), (36, 300), (38, 800)];
+        let measured = |_| Measured {
+            samples: &samples,
+            initial: &initial,
+            stimuli_sent_us: &[300_000],
+            frames: &[],
+            bus: BusHealth::default(),
+            latency: Default::default(),
+            firmware_latency: Default::default(),
+            clock: Default::default(),
+            lines: Vec::new(),
+            faults: Default::default(),
+        };
+        spec.expectations.retain(|e| {
+            matches!(
+                e,
+                Expectation::Arrival { .. } | Expectation::OthersStill { .. }
+            )
+        });
+        let judged = check(&spec, measured(()));
+        let names = |r: &Report| -> Vec<(String, bool)> {
+            r.assertions
+                .iter()
+                .map(|a| (a.name.clone(), a.passed))
+                .collect()
+        };
+        assert!(
+            names(&judged).contains(&("servo 12 reaches 12546 in 1000 ms ± 5 %".into(), false)),
+            "{:?}",
+            names(&judged)
+        );
+        spec.unobserved_servos = vec![10, 12];
+        let bench = check(&spec, measured(()));
+        let n = names(&bench);
+        assert!(
+            n.iter()
+                .all(|(name, _)| !name.contains("servo 12") && !name.contains("servo 10")),
+            "{n:?}"
+        );
+        assert!(n.iter().all(|(_, passed)| *passed), "{n:?}");
+        assert!(n
+            .iter()
+            .any(|(name, _)| name == "servo 17 reaches 512 in 1000 ms ± 5 %"));
+        assert!(n
+            .iter()
+            .any(|(name, _)| name.starts_with("stimulus 0: servos arrive within")));
+        assert!(n.iter().any(|(name, _)| name == "servo 36 does not move"));
     }
 }

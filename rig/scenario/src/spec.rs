@@ -50,6 +50,11 @@ pub struct Scenario {
     /// can be replayed without its spec at hand.
     #[serde(skip)]
     pub source: String,
+    /// Servos whose position the rig cannot see where this run goes (on the bench, a real
+    /// board's PWM outputs, and its AX-12s when the rig does not serve them): their arrival
+    /// and stillness are not judged, and a warning says so.
+    #[serde(skip)]
+    pub unobserved_servos: Vec<u8>,
 }
 
 /// Bus line settings.
@@ -150,13 +155,20 @@ impl NodeSpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ServoSpec {
-    /// Global servo ID (board × 10 + local).
+    /// Global servo ID (board × 10 + local, [`ServoSpec::board`]).
     pub id: u8,
     /// PWM hobby servo or AX-12.
     #[serde(rename = "type")]
     pub kind: ServoKind,
     /// Start position, in the servo's destination units (PWM: 0.1 µs pulse; AX-12: 0-1023).
     pub initial: u16,
+}
+
+impl ServoSpec {
+    /// The bus address of the board the servo hangs on (its ID's tens).
+    pub fn board(&self) -> u8 {
+        self.id / 10
+    }
 }
 
 /// Servo technology.
