@@ -131,7 +131,35 @@ fn the_seed_scenario_through_pseudo_terminals_decodes_to_its_golden_frames() {
             "{board}: {log}"
         );
         assert!(report.firmware_latency.contains_key(board), "{summary}");
+        // Each rehearsed board's clock is measured against the host's, over the whole run.
+        let c = report
+            .clock
+            .board_clocks
+            .get(board)
+            .unwrap_or_else(|| panic!("{summary}"));
+        assert!(c.host_s > 1.5 && c.board_s > 1.0, "{board}: {c:?}");
+        assert!(
+            summary.contains(&format!("{board}'s own clock against the host's")),
+            "{summary}"
+        );
     }
+    // What the rehearsal can judge holds: the AX-12s arrive on time; the PWM servo's arrival
+    // (timed by the emulated board's slow clock) is left out, and a warning says so.
+    assert!(report.passed, "{summary}");
+    assert!(
+        report
+            .warnings
+            .iter()
+            .any(|w| w.contains("servo 12's arrival time on mf1 is not judged in a rehearsal")),
+        "{summary}"
+    );
+    assert!(
+        report
+            .assertions
+            .iter()
+            .any(|a| a.name == "servo 17 reaches 512 in 1000 ms ± 5 %" && a.passed),
+        "{summary}"
+    );
 }
 
 #[test]

@@ -282,17 +282,37 @@ impl BenchFile {
             _ => true,
         });
         // A real board's servos are its own: the rig sees its AX-12s only when it serves them
-        // (`ax12_port`), its PWM outputs never.
+        // (`ax12_port`), its PWM outputs never. A rehearsed board's PWM outputs it sees, but
+        // their timing is the emulated board's clock, which does not keep the host's.
+        let moved: Vec<u8> = scenario
+            .stimuli
+            .iter()
+            .filter_map(|st| st.move_servos.as_ref())
+            .flat_map(|mv| mv.servos.iter().map(|e| e[0] as u8))
+            .collect();
         for node in &scenario.nodes {
             let NodeSpec::Qemu { name, address, .. } = node else {
                 continue;
             };
-            let Some(b) = self.boards.get(name).filter(|b| !b.qemu) else {
+            let Some(b) = self.boards.get(name) else {
                 continue;
             };
+            let rehearsed = b.qemu;
             for servo in scenario.servos.iter().filter(|v| v.board() == *address) {
+                if rehearsed && servo.kind == ServoKind::Pwm {
+                    if !moved.contains(&servo.id) {
+                        continue;
+                    }
+                    s.untimed_servos.push(servo.id);
+                    s.warnings.push(format!(
+                        "{path}: servo {}'s arrival time on {name} is not judged in a rehearsal: a rehearsed board times its PWM ramps by QEMU's instruction clock, which runs slow against the host's (the report's Clock section says how much)",
+                        servo.id
+                    ));
+                    continue;
+                }
                 let why = match servo.kind {
                     ServoKind::Pwm => "the rig cannot see a real board's PWM outputs",
+                    ServoKind::Ax12 if rehearsed => continue,
                     ServoKind::Ax12 if b.ax12_port.is_none() => {
                         "the board's AX-12 bus has no `ax12_port`, so the rig does not serve it"
                     }
@@ -467,9 +487,14 @@ mod tests {
                 .unwrap()
                 .adapt(&spec)
         };
-        // Rehearsed in QEMU: the rig reads its PWM over the I/O link.
+        // Rehearsed in QEMU: the rig serves its AX-12s and reads its PWM over the I/O link,
+        // but the PWM ramps follow the emulated board's slow clock.
         let rehearsed = adapt("[board.mf1]\nqemu = true\n[board.mf3]\nqemu = true\n");
         assert!(rehearsed.unobserved_servos.is_empty());
+        assert_eq!(rehearsed.untimed_servos, [12], "servo 10 is not moved");
+        assert!(rehearsed.warnings.iter().any(|w| w
+            .contains("servo 12's arrival time on mf1 is not judged in a rehearsal")
+            && w.contains("QEMU's instruction clock")));
         // mf1 (servos 10, 12 PWM; 17 AX-12) behind an adapter, its AX-12 bus served; mf3
         // (36, 38 AX-12) behind one without: its AX-12s are its own.
         let bench = adapt(

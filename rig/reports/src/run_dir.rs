@@ -215,6 +215,20 @@ pub struct ClockFigures {
     pub wall_s: Option<f64>,
     /// Virtual time over host time.
     pub real_time_factor: Option<f64>,
+    /// On the host clock: each board's own clock against the host's.
+    pub board_clocks: BTreeMap<String, BoardClock>,
+}
+
+/// A board's own clock against the host's over a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct BoardClock {
+    /// The board's time between its first and last timestamped lines, s.
+    pub board_s: f64,
+    /// The host's time between reading them, s.
+    pub host_s: f64,
+    /// (board − host) / host, percent.
+    pub drift_pct: f64,
 }
 
 /// The arrivals of one checked move order.

@@ -195,7 +195,14 @@ pub fn summarise(r: &Report) -> Summary {
         if let Some(v) = c.virtual_s {
             let _ = write!(line, ": {:.1} ms of run time", v * 1e3);
         }
-        push(CLOCK, vec![line]);
+        let mut lines = vec![line];
+        for (board, b) in &c.board_clocks {
+            lines.push(format!(
+                "{board}'s own clock against the host's: {:.3} s vs {:.3} s ({:+.1} %)",
+                b.board_s, b.host_s, b.drift_pct
+            ));
+        }
+        push(CLOCK, lines);
     } else if let Some(c) = &r.clock {
         let mut line = format!(
             "one {} clock for the boards, the lines and the plant",

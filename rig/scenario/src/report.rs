@@ -229,7 +229,9 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                 let mut these = Vec::new();
                 for entry in &mv.servos {
                     let (id, dest) = (entry[0] as u8, entry[1]);
-                    if scenario.unobserved_servos.contains(&id) {
+                    if scenario.unobserved_servos.contains(&id)
+                        || scenario.untimed_servos.contains(&id)
+                    {
                         continue;
                     }
                     // Judged until the next order that moves the same servo.
@@ -534,6 +536,18 @@ mod tests {
             names(&judged).contains(&("servo 12 reaches 12546 in 1000 ms ± 5 %".into(), false)),
             "{:?}",
             names(&judged)
+        );
+        spec.untimed_servos = vec![12];
+        let rehearsal = names(&check(&spec, measured(())));
+        assert!(
+            rehearsal
+                .iter()
+                .all(|(name, _)| !name.contains("servo 12 reaches")),
+            "{rehearsal:?}"
+        );
+        assert!(
+            rehearsal.contains(&("servo 10 does not move".into(), true)),
+            "{rehearsal:?}"
         );
         spec.unobserved_servos = vec![10, 12];
         let bench = check(&spec, measured(()));

@@ -55,6 +55,11 @@ pub struct Scenario {
     /// and stillness are not judged, and a warning says so.
     #[serde(skip)]
     pub unobserved_servos: Vec<u8>,
+    /// Servos the rig sees but whose arrival time it does not judge where this run goes (a
+    /// rehearsed board's PWM outputs: their ramps follow the emulated board's clock, which
+    /// does not keep the host's); a warning says so.
+    #[serde(skip)]
+    pub untimed_servos: Vec<u8>,
 }
 
 /// Bus line settings.

@@ -102,6 +102,39 @@ pub struct ClockFigures {
     /// Bytes lost because a board's UART receive FIFO was full (it does not read that UART:
     /// the power image does not listen to the bus yet).
     pub rx_overruns: u64,
+    /// On the host clock: each board's own clock (its log's timestamps) against the host's
+    /// (when the rig read the lines), for the boards whose log it reads.
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub board_clocks: std::collections::BTreeMap<String, BoardClock>,
+}
+
+/// A board's own clock measured against the host's over a run: between its first and last
+/// timestamped log lines, the time its timestamps advanced and the host time between reading
+/// them (a few ms of reading delay at each end).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct BoardClock {
+    /// The board's time between the two lines, s.
+    pub board_s: f64,
+    /// The host's time between reading them, s.
+    pub host_s: f64,
+    /// (board − host) / host, percent: negative when the board's clock runs slow.
+    pub drift_pct: f64,
+}
+
+impl BoardClock {
+    /// From a board's log, if it has two timestamped firmware lines far enough apart (1 s).
+    pub fn of(logs: &[LogLine]) -> Option<Self> {
+        let mut stamped = logs
+            .iter()
+            .filter(|l| l.source == rig_qemu::LineSource::Firmware && l.guest_us.is_some());
+        let first = stamped.next()?;
+        let drift = rig_qemu::Drift::between(first, stamped.next_back()?)?;
+        (drift.host_us >= 1_000_000).then(|| BoardClock {
+            board_s: drift.guest_us as f64 / 1e6,
+            host_s: drift.host_us as f64 / 1e6,
+            drift_pct: drift.percent(),
+        })
+    }
 }
 
 impl ClockFigures {

@@ -27,7 +27,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 pub use boot::resolve_firmware;
-pub use lockstep_loop::{ClockFigures, Fate};
+pub use lockstep_loop::{BoardClock, ClockFigures, Fate};
 pub use motion::{Leg, MotionFigures, StateLine};
 
 use crate::report::Report;

@@ -150,10 +150,21 @@ pub(super) fn finish(
     opts: &RunOptions,
     boards: Vec<Finished>,
     setup: Setup,
-    clock: ClockFigures,
+    mut clock: ClockFigures,
     interrupted: bool,
 ) -> Result<Report, RunError> {
     let out = |name: &str| opts.out_dir.join(name);
+    if clock.clock == "host" {
+        for b in &boards {
+            if let Some(c) = b
+                .logs
+                .as_deref()
+                .and_then(super::lockstep_loop::BoardClock::of)
+            {
+                clock.board_clocks.insert(b.name.clone(), c);
+            }
+        }
+    }
     let world = setup.world;
     let bus = &world.wires[0];
     let char_ns = bus.hub.chars_time_ns(1);
