@@ -1,9 +1,12 @@
+//! `rig probe identify --chip lpc1769|lpc1347 [--probe VID:PID[:SERIAL]]`: attaches and says
+//! what answers (core, part) or why it is not the chip; the board is left halted at reset.
+//!
 //! `rig probe gen-target --chip lpc1769|lpc1347 --algo ELF [--out FILE]`: writes the chip
 //! family's probe-rs target description from its flash algorithm (`just flash-algos`); the
 //! checked-in `rig/probe/targets/*.yaml` is its output (`just bless` regenerates it).
 use std::{path::PathBuf, process::ExitCode};
 
-use rig_probe::Chip;
+use rig_probe::{Chip, ProbeRsProbe, Selector};
 
 /// Arguments of `rig probe`.
 #[derive(clap::Args)]
@@ -15,6 +18,16 @@ pub struct ProbeArgs {
 /// `rig probe` subcommands.
 #[derive(clap::Subcommand)]
 pub enum ProbeCommand {
+    /// Check that the probe reaches the chip: its core (CPUID) and its silicon (the boot ROM's
+    /// part ID). Leaves the board halted at reset.
+    Identify {
+        /// The chip the board should carry: lpc1769 (IA, MF) or lpc1347 (power).
+        #[arg(long)]
+        chip: Chip,
+        /// Which probe, when several are attached (`rig bench list` shows them).
+        #[arg(long, value_name = "VID:PID[:SERIAL]")]
+        probe: Option<Selector>,
+    },
     /// Generate a target description (YAML) from a flash algorithm ELF.
     GenTarget {
         /// The chip whose family to describe.
@@ -31,6 +44,12 @@ pub enum ProbeCommand {
 
 pub fn run(args: ProbeArgs) -> Result<ExitCode, String> {
     match args.command {
+        ProbeCommand::Identify { chip, probe } => {
+            let mut p = ProbeRsProbe::open(probe.as_ref(), chip).map_err(|e| e.to_string())?;
+            let id = rig_probe::identify(&mut p).map_err(|e| e.to_string())?;
+            println!("{chip}: {id}");
+            Ok(ExitCode::SUCCESS)
+        }
         ProbeCommand::GenTarget { chip, algo, out } => {
             let elf = std::fs::read(&algo).map_err(|e| {
                 format!(

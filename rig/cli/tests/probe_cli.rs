@@ -140,6 +140,9 @@ fn a_good_image_without_a_probe_fails_saying_no_probe_is_attached() {
         let (code, _, stderr) = rig(&["rtt", &lpc("mf")]);
         assert_ne!(code, 0);
         assert!(stderr.contains("no debug probe is attached"), "{stderr}");
+        let (code, _, stderr) = rig(&["probe", "identify", "--chip", "lpc1769"]);
+        assert_ne!(code, 0);
+        assert!(stderr.contains("no debug probe is attached"), "{stderr}");
     }
 }
 

@@ -36,6 +36,36 @@ pub use real::{list_probes, ProbeRsProbe};
 pub use selector::{BadSelector, ProbeInfo, Selector};
 pub use target::{MemoryLayout, TargetError};
 
+/// What answers behind a probe.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Identity {
+    /// The core's CPUID register.
+    pub cpuid: u32,
+    /// The part ID its boot ROM answered.
+    pub part_id: u32,
+}
+
+impl std::fmt::Display for Identity {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}, {}",
+            identity::core_name(self.cpuid),
+            identity::part_name(self.part_id)
+        )
+    }
+}
+
+/// Checks that the probe reaches the chip it was attached as: its core (CPUID), then its
+/// silicon (the boot ROM's part ID). Leaves the core halted at reset.
+pub fn identify(probe: &mut dyn BoardProbe) -> Result<Identity, ProbeError> {
+    let cpuid = probe.cpuid()?;
+    identity::check_core(probe.chip(), cpuid)?;
+    let part_id = probe.part_id()?;
+    identity::check_part(probe.chip(), part_id)?;
+    Ok(Identity { cpuid, part_id })
+}
+
 /// Flashes a checked image, then resets the board and lets it run: the core (CPUID) and the
 /// silicon (the boot ROM's part ID) are checked first, so a probe wired to another chip is
 /// refused before anything is erased.
@@ -50,10 +80,7 @@ pub fn flash_and_run(
             probe: probe.chip(),
         });
     }
-    let cpuid = probe.cpuid()?;
-    identity::check_core(probe.chip(), cpuid)?;
-    let part = probe.part_id()?;
-    identity::check_part(probe.chip(), part)?;
+    identify(probe)?;
     let report = probe.flash(image, progress)?;
     probe.reset_and_run()?;
     Ok(report)

@@ -102,3 +102,14 @@ fn the_call_fits_the_smallest_sram_and_the_fake_would_notice_if_it_did_not() {
     ));
     assert_eq!(small.iap_calls(), 0);
 }
+
+#[test]
+fn identify_names_the_core_and_the_part() {
+    let mut fake = FakeProbe::new(Chip::Lpc1347).unwrap();
+    let id = rig_probe::identify(&mut fake).unwrap();
+    assert_eq!(id.part_id, 0x0802_0543);
+    assert_eq!(
+        id.to_string(),
+        "Cortex-M3 (CPUID 0x412fc230), LPC1347 (part ID 0x08020543)"
+    );
+}
