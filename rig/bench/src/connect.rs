@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use bus_hub::{BusNode, MonotonicClock};
+use bus_hub::BusNode;
 use rig_qemu::{BoardConfig, Firmware, QemuBoard, Straps, Timing, Uart};
 use rig_scenario::run::host::{HostBoard, HostBoards};
 use rig_scenario::run::resolve_firmware;
@@ -210,7 +210,6 @@ pub fn connect_with(
     }
     let reassembly_ns = bench.bus.reassembly_us * 1000;
     let mut host = HostBoards::default();
-    let clock = host.clock;
     // Adapters by port, with the boards on each, in spec order.
     let mut ports: BTreeMap<PathBuf, (Vec<String>, BenchBoard)> = BTreeMap::new();
     let mut port_order: Vec<PathBuf> = Vec::new();
@@ -234,7 +233,6 @@ pub fn connect_with(
                     jumpers: *jumpers,
                 },
                 reassembly_ns,
-                clock,
                 scenario.bus.baud,
             )?;
             host.bus.push(bus);
@@ -257,7 +255,6 @@ pub fn connect_with(
                 rts_driver_enable: false,
                 echo: b.ax12_echo,
                 reassembly_ns,
-                clock,
                 bus: false,
             };
             let node = serial_node(name, name, ax12, p)?;
@@ -277,7 +274,6 @@ pub fn connect_with(
             rts_driver_enable: b.rts_driver_enable,
             echo: b.echo,
             reassembly_ns,
-            clock,
             bus: true,
         };
         let node = serial_node(&names[0], &names.join("+"), &port, p)?;
@@ -293,7 +289,6 @@ struct PortUse {
     rts_driver_enable: bool,
     echo: bool,
     reassembly_ns: u64,
-    clock: MonotonicClock,
     /// The robot's bus (bus frames), not an AX-12 bus (Dynamixel packets).
     bus: bool,
 }
@@ -344,7 +339,6 @@ fn serial_node(
         rts_driver_enable,
         echo,
         reassembly_ns,
-        clock,
         bus,
     } = p;
     let opened = open(&SerialSettings {
@@ -359,7 +353,7 @@ fn serial_node(
         board: board.to_string(),
         source,
     })?;
-    let node = node.with_reassembly(reassembly_ns).with_clock(clock);
+    let node = node.with_reassembly(reassembly_ns);
     Ok(Box::new(if bus {
         node.with_bus_frames()
     } else {
@@ -371,14 +365,13 @@ fn serial_node(
 type Rehearsed = (HostBoard, Box<dyn BusNode>, Box<dyn BusNode>);
 
 /// Boots `elf` in QEMU with guest time following host time ([`Timing::Realtime`]: QEMU's
-/// instruction clock, aligned to the host's, and `wfi` in idle, which QEMU sleeps through) with its bus and AX-12 UARTs on pseudo-terminals, and
-/// opens them as adapters.
+/// instruction clock, aligned to the host's, and `wfi` in idle, which QEMU sleeps through),
+/// with its bus and AX-12 UARTs on pseudo-terminals, and opens them as adapters.
 fn rehearse(
     name: &str,
     elf: &Path,
     straps: Straps,
     reassembly_ns: u64,
-    clock: MonotonicClock,
     baud: u32,
 ) -> Result<Rehearsed, ConnectError> {
     let firmware = Firmware::load(elf).map_err(|source| ConnectError::Firmware {
@@ -430,7 +423,6 @@ fn rehearse(
         rts_driver_enable: false,
         echo: false,
         reassembly_ns,
-        clock,
         bus: true,
     };
     let bus = serial_node(name, name, &pty(Uart::Bus), p)?;

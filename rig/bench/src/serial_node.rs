@@ -250,4 +250,8 @@ impl BusNode for SerialNode {
     fn raw_fd(&self) -> Option<RawFd> {
         Some(self.port.as_raw_fd())
     }
+
+    fn start_clock(&mut self, clock: MonotonicClock) {
+        self.clock = Some(clock);
+    }
 }

@@ -28,8 +28,7 @@ fn an_adapter_that_goes_away_is_reported_and_the_trace_is_kept() {
     let node = SerialNode::new("mf1", opened.port, false)
         .unwrap()
         .with_bus_frames()
-        .with_reassembly(2_000_000)
-        .with_clock(host.clock);
+        .with_reassembly(2_000_000);
     // The board: the MF state machine on the far end, for 300 ms; then the adapter is gone.
     let board = std::thread::spawn(move || {
         far.set_timeout(Duration::from_millis(1)).unwrap();

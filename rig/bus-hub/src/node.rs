@@ -81,6 +81,11 @@ pub trait BusNode: Send {
     fn next_wakeup_ns(&self) -> Option<u64> {
         None
     }
+
+    /// On the host clock: the run's clock, handed over as the run starts (its zero is the
+    /// run's start, whenever the node was made), for nodes that stamp what they read when they
+    /// read it. Others ignore it.
+    fn start_clock(&mut self, _clock: crate::MonotonicClock) {}
 }
 
 /// Per-node options given to [`Hub::add_node_with`](crate::Hub::add_node_with).

@@ -16,12 +16,11 @@ use super::lockstep_loop::{ClockFigures, End, Fate};
 use super::world::World;
 use super::RunError;
 
-/// Boards connected by the caller, for [`super::run_on_host`].
+/// Boards connected by the caller, for [`super::run_on_host`]. The run's clock starts with
+/// the run, however long connecting took: its nodes get it then
+/// ([`BusNode::start_clock`]).
 #[derive(Default)]
 pub struct HostBoards {
-    /// The run's time base: its zero is the run's start, and nodes that stamp what they read
-    /// (`rig_bench::serial_node::SerialNode::with_clock`) share it.
-    pub clock: MonotonicClock,
     /// The bus: one node per serial port (boards sharing an adapter share its node).
     pub bus: Vec<Box<dyn BusNode>>,
     /// The AX-12 buses the rig serves with the spec's servo models: (spec node, its port).

@@ -240,7 +240,18 @@ pub fn run_on_host(
         }
     }
     let mut boards = std::mem::take(&mut host.boards);
-    let clock = host.clock;
+    // The run's time zero is now, not when the boards were connected (booting them, flashing
+    // them took a while): a node that stamps its reads gets this clock (the world's first
+    // turn would otherwise jump over the connecting time, and the first answer would look
+    // that much late).
+    let clock = bus_hub::MonotonicClock::new();
+    for node in host
+        .bus
+        .iter_mut()
+        .chain(host.ax12.iter_mut().map(|(_, n)| n))
+    {
+        node.start_clock(clock);
+    }
     let mut setup = setup::setup(scenario, opts, setup::Boards::Host(&mut host))?;
     let started = std::time::Instant::now();
     let watch = Ending::new(scenario, &setup);
