@@ -55,7 +55,8 @@ enum Command {
     Flash(flash_cmd::FlashArgs),
     /// Print a running board's defmt log over RTT through a debug probe, until Ctrl-C.
     Rtt(rtt_cmd::RttArgs),
-    /// Debug-probe tooling: `identify` (which chip answers), `gen-target` (the LPC target descriptions).
+    /// Debug-probe tooling: `identify` (which chip answers), `reset`, `halt`, `gen-target` (the
+    /// LPC target descriptions).
     Probe(probe_cmd::ProbeArgs),
 }
 

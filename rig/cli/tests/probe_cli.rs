@@ -140,9 +140,18 @@ fn a_good_image_without_a_probe_fails_saying_no_probe_is_attached() {
         let (code, _, stderr) = rig(&["rtt", &lpc("mf")]);
         assert_ne!(code, 0);
         assert!(stderr.contains("no debug probe is attached"), "{stderr}");
-        let (code, _, stderr) = rig(&["probe", "identify", "--chip", "lpc1769"]);
-        assert_ne!(code, 0);
-        assert!(stderr.contains("no debug probe is attached"), "{stderr}");
+        for args in [
+            &["probe", "identify", "--chip", "lpc1769"][..],
+            &["probe", "reset", "--chip", "lpc1769", "--halt"],
+            &["probe", "halt", "--chip", "lpc1347"],
+        ] {
+            let (code, _, stderr) = rig(args);
+            assert_ne!(code, 0, "{args:?}");
+            assert!(
+                stderr.contains("no debug probe is attached"),
+                "{args:?}: {stderr}"
+            );
+        }
     }
 }
 
