@@ -70,7 +70,7 @@ impl FakeCore {
         let apart = |a: &Range<u32>, b: &Range<u32>| a.end <= b.start || b.end <= a.start;
         let table = |at: u32| at..at + 20;
         let (command, result) = (table(self.reg(Reg::R0)), table(self.reg(Reg::R1)));
-        sp % 8 == 0
+        sp.is_multiple_of(8)
             && inside(&stack)
             && inside(&command)
             && inside(&result)
