@@ -71,8 +71,14 @@ fn rehearsal() -> (Scenario, HostBoards) {
     let bench = BenchFile::load(&repo_root().join("specs/bench/rehearsal.toml")).unwrap();
     let scenario = bench.adapt(&spec("servo-move-seed"));
     let lpc = repo_root().join("firmware/target/lpc/thumbv7m-none-eabi/release");
-    let boards =
-        connect(&scenario, &bench, &firmware_dir(), &lpc).unwrap_or_else(|e| panic!("{e}"));
+    let boards = connect(
+        &scenario,
+        &bench,
+        &firmware_dir(),
+        &lpc,
+        &mut rig_bench::connect::Quiet::default(),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     (scenario, boards)
 }
 

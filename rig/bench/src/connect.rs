@@ -39,6 +39,27 @@ pub type OpenProbe<'a> = dyn FnMut(
     ) -> Result<Box<dyn rig_probe::BoardProbe + Send>, rig_probe::ProbeError>
     + 'a;
 
+/// What connecting shows the user: a line per step that takes a while (flashing a board,
+/// waiting for it to boot) and flashing progress. The CLI prints the lines and draws progress
+/// bars; [`Quiet`] shows nothing.
+pub trait ConnectUi {
+    /// A line to show.
+    fn say(&mut self, line: String);
+    /// Where flashing a board reports its progress.
+    fn flash_progress(&mut self) -> &mut dyn rig_probe::FlashProgress;
+}
+
+/// Shows nothing.
+#[derive(Default)]
+pub struct Quiet(rig_probe::NoProgress);
+
+impl ConnectUi for Quiet {
+    fn say(&mut self, _line: String) {}
+    fn flash_progress(&mut self) -> &mut dyn rig_probe::FlashProgress {
+        &mut self.0
+    }
+}
+
 /// Why flashing a board before the run failed.
 #[derive(Debug, thiserror::Error)]
 pub enum FlashError {
@@ -151,12 +172,14 @@ pub fn connect(
     bench: &BenchFile,
     firmware_dir: &Path,
     lpc_firmware_dir: &Path,
+    ui: &mut dyn ConnectUi,
 ) -> Result<HostBoards, ConnectError> {
     connect_with(
         scenario,
         bench,
         firmware_dir,
         lpc_firmware_dir,
+        ui,
         &mut |selector, chip| {
             rig_probe::ProbeRsProbe::open(selector, chip)
                 .map(|p| Box::new(p) as Box<dyn rig_probe::BoardProbe + Send>)
@@ -170,6 +193,7 @@ pub fn connect_with(
     bench: &BenchFile,
     firmware_dir: &Path,
     lpc_firmware_dir: &Path,
+    ui: &mut dyn ConnectUi,
     open_probe: &mut OpenProbe<'_>,
 ) -> Result<HostBoards, ConnectError> {
     bench.check_against(scenario)?;
@@ -186,12 +210,17 @@ pub fn connect_with(
                 .elf
                 .clone()
                 .unwrap_or_else(|| resolve_firmware(lpc_firmware_dir, firmware));
-            let (probe, elf) =
-                flash(firmware, b, &path, open_probe).map_err(|source| ConnectError::Flash {
-                    board: name.clone(),
-                    elf: path,
-                    source: Box::new(source),
-                })?;
+            ui.say(format!("{name}: flashing {}", path.display()));
+            let (probe, elf, report) = flash(firmware, b, &path, open_probe, ui.flash_progress())
+                .map_err(|source| ConnectError::Flash {
+                board: name.clone(),
+                elf: path,
+                source: Box::new(source),
+            })?;
+            ui.say(format!(
+                "{name}: flashed {} bytes of the {} ({} sectors erased, {} pages written); waiting for its boot line over RTT",
+                report.bytes, report.chip, report.sectors_erased, report.pages_programmed
+            ));
             let mut log =
                 RttBoardLog::start(name, probe, elf, Instant::now()).map_err(|source| {
                     ConnectError::LogThread {
@@ -205,6 +234,9 @@ pub fn connect_with(
                     board: name.clone(),
                     source,
                 })?;
+            if let Some(boot) = lines.last() {
+                ui.say(format!("{name}: {}", boot.message));
+            }
             rtt.insert(name.clone(), (log, lines));
         }
     }
@@ -300,7 +332,8 @@ fn flash(
     b: &BenchBoard,
     elf: &Path,
     open_probe: &mut OpenProbe<'_>,
-) -> Result<(Box<dyn rig_probe::BoardProbe + Send>, rig_probe::Elf), FlashError> {
+    progress: &mut dyn rig_probe::FlashProgress,
+) -> Result<Flashed, FlashError> {
     let stem = Path::new(firmware)
         .file_stem()
         .map_or(firmware.to_string(), |s| s.to_string_lossy().into_owned());
@@ -317,16 +350,16 @@ fn flash(
         .map(str::parse::<rig_probe::Selector>)
         .transpose()?;
     let mut probe = open_probe(selector.as_ref(), chip)?;
-    tracing::info!(elf = %elf.path().display(), %chip, "flashing");
-    let report = rig_probe::flash_and_run(probe.as_mut(), &image, &mut rig_probe::NoProgress)?;
-    tracing::info!(
-        bytes = report.bytes,
-        sectors = report.sectors_erased,
-        pages = report.pages_programmed,
-        "flashed"
-    );
-    Ok((probe, elf))
+    let report = rig_probe::flash_and_run(probe.as_mut(), &image, progress)?;
+    Ok((probe, elf, report))
 }
+
+/// A flashed board: its probe, still attached, its image, and what flashing did.
+type Flashed = (
+    Box<dyn rig_probe::BoardProbe + Send>,
+    rig_probe::Elf,
+    rig_probe::FlashReport,
+);
 
 fn serial_node(
     board: &str,

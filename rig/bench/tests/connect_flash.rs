@@ -114,6 +114,7 @@ fn connect_mf1_through(
         &bench,
         &repo().join("firmware/target/thumbv7m-none-eabi/release"),
         &lpc_dir(),
+        &mut rig_bench::connect::Quiet::default(),
         &mut |_selector, _chip| {
             opened += 1;
             Ok(Box::new(Shared(handle.clone())) as Box<dyn BoardProbe + Send>)
@@ -253,4 +254,83 @@ fn a_flashed_board_whose_log_stops_before_booting_is_refused_naming_what_it_logg
         e.starts_with("board mf1: flashed, but its defmt log over RTT could not be read: no debug probe is attached"),
         "{e}"
     );
+}
+
+/// Records what connecting shows.
+#[derive(Default)]
+struct Recorded {
+    lines: Vec<String>,
+    progress: Progress,
+}
+
+#[derive(Default)]
+struct Progress {
+    started: Vec<rig_probe::Phase>,
+    bytes: u64,
+}
+
+impl FlashProgress for Progress {
+    fn start(&mut self, phase: rig_probe::Phase, _total: Option<u64>) {
+        self.started.push(phase);
+    }
+    fn advance(&mut self, _phase: rig_probe::Phase, bytes: u64) {
+        self.bytes += bytes;
+    }
+    fn finish(&mut self, _phase: rig_probe::Phase) {}
+}
+
+impl rig_bench::connect::ConnectUi for Recorded {
+    fn say(&mut self, line: String) {
+        self.lines.push(line);
+    }
+    fn flash_progress(&mut self) -> &mut dyn FlashProgress {
+        &mut self.progress
+    }
+}
+
+#[test]
+fn connecting_says_what_it_flashes_and_when_the_board_booted_with_flashing_progress() {
+    let boot = support::defmt_frames::mf_boot_then_alive(&lpc_dir().join("mf"));
+    let fake = Arc::new(Mutex::new(
+        FakeProbe::new(Chip::Lpc1769).unwrap().with_rtt(boot, 64),
+    ));
+    let (_far, slave) = serialport::TTYPort::pair().unwrap();
+    let port = slave.name().unwrap();
+    drop(slave);
+    let bench = BenchFile::parse(
+        &format!("[board.mf1]\nport = \"{port}\"\nflash = true\n"),
+        Path::new("bench.toml"),
+    )
+    .unwrap();
+    let mut ui = Recorded::default();
+    let handle = fake.clone();
+    connect_with(
+        &one_board_spec(),
+        &bench,
+        &repo().join("firmware/target/thumbv7m-none-eabi/release"),
+        &lpc_dir(),
+        &mut ui,
+        &mut |_, _| Ok(Box::new(Shared(handle.clone())) as Box<dyn BoardProbe + Send>),
+    )
+    .unwrap();
+    assert_eq!(ui.lines.len(), 3, "{:?}", ui.lines);
+    assert!(
+        ui.lines[0].starts_with("mf1: flashing ") && ui.lines[0].ends_with("/mf"),
+        "{:?}",
+        ui.lines
+    );
+    assert!(
+        ui.lines[1].starts_with("mf1: flashed ") && ui.lines[1].contains("of the LPC1769"),
+        "{:?}",
+        ui.lines
+    );
+    assert_eq!(
+        ui.lines[2],
+        "mf1: boot board=MF address=1 version=0.1.0 chip=LPC1769"
+    );
+    assert_eq!(
+        ui.progress.started,
+        [rig_probe::Phase::Erase, rig_probe::Phase::Program]
+    );
+    assert!(ui.progress.bytes > 0);
 }

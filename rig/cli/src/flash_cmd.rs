@@ -3,10 +3,9 @@
 //! through probe-rs with our target description, with progress bars, and lets it run.
 use std::{path::PathBuf, process::ExitCode};
 
-use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
-use rig_probe::{
-    Board, Chip, Elf, FlashImage, FlashProgress, MemoryLayout, Phase, ProbeRsProbe, Selector,
-};
+use rig_probe::{Board, Chip, Elf, FlashImage, MemoryLayout, ProbeRsProbe, Selector};
+
+use crate::flash_bars::Bars;
 
 /// Arguments of `rig flash`.
 #[derive(clap::Args)]
@@ -51,51 +50,4 @@ pub fn run(args: FlashArgs) -> Result<ExitCode, String> {
         report.chip
     );
     Ok(ExitCode::SUCCESS)
-}
-
-/// One indicatif bar per phase.
-struct Bars {
-    multi: MultiProgress,
-    bars: Vec<(Phase, ProgressBar)>,
-}
-
-impl Bars {
-    fn new() -> Self {
-        Self {
-            multi: MultiProgress::new(),
-            bars: Vec::new(),
-        }
-    }
-
-    fn bar(&self, phase: Phase) -> Option<&ProgressBar> {
-        self.bars.iter().find(|(p, _)| *p == phase).map(|(_, b)| b)
-    }
-}
-
-impl FlashProgress for Bars {
-    fn start(&mut self, phase: Phase, total: Option<u64>) {
-        let bar = self.multi.add(ProgressBar::new(total.unwrap_or(0)));
-        let style = ProgressStyle::with_template("{msg:>8} [{bar:40}] {bytes}/{total_bytes}")
-            .expect("a valid template")
-            .progress_chars("=> ");
-        bar.set_style(style);
-        bar.set_message(match phase {
-            Phase::Erase => "erase",
-            Phase::Program => "program",
-            Phase::Verify => "verify",
-        });
-        self.bars.push((phase, bar));
-    }
-
-    fn advance(&mut self, phase: Phase, bytes: u64) {
-        if let Some(bar) = self.bar(phase) {
-            bar.inc(bytes);
-        }
-    }
-
-    fn finish(&mut self, phase: Phase) {
-        if let Some(bar) = self.bar(phase) {
-            bar.finish();
-        }
-    }
 }

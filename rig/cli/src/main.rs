@@ -7,6 +7,7 @@ mod ax12_cmd;
 mod bench_cmd;
 mod demo;
 mod firmware_dir;
+mod flash_bars;
 mod flash_cmd;
 mod probe_cmd;
 mod qemu_cmd;

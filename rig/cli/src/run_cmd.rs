@@ -202,12 +202,20 @@ pub fn once(
         None => rig_scenario::run(scenario, &opts).map_err(|e| e.to_string()),
         Some(bench) => {
             let scenario = bench.adapt(scenario);
-            connect(&scenario, bench, &opts.firmware_dir, &lpc_firmware_dir())
-                .map_err(|e| e.to_string())
-                .and_then(|boards| {
-                    rig_scenario::run::run_on_host(&scenario, &opts, boards)
-                        .map_err(|e| e.to_string())
-                })
+            connect(
+                &scenario,
+                bench,
+                &opts.firmware_dir,
+                &lpc_firmware_dir(),
+                &mut BenchUi {
+                    bars: crate::flash_bars::Bars::new(),
+                    quiet: !opts.progress,
+                },
+            )
+            .map_err(|e| e.to_string())
+            .and_then(|boards| {
+                rig_scenario::run::run_on_host(&scenario, &opts, boards).map_err(|e| e.to_string())
+            })
         }
     };
     if let Some(bar) = bar {
@@ -217,6 +225,24 @@ pub fn once(
     // The reports people read: the bus at bit level for PulseView/sigrok, and one HTML page.
     rig_reports::write_all(out_dir).map_err(|e| e.to_string())?;
     Ok(report)
+}
+
+/// What connecting a bench shows: its steps as `rig run:` lines, flashing as bars.
+struct BenchUi {
+    bars: crate::flash_bars::Bars,
+    quiet: bool,
+}
+
+impl rig_bench::connect::ConnectUi for BenchUi {
+    fn say(&mut self, line: String) {
+        if !self.quiet {
+            eprintln!("rig run: {line}");
+        }
+    }
+
+    fn flash_progress(&mut self) -> &mut dyn rig_probe::FlashProgress {
+        &mut self.bars
+    }
 }
 
 /// A progress bar over the scenario's duration, when stderr is a terminal.

@@ -25,6 +25,7 @@ pub trait FlashProgress {
 }
 
 /// Progress nobody watches.
+#[derive(Debug, Clone, Copy, Default)]
 pub struct NoProgress;
 
 impl FlashProgress for NoProgress {
