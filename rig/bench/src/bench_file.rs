@@ -284,12 +284,7 @@ impl BenchFile {
         // A real board's servos are its own: the rig sees its AX-12s only when it serves them
         // (`ax12_port`), its PWM outputs never. A rehearsed board's PWM outputs it sees, but
         // their timing is the emulated board's clock, which does not keep the host's.
-        let moved: Vec<u8> = scenario
-            .stimuli
-            .iter()
-            .filter_map(|st| st.move_servos.as_ref())
-            .flat_map(|mv| mv.servos.iter().map(|e| e[0] as u8))
-            .collect();
+        let moved = scenario.moved_servos();
         for node in &scenario.nodes {
             let NodeSpec::Qemu { name, address, .. } = node else {
                 continue;

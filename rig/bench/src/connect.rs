@@ -439,11 +439,7 @@ fn rehearse(
                 return Err(ConnectError::NoBoot {
                     board: name.to_string(),
                     secs: BOOT_TIMEOUT.as_secs(),
-                    log: logs
-                        .iter()
-                        .map(|l| l.message.clone())
-                        .collect::<Vec<_>>()
-                        .join(" | "),
+                    log: crate::rtt_log::joined(&logs),
                 })
             }
         }

@@ -42,6 +42,15 @@ pub enum BootError {
     },
 }
 
+/// Log lines' messages on one line, for an error message.
+pub(crate) fn joined(lines: &[LogLine]) -> String {
+    lines
+        .iter()
+        .map(|l| l.message.as_str())
+        .collect::<Vec<_>>()
+        .join(" | ")
+}
+
 /// A board's RTT log, read by a thread of its own; see the module docs.
 pub struct RttBoardLog {
     events: Receiver<Event>,
@@ -138,11 +147,7 @@ impl RttBoardLog {
                 Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => {
                     return Err(BootError::NoBoot {
                         secs: timeout.as_secs(),
-                        log: lines
-                            .iter()
-                            .map(|l| l.message.clone())
-                            .collect::<Vec<_>>()
-                            .join(" | "),
+                        log: joined(&lines),
                     })
                 }
             }

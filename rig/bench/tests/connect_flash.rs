@@ -98,6 +98,19 @@ fn connect_mf1_through(
     Arc<Mutex<FakeProbe>>,
     usize,
 ) {
+    connect_mf1_showing(extra, fake, &mut rig_bench::connect::Quiet::default())
+}
+
+/// [`connect_mf1_through`], showing what it does on `ui`.
+fn connect_mf1_showing(
+    extra: &str,
+    fake: FakeProbe,
+    ui: &mut dyn rig_bench::connect::ConnectUi,
+) -> (
+    Result<HostBoards, ConnectError>,
+    Arc<Mutex<FakeProbe>>,
+    usize,
+) {
     let (_far, slave) = serialport::TTYPort::pair().unwrap();
     let port = slave.name().unwrap();
     drop(slave);
@@ -114,7 +127,7 @@ fn connect_mf1_through(
         &bench,
         &repo().join("firmware/target/thumbv7m-none-eabi/release"),
         &lpc_dir(),
-        &mut rig_bench::connect::Quiet::default(),
+        ui,
         &mut |_selector, _chip| {
             opened += 1;
             Ok(Box::new(Shared(handle.clone())) as Box<dyn BoardProbe + Send>)
@@ -291,28 +304,10 @@ impl rig_bench::connect::ConnectUi for Recorded {
 #[test]
 fn connecting_says_what_it_flashes_and_when_the_board_booted_with_flashing_progress() {
     let boot = support::defmt_frames::mf_boot_then_alive(&lpc_dir().join("mf"));
-    let fake = Arc::new(Mutex::new(
-        FakeProbe::new(Chip::Lpc1769).unwrap().with_rtt(boot, 64),
-    ));
-    let (_far, slave) = serialport::TTYPort::pair().unwrap();
-    let port = slave.name().unwrap();
-    drop(slave);
-    let bench = BenchFile::parse(
-        &format!("[board.mf1]\nport = \"{port}\"\nflash = true\n"),
-        Path::new("bench.toml"),
-    )
-    .unwrap();
+    let fake = FakeProbe::new(Chip::Lpc1769).unwrap().with_rtt(boot, 64);
     let mut ui = Recorded::default();
-    let handle = fake.clone();
-    connect_with(
-        &one_board_spec(),
-        &bench,
-        &repo().join("firmware/target/thumbv7m-none-eabi/release"),
-        &lpc_dir(),
-        &mut ui,
-        &mut |_, _| Ok(Box::new(Shared(handle.clone())) as Box<dyn BoardProbe + Send>),
-    )
-    .unwrap();
+    let (result, _, _) = connect_mf1_showing("", fake, &mut ui);
+    result.unwrap();
     assert_eq!(ui.lines.len(), 3, "{:?}", ui.lines);
     assert!(
         ui.lines[0].starts_with("mf1: flashing ") && ui.lines[0].ends_with("/mf"),

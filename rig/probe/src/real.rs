@@ -80,17 +80,26 @@ impl ProbeRsProbe {
         f: impl FnOnce(&mut probe_rs::Core<'_>) -> Result<T, probe_rs::Error>,
     ) -> Result<T, ProbeError> {
         let chip = self.chip;
-        let mut core = self.session.core(0).map_err(|source| ProbeError::Core {
-            operation,
-            chip,
-            source,
-        })?;
+        let mut core = core(&mut self.session, chip, operation)?;
         f(&mut core).map_err(|source| ProbeError::Core {
             operation,
             chip,
             source,
         })
     }
+}
+
+/// The session's core, or why it cannot be had.
+fn core<'s>(
+    session: &'s mut Session,
+    chip: Chip,
+    operation: &'static str,
+) -> Result<probe_rs::Core<'s>, ProbeError> {
+    session.core(0).map_err(|source| ProbeError::Core {
+        operation,
+        chip,
+        source,
+    })
 }
 
 fn phase(operation: ProgressOperation) -> Option<Phase> {
@@ -114,11 +123,7 @@ impl BoardProbe for ProbeRsProbe {
     fn part_id(&mut self) -> Result<u32, ProbeError> {
         self.rtt = None;
         let chip = self.chip;
-        let mut core = self.session.core(0).map_err(|source| ProbeError::Core {
-            operation: "the part-ID call",
-            chip,
-            source,
-        })?;
+        let mut core = core(&mut self.session, chip, "the part-ID call")?;
         let reset = |core: &mut probe_rs::Core<'_>| {
             core.reset_and_halt(HALT_TIMEOUT)
                 .map(drop)
@@ -212,11 +217,7 @@ impl BoardProbe for ProbeRsProbe {
 
     fn rtt_attach(&mut self, control_block: u64) -> Result<(), ProbeError> {
         let chip = self.chip;
-        let mut core = self.session.core(0).map_err(|source| ProbeError::Core {
-            operation: "RTT attach",
-            chip,
-            source,
-        })?;
+        let mut core = core(&mut self.session, chip, "RTT attach")?;
         let rtt =
             Rtt::attach_at(&mut core, control_block).map_err(|source| ProbeError::RttAttach {
                 address: control_block,
@@ -230,11 +231,7 @@ impl BoardProbe for ProbeRsProbe {
     fn rtt_read(&mut self, buf: &mut [u8]) -> Result<usize, ProbeError> {
         let chip = self.chip;
         let (address, rtt) = self.rtt.as_mut().ok_or(ProbeError::RttNotAttached)?;
-        let mut core = self.session.core(0).map_err(|source| ProbeError::Core {
-            operation: "RTT read",
-            chip,
-            source,
-        })?;
+        let mut core = core(&mut self.session, chip, "RTT read")?;
         let channel = rtt
             .up_channel(0)
             .ok_or(ProbeError::NoUpChannel { address: *address })?;

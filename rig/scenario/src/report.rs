@@ -207,12 +207,7 @@ fn arrival_us(
 pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
     let mut assertions = Vec::new();
     let mut arrivals = Vec::new();
-    let moved_ids: Vec<u8> = scenario
-        .stimuli
-        .iter()
-        .filter_map(|s| s.move_servos.as_ref())
-        .flat_map(|mv| mv.servos.iter().map(|e| e[0] as u8))
-        .collect();
+    let moved_ids = scenario.moved_servos();
     for exp in &scenario.expectations {
         match exp {
             Expectation::Arrival {

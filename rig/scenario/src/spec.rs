@@ -422,6 +422,15 @@ pub enum SpecError {
 }
 
 impl Scenario {
+    /// The servos some stimulus moves (global IDs, in order, repeats kept).
+    pub fn moved_servos(&self) -> Vec<u8> {
+        self.stimuli
+            .iter()
+            .filter_map(|s| s.move_servos.as_ref())
+            .flat_map(|mv| mv.servos.iter().map(|e| e[0] as u8))
+            .collect()
+    }
+
     /// Reads and checks a scenario file.
     pub fn load(path: &Path) -> Result<Scenario, SpecError> {
         let text = std::fs::read_to_string(path).map_err(|source| SpecError::Unreadable {
