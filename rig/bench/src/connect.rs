@@ -197,9 +197,9 @@ pub fn connect_with(
     open_probe: &mut OpenProbe<'_>,
 ) -> Result<HostBoards, ConnectError> {
     bench.check_against(scenario)?;
-    // Every image is flashed (and so checked) before any port opens; a flashed board's log is
-    // read over RTT from then on, and it must show the board booting.
-    let mut rtt: BTreeMap<String, (RttBoardLog, Vec<rig_qemu::LogLine>)> = BTreeMap::new();
+    // Every image is checked before any probe opens, and flashed before any port opens; a
+    // flashed board's log is read over RTT from then on, and it must show the board booting.
+    let mut checked = Vec::new();
     for node in &scenario.nodes {
         let NodeSpec::Qemu { name, firmware, .. } = node else {
             continue;
@@ -210,35 +210,45 @@ pub fn connect_with(
                 .elf
                 .clone()
                 .unwrap_or_else(|| resolve_firmware(lpc_firmware_dir, firmware));
-            ui.say(format!("{name}: flashing {}", path.display()));
-            let (probe, elf, report) = flash(firmware, b, &path, open_probe, ui.flash_progress())
-                .map_err(|source| ConnectError::Flash {
+            let image = check_image(firmware, b, &path).map_err(|source| ConnectError::Flash {
+                board: name.clone(),
+                elf: path.clone(),
+                source: Box::new(source),
+            })?;
+            checked.push((name, path, image));
+        }
+    }
+    let mut rtt: BTreeMap<String, (RttBoardLog, Vec<rig_qemu::LogLine>)> = BTreeMap::new();
+    for (name, path, image) in checked {
+        ui.say(format!("{name}: flashing {}", path.display()));
+        let (probe, report) = flash(&image, open_probe, ui.flash_progress()).map_err(|source| {
+            ConnectError::Flash {
                 board: name.clone(),
                 elf: path,
                 source: Box::new(source),
-            })?;
-            ui.say(format!(
-                "{name}: flashed {} bytes of the {} ({} sectors erased, {} pages written); waiting for its boot line over RTT",
-                report.bytes, report.chip, report.sectors_erased, report.pages_programmed
-            ));
-            let mut log =
-                RttBoardLog::start(name, probe, elf, Instant::now()).map_err(|source| {
-                    ConnectError::LogThread {
-                        board: name.clone(),
-                        source,
-                    }
-                })?;
-            let lines = log
-                .wait_for_boot(BOOT_TIMEOUT)
-                .map_err(|source| ConnectError::Log {
+            }
+        })?;
+        ui.say(format!(
+            "{name}: flashed {} bytes of the {} ({} sectors erased, {} pages written); waiting for its boot line over RTT",
+            report.bytes, report.chip, report.sectors_erased, report.pages_programmed
+        ));
+        let mut log =
+            RttBoardLog::start(name, probe, image.elf, Instant::now()).map_err(|source| {
+                ConnectError::LogThread {
                     board: name.clone(),
                     source,
-                })?;
-            if let Some(boot) = lines.last() {
-                ui.say(format!("{name}: {}", boot.message));
-            }
-            rtt.insert(name.clone(), (log, lines));
+                }
+            })?;
+        let lines = log
+            .wait_for_boot(BOOT_TIMEOUT)
+            .map_err(|source| ConnectError::Log {
+                board: name.clone(),
+                source,
+            })?;
+        if let Some(boot) = lines.last() {
+            ui.say(format!("{name}: {}", boot.message));
         }
+        rtt.insert(name.clone(), (log, lines));
     }
     let reassembly_ns = bench.bus.reassembly_us * 1000;
     let mut host = HostBoards::default();
@@ -325,15 +335,18 @@ struct PortUse {
     bus: bool,
 }
 
-/// Checks `elf` for the board the spec's `firmware` names and its chip, then flashes it through
-/// the probe and lets the board run; returns the probe, still attached, and the image.
-fn flash(
-    firmware: &str,
-    b: &BenchBoard,
-    elf: &Path,
-    open_probe: &mut OpenProbe<'_>,
-    progress: &mut dyn rig_probe::FlashProgress,
-) -> Result<Flashed, FlashError> {
+/// An image checked for the board the spec's `firmware` names and its chip, with the probe
+/// that is to flash it.
+struct Checked {
+    elf: rig_probe::Elf,
+    image: rig_probe::FlashImage,
+    chip: rig_probe::Chip,
+    selector: Option<rig_probe::Selector>,
+}
+
+/// Checks `elf` for the board the spec's `firmware` names and its chip, and the bench
+/// entry's `probe`, before any probe is opened.
+fn check_image(firmware: &str, b: &BenchBoard, elf: &Path) -> Result<Checked, FlashError> {
     let stem = Path::new(firmware)
         .file_stem()
         .map_or(firmware.to_string(), |s| s.to_string_lossy().into_owned());
@@ -349,17 +362,31 @@ fn flash(
         .as_deref()
         .map(str::parse::<rig_probe::Selector>)
         .transpose()?;
-    let mut probe = open_probe(selector.as_ref(), chip)?;
-    let report = rig_probe::flash_and_run(probe.as_mut(), &image, progress)?;
-    Ok((probe, elf, report))
+    Ok(Checked {
+        elf,
+        image,
+        chip,
+        selector,
+    })
 }
 
-/// A flashed board: its probe, still attached, its image, and what flashing did.
-type Flashed = (
-    Box<dyn rig_probe::BoardProbe + Send>,
-    rig_probe::Elf,
-    rig_probe::FlashReport,
-);
+/// Flashes a checked image through its probe and lets the board run; returns the probe,
+/// still attached, and what flashing did.
+fn flash(
+    c: &Checked,
+    open_probe: &mut OpenProbe<'_>,
+    progress: &mut dyn rig_probe::FlashProgress,
+) -> Result<
+    (
+        Box<dyn rig_probe::BoardProbe + Send>,
+        rig_probe::FlashReport,
+    ),
+    FlashError,
+> {
+    let mut probe = open_probe(c.selector.as_ref(), c.chip)?;
+    let report = rig_probe::flash_and_run(probe.as_mut(), &c.image, progress)?;
+    Ok((probe, report))
+}
 
 fn serial_node(
     board: &str,

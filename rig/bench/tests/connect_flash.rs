@@ -329,3 +329,39 @@ fn connecting_says_what_it_flashes_and_when_the_board_booted_with_flashing_progr
     );
     assert!(ui.progress.bytes > 0);
 }
+
+#[test]
+fn every_image_is_checked_before_any_board_is_flashed() {
+    // mf1's image is good, mf3's is the power board's: nothing is flashed, no probe opens.
+    let spec = Scenario::parse(
+        "name = \"t\"\nduration_ms = 10\n[bus]\nbaud = 1_000_000\n[[node]]\nkind = \"emulated-ia\"\nname = \"ia\"\npoll = [1, 3]\n[[node]]\nkind = \"qemu\"\nname = \"mf1\"\nfirmware = \"mf\"\naddress = 1\n[[node]]\nkind = \"qemu\"\nname = \"mf3\"\nfirmware = \"mf\"\naddress = 3\n",
+        Path::new("t.toml"),
+    )
+    .unwrap();
+    let (_far, slave) = serialport::TTYPort::pair().unwrap();
+    let port = slave.name().unwrap();
+    drop(slave);
+    let bench = BenchFile::parse(
+        &format!(
+            "[board.mf1]\nport = \"{port}\"\nflash = true\n[board.mf3]\nport = \"{port}\"\nflash = true\nelf = \"{}\"\n",
+            lpc_dir().join("power").display()
+        ),
+        Path::new("bench.toml"),
+    )
+    .unwrap();
+    let mut opened = 0;
+    let result = connect_with(
+        &spec,
+        &bench,
+        &repo().join("firmware/target/thumbv7m-none-eabi/release"),
+        &lpc_dir(),
+        &mut rig_bench::connect::Quiet::default(),
+        &mut |_, _| {
+            opened += 1;
+            Err(ProbeError::NoProbe)
+        },
+    );
+    let e = result.err().unwrap().to_string();
+    assert!(e.starts_with("board mf3: flashing "), "{e}");
+    assert_eq!(opened, 0, "no probe opened: {e}");
+}
