@@ -18,6 +18,9 @@ use rig_scenario::run::host::BoardLog;
 const ATTACH_TIMEOUT: Duration = Duration::from_secs(2);
 /// Between two reads of the probe.
 const POLL: Duration = Duration::from_millis(10);
+/// Reads of at most 1 KB each after the stop: the up-channel's buffer (defmt-rtt's 1 KB) many
+/// times over.
+const MAX_READS_AFTER_STOP: usize = 64;
 
 /// What the reader thread hands over.
 enum Event {
@@ -93,9 +96,18 @@ impl RttBoardLog {
                         }
                     }
                 };
+                // After the stop, reads go on until the buffer is empty (what was written
+                // before the stop is not lost), but no longer than a firmware that never
+                // stops logging allows.
+                let mut reads_after_stop = 0;
                 loop {
-                    // A last read after the stop, so nothing written before it is lost.
                     let last = stopping.load(Ordering::Relaxed);
+                    if last {
+                        reads_after_stop += 1;
+                        if reads_after_stop > MAX_READS_AFTER_STOP {
+                            return;
+                        }
+                    }
                     match log.poll(probe) {
                         Ok((n, lines)) => {
                             for line in lines {
