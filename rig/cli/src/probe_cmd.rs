@@ -1,5 +1,6 @@
 //! `rig probe identify --chip lpc1769|lpc1347 [--probe VID:PID[:SERIAL]]`: attaches and says
-//! what answers (core, part) or why it is not the chip; the board is left halted at reset.
+//! what answers (core, part) or why it is not the chip; the board is then reset and left
+//! running (the part-ID call runs the boot ROM on the halted core).
 //!
 //! `rig probe reset --chip ... [--halt]` resets the board (and lets it run, or keeps it halted
 //! at its reset vector); `rig probe halt --chip ...` stops the core where it is.
@@ -22,7 +23,7 @@ pub struct ProbeArgs {
 #[derive(clap::Subcommand)]
 pub enum ProbeCommand {
     /// Check that the probe reaches the chip: its core (CPUID) and its silicon (the boot ROM's
-    /// part ID). Leaves the board halted at reset.
+    /// part ID). The board is then reset and left running.
     Identify {
         /// The chip the board should carry: lpc1769 (IA, MF) or lpc1347 (power).
         #[arg(long)]
@@ -88,7 +89,8 @@ pub fn run(args: ProbeArgs) -> Result<ExitCode, String> {
         ProbeCommand::Identify { chip, probe } => {
             let mut p = ProbeRsProbe::open(probe.as_ref(), chip).map_err(|e| e.to_string())?;
             let id = rig_probe::identify(&mut p).map_err(|e| e.to_string())?;
-            println!("{chip}: {id}");
+            p.reset_and_run().map_err(|e| e.to_string())?;
+            println!("{chip}: {id}; reset, running");
             Ok(ExitCode::SUCCESS)
         }
         ProbeCommand::GenTarget { chip, algo, out } => {
