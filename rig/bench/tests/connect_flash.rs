@@ -13,7 +13,6 @@ use rig_probe::fake::Call;
 use rig_probe::{BoardProbe, Chip, FakeProbe, FlashImage, FlashProgress, FlashReport, ProbeError};
 use rig_scenario::run::host::HostBoards;
 use rig_scenario::Scenario;
-use serialport::SerialPort;
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -111,9 +110,7 @@ fn connect_mf1_showing(
     Arc<Mutex<FakeProbe>>,
     usize,
 ) {
-    let (_far, slave) = serialport::TTYPort::pair().unwrap();
-    let port = slave.name().unwrap();
-    drop(slave);
+    let (_far, port) = support::pty();
     let bench = BenchFile::parse(
         &format!("[board.mf1]\nport = \"{port}\"\nflash = true\n{extra}"),
         Path::new("bench.toml"),
@@ -338,9 +335,7 @@ fn every_image_is_checked_before_any_board_is_flashed() {
         Path::new("t.toml"),
     )
     .unwrap();
-    let (_far, slave) = serialport::TTYPort::pair().unwrap();
-    let port = slave.name().unwrap();
-    drop(slave);
+    let (_far, port) = support::pty();
     let bench = BenchFile::parse(
         &format!(
             "[board.mf1]\nport = \"{port}\"\nflash = true\n[board.mf3]\nport = \"{port}\"\nflash = true\nelf = \"{}\"\n",

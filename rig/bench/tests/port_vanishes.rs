@@ -1,6 +1,8 @@
 //! A bench board whose adapter goes away mid-run (here: the far end of its pty closes, as an
 //! unplugged USB adapter's device does): the run goes on, the report names the board, the line
 //! and when, and the trace holds everything until then.
+mod support;
+
 use std::io::{Read, Write};
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -11,7 +13,7 @@ use rig_bench::serial::{self, SerialSettings};
 use rig_bench::serial_node::SerialNode;
 use rig_scenario::run::host::{HostBoard, HostBoards};
 use rig_scenario::{Fate, RunOptions, Scenario};
-use serialport::{SerialPort, TTYPort};
+use serialport::SerialPort;
 
 #[test]
 fn an_adapter_that_goes_away_is_reported_and_the_trace_is_kept() {
@@ -20,9 +22,7 @@ fn an_adapter_that_goes_away_is_reported_and_the_trace_is_kept() {
         Path::new("vanish.toml"),
     )
     .unwrap();
-    let (mut far, slave) = TTYPort::pair().unwrap();
-    let path = slave.name().unwrap();
-    drop(slave);
+    let (mut far, path) = support::pty();
     let host = HostBoards::default();
     let opened = serial::open(&SerialSettings::new(&path, 1_000_000)).unwrap();
     let node = SerialNode::new("mf1", opened.port, false)
