@@ -124,14 +124,6 @@ impl SerialNode {
         self.with_frames(BusFrames::default())
     }
 
-    /// Stamps what it reads with `clock`'s time when it read it, even when the hub steps
-    /// through earlier deadlines first (a runner catching up after a late turn): the bytes
-    /// go on the wire at that time, not before. `clock` must be the run's time base.
-    pub fn with_clock(mut self, clock: MonotonicClock) -> Self {
-        self.clock = Some(clock);
-        self
-    }
-
     /// Holds what the port hands over until it has been quiet for `gap_ns`, then drives it
     /// as one burst (see the module documentation). 0, the default, drives bytes as read.
     pub fn with_reassembly(mut self, gap_ns: u64) -> Self {
@@ -251,6 +243,9 @@ impl BusNode for SerialNode {
         Some(self.port.as_raw_fd())
     }
 
+    /// Stamps what it reads with the run's clock when it read it, even when the hub steps
+    /// through earlier deadlines first (a runner catching up after a late turn): the bytes go
+    /// on the wire at that time, not before.
     fn start_clock(&mut self, clock: MonotonicClock) {
         self.clock = Some(clock);
     }
