@@ -132,3 +132,27 @@ fn a_stuck_encoder_is_blocked_not_driven_forever() {
     );
     assert_eq!(m.wall_contact_ms, None, "it stopped before any wall");
 }
+
+#[test]
+fn legs_are_judged_against_the_limits_the_ia_set() {
+    let tmp = tempfile::tempdir().unwrap();
+    let report = run(&spec("goto-slow"), tmp.path(), |_| {});
+    assert!(report.passed, "{}", explain(&report));
+    assert_every_leg_arrives(&report, 2);
+    // A trapezoid long enough to cruise: distance / speed + speed / acceleration. The spec
+    // sets 250 mm/s and 1 rad/s; the accelerations stay the firmware's 1000 mm/s² and 10 rad/s².
+    let trapezoid_ms = |d: f64, v: f64, a: f64| (d / v + v / a) * 1e3;
+    let legs = &report.motion.as_ref().unwrap().legs;
+    let want = [
+        trapezoid_ms(1000.0, 250.0, 1000.0),
+        trapezoid_ms(1.571, 1.0, 10.0),
+    ];
+    for (leg, want) in legs.iter().zip(want) {
+        assert!(
+            (leg.theoretical_ms - want).abs() < 1.0,
+            "stimulus {}: {} ms, the limits in force give {want} ms",
+            leg.stimulus,
+            leg.theoretical_ms
+        );
+    }
+}

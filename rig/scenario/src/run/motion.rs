@@ -184,7 +184,9 @@ pub fn judge(
     sent_us: &[u64],
     end_us: u64,
 ) -> MotionResults {
-    let cfg = motion::Config::DEFAULT;
+    // The limits in force: the firmware's defaults, then each configuration order the board
+    // took (the same fold the board makes, `board_logic::mf::configured`).
+    let mut cfg = motion::Config::DEFAULT;
     let frames = board_frames(events, names, board_name);
     let states: Vec<StateLine> = logs.iter().filter_map(state_line).collect();
     let spec = scenario.chassis.as_ref().expect("judged with a chassis");
@@ -214,7 +216,15 @@ pub fn judge(
                 && f.t_us < until as f64
                 && matches!(&f.message, Message::Nack(n) if n.instruction == order.message().instruction().code())
         });
-        if !order.is_leg() || refused {
+        if refused {
+            continue;
+        }
+        if !order.is_leg() {
+            if let Some(Ok(new)) = board_logic::mf::configured(cfg, &order.message()) {
+                if new.validate().is_ok() {
+                    cfg = new;
+                }
+            }
             continue;
         }
         let arrival = states

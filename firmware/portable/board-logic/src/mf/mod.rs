@@ -18,7 +18,8 @@ mod motion;
 mod pwm;
 
 pub use self::motion::{
-    duty_units, pose_report, wire_state, MotionPart, POSE_REPORT_INTERVAL_US, THETA_MAX_MRAD,
+    configured, duty_units, pose_report, wire_state, MotionPart, POSE_REPORT_INTERVAL_US,
+    THETA_MAX_MRAD,
 };
 
 use ax12::{Ax12Slot, SlotState, Txn};

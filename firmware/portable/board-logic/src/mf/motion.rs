@@ -171,26 +171,14 @@ impl MfBoard {
                     Ok(())
                 }
             }
-            Message::SetSpeedLimits(l) => self.reconfigure(|c| Config {
-                max_speed_mm_s: l.linear_mm_s.into(),
-                max_rot_speed_rad_s: f32::from(l.angular_mrad_s) / 1000.0,
-                ..c
-            }),
-            Message::SetAccelLimits(l) => self.reconfigure(|c| Config {
-                max_accel_mm_s2: l.linear_mm_s2.into(),
-                max_rot_accel_rad_s2: f32::from(l.angular_mrad_s2) / 1000.0,
-                ..c
-            }),
-            Message::SetPidGains(g) => match g.pid {
-                PidLoop::LeftSpeed | PidLoop::RightSpeed => self.reconfigure(|c| Config {
-                    wheel_kp: q16(g.kp),
-                    wheel_ki: q16(g.ki),
-                    wheel_kd: q16(g.kd),
-                    ..c
-                }),
-                _ => Err(NackCode::NotSupported),
+            other => match configured(*self.motion.ctrl.config(), other)? {
+                Ok(new) => self
+                    .motion
+                    .ctrl
+                    .reconfigure(new)
+                    .map_err(|_| NackCode::OutOfRange),
+                Err(nack) => Err(nack),
             },
-            _ => return None,
         };
         if result.is_ok() {
             self.note_motion(now_us);
@@ -209,12 +197,34 @@ impl MfBoard {
             .command(order)
             .map_err(|_| NackCode::OutOfRange)
     }
+}
 
-    fn reconfigure(&mut self, f: impl FnOnce(Config) -> Config) -> Result<(), NackCode> {
-        let new = f(*self.motion.ctrl.config());
-        self.motion
-            .ctrl
-            .reconfigure(new)
-            .map_err(|_| NackCode::OutOfRange)
-    }
+/// The configuration an order sets, from `c`: `SetSpeedLimits`, `SetAccelLimits`, and
+/// `SetPidGains` of a wheel loop (both wheels share their gains); `Err(NotSupported)` for the
+/// gains of the outer loops; `None` for messages that configure nothing. Not validated: the
+/// controller refuses what [`Config::validate`] refuses. The rig's motion judge folds the
+/// orders a board acknowledged through it, to know the limits in force.
+pub fn configured(c: Config, m: &Message) -> Option<Result<Config, NackCode>> {
+    Some(Ok(match m {
+        Message::SetSpeedLimits(l) => Config {
+            max_speed_mm_s: l.linear_mm_s.into(),
+            max_rot_speed_rad_s: f32::from(l.angular_mrad_s) / 1000.0,
+            ..c
+        },
+        Message::SetAccelLimits(l) => Config {
+            max_accel_mm_s2: l.linear_mm_s2.into(),
+            max_rot_accel_rad_s2: f32::from(l.angular_mrad_s2) / 1000.0,
+            ..c
+        },
+        Message::SetPidGains(g) => match g.pid {
+            PidLoop::LeftSpeed | PidLoop::RightSpeed => Config {
+                wheel_kp: q16(g.kp),
+                wheel_ki: q16(g.ki),
+                wheel_kd: q16(g.kd),
+                ..c
+            },
+            _ => return Some(Err(NackCode::NotSupported)),
+        },
+        _ => return None,
+    }))
 }
