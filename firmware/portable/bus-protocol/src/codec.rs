@@ -249,43 +249,78 @@ impl Decoder {
     #[cfg_attr(target_pointer_width = "64", inline)]
     #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
     fn step(&mut self, input: Input) -> Option<Result<Frame, DecodeError>> {
-        let r = self.raw.core_mut().step(input)?;
-        Some(r.and_then(|f| Frame::from_ref(&RawFrameRef(f))))
+        let core = self.raw.core_mut();
+        Some(match core.step(input)? {
+            Ok(f) => match Frame::from_ref(&RawFrameRef(f)) {
+                Ok(frame) => Ok(frame),
+                Err(e) => {
+                    // Not a frame, whatever its CRC says: rescan inside it (see `refuse`).
+                    core.refuse();
+                    Err(e)
+                }
+            },
+            Err(e) => Err(e),
+        })
     }
 
     /// Feeds a slice and calls `f` for every event.
     #[inline]
     pub fn feed(&mut self, bytes: &[u8], mut f: impl FnMut(Result<Frame, DecodeError>)) {
-        self.raw
-            .feed(bytes, |r| f(r.and_then(|raw| Frame::from_ref(&raw))))
+        for &b in bytes {
+            if let Some(e) = self.push(b) {
+                f(e);
+                while let Some(e) = self.poll() {
+                    f(e);
+                }
+            }
+        }
     }
 
     /// [`feed`](Self::feed), then the line goes idle: every event of a complete burst.
     pub fn feed_all(&mut self, bytes: &[u8], mut f: impl FnMut(Result<Frame, DecodeError>)) {
-        self.raw
-            .feed_all(bytes, |r| f(r.and_then(|raw| Frame::from_ref(&raw))))
+        self.feed(bytes, &mut f);
+        while let Some(e) = self.idle() {
+            f(e);
+            while let Some(e) = self.poll() {
+                f(e);
+            }
+        }
     }
 
     /// Feeds a slice and iterates over every event.
     pub fn events<'a>(&'a mut self, bytes: &'a [u8]) -> Events<'a> {
         Events {
-            inner: self
-                .raw
-                .core_mut()
-                .events(bytes, |f| Frame::from_ref(&RawFrameRef(f))),
+            dec: self,
+            bytes,
+            pending: false,
         }
     }
 }
 
 /// Iterator returned by [`Decoder::events`].
 pub struct Events<'a> {
-    inner: stream_core::Events<'a, BusFraming, MAX_FRAME, Frame>,
+    dec: &'a mut Decoder,
+    bytes: &'a [u8],
+    pending: bool,
 }
 
 impl Iterator for Events<'_> {
     type Item = Result<Frame, DecodeError>;
     #[inline]
     fn next(&mut self) -> Option<Self::Item> {
-        self.inner.next()
+        if self.pending {
+            if let Some(e) = self.dec.poll() {
+                return Some(e);
+            }
+            self.pending = false;
+        }
+        while let Some((&b, rest)) = self.bytes.split_first() {
+            self.bytes = rest;
+            if let Some(e) = self.dec.push(b) {
+                self.pending = true;
+                return Some(e);
+            }
+        }
+        None
     }
 }

@@ -540,3 +540,44 @@ fn table_and_field_decoders_agree() {
         }
     }
 }
+
+/// A proptest case CI met: garbage holding a "frame" whose CRC matches by chance, with a
+/// destination no node has and a length that reaches into the real frame after it. Refused,
+/// it is rescanned like any broken frame, and the real one is found.
+#[test]
+fn a_garbage_frame_whose_crc_matches_by_chance_does_not_swallow_the_next_one() {
+    let garbage = [
+        165, 81, 156, 81, 218, 81, 65, 13, 165, 165, 163, 165, 81, 81, 81, 81, 165, 165, 81, 165,
+        81, 165, 165, 165, 165, 129, 165, 57, 201, 225, 165, 165, 165, 81, 81, 50, 165, 145, 165,
+        136, 59, 81, 37, 165, 190, 165, 81, 81, 165, 81, 11, 171, 165, 87, 81, 180, 81, 81, 81,
+        165, 137, 165, 165, 165, 165, 194, 81, 253, 165, 81, 112, 148, 165, 81, 165, 165, 81, 81,
+        81, 81, 165, 81, 118, 165,
+    ];
+    let f = Frame {
+        dst: Address::BROADCAST,
+        src: Address::new(16).unwrap(),
+        message: Message::LogRequest(LogRequest { chunk: 0 }),
+    };
+    let mut input = garbage.to_vec();
+    input.extend_from_slice(&bytes_of(&f));
+    // The garbage "frame" from offset 0 checks out as far as the CRC goes, and is 89 bytes
+    // long: past the garbage's 84, into the real frame.
+    let mut raw = FrameDecoder::new();
+    let mut first = None;
+    raw.feed(&input, |e| {
+        if first.is_none() {
+            first = Some(e.map(|r| r.to_owned()));
+        }
+    });
+    let first = first.expect("an event").expect("the CRC matches by chance");
+    assert_eq!(first.header.dst, 156);
+    let events = decode_all(&input);
+    assert_eq!(
+        events.first(),
+        Some(&Err(DecodeError::InvalidAddress {
+            field: "destination",
+            value: 156
+        }))
+    );
+    assert_eq!(events.last(), Some(&Ok(f)), "{events:?}");
+}

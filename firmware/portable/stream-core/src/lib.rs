@@ -267,6 +267,8 @@ struct State {
     idle: bool,
     last_span: Span,
     stats: Stats,
+    /// The frame the last step returned (`buf[at..at + len]`), until the next step.
+    last_frame: Option<(usize, usize)>,
 }
 
 /// The streaming decoder: feed it one byte at a time (e.g. from a UART RX interrupt), or a
@@ -353,6 +355,7 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
                     errors: 0,
                     skipped: 0,
                 },
+                last_frame: None,
             },
             _framing: PhantomData,
         }
@@ -376,6 +379,16 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
     /// Span of the last reported frame or error.
     pub fn last_span(&self) -> Span {
         self.st.last_span
+    }
+
+    /// The frame just reported is not one: the typed layer refused what its header or body
+    /// say (an address no node has, an unknown instruction), so its checksum matched by
+    /// chance over garbage, or its sender is broken. It is then counted as an error, not a
+    /// frame, and the scan starts again from the byte after its sync, as after any framing
+    /// error: a good frame that began inside it is still found. Call it right after the
+    /// event, before the next input; otherwise it does nothing.
+    pub fn refuse(&mut self) {
+        self.st.refuse();
     }
 
     /// Counters.
@@ -506,6 +519,7 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
 
 impl State {
     fn reset(&mut self) {
+        self.last_frame = None;
         self.base = self.stream_offset();
         self.start = 0;
         self.end = 0;
@@ -523,6 +537,7 @@ impl State {
     #[cfg_attr(target_pointer_width = "64", inline(always))]
     #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
     fn step(&mut self, buf: &mut [u8], input: Input, p: &Params) -> Option<RawEvent> {
+        self.last_frame = None;
         match input {
             Input::Byte(byte) => self.push_slow(buf, byte, p),
             Input::Idle => {
@@ -605,6 +620,21 @@ impl State {
             self.start += n;
             self.need = 0;
         }
+    }
+
+    /// See [`StreamDecoder::refuse`]. The frame's bytes are still in the buffer: nothing
+    /// was pushed since it was reported.
+    fn refuse(&mut self) {
+        let Some((at, total)) = self.last_frame.take() else {
+            return;
+        };
+        // A frame is at least a header long, and was counted as one: nothing wraps.
+        self.end = self.end.max(at + total);
+        self.start = at + 1;
+        self.base = self.base.wrapping_sub(total as u64 - 1);
+        self.need = 0;
+        self.stats.frames = self.stats.frames.wrapping_sub(1);
+        self.stats.errors = self.stats.errors.wrapping_add(1);
     }
 
     #[cfg_attr(target_pointer_width = "64", inline)]
@@ -742,6 +772,7 @@ impl State {
             let at = self.start;
             // The frame stays in the buffer until the next call overwrites it.
             self.advance(total);
+            self.last_frame = Some((at, total));
             return Some(Ok((at, total)));
         }
     }
