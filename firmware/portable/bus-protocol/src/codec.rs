@@ -4,8 +4,8 @@ use core::fmt;
 
 use crate::address::Address;
 use crate::frame::{
-    seal, BusFraming, DecodeError, FrameDecoder, RawFrame, RawFrameRef, RawHeader, Span, Stats,
-    HEADER_LEN, MAX_FRAME, SYNC0,
+    seal, DecodeError, FrameDecoder, RawFrame, RawFrameRef, RawHeader, Span, Stats, HEADER_LEN,
+    MAX_FRAME, SYNC0,
 };
 use crate::instructions::{Instruction, Message};
 use crate::wire::EncodeError;
