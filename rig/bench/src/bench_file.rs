@@ -292,26 +292,21 @@ impl BenchFile {
             let Some(b) = self.boards.get(name) else {
                 continue;
             };
-            let rehearsed = b.qemu;
             for servo in scenario.servos.iter().filter(|v| v.board() == *address) {
-                if rehearsed && servo.kind == ServoKind::Pwm {
-                    if !moved.contains(&servo.id) {
+                let why = match (servo.kind, b.qemu) {
+                    (ServoKind::Pwm, true) if moved.contains(&servo.id) => {
+                        s.untimed_servos.push(servo.id);
+                        s.warnings.push(format!(
+                            "{path}: servo {}'s arrival time on {name} is not judged in a rehearsal: a rehearsed board times its PWM ramps by QEMU's instruction clock, which runs slow against the host's (the report's Clock section says how much)",
+                            servo.id
+                        ));
                         continue;
                     }
-                    s.untimed_servos.push(servo.id);
-                    s.warnings.push(format!(
-                        "{path}: servo {}'s arrival time on {name} is not judged in a rehearsal: a rehearsed board times its PWM ramps by QEMU's instruction clock, which runs slow against the host's (the report's Clock section says how much)",
-                        servo.id
-                    ));
-                    continue;
-                }
-                let why = match servo.kind {
-                    ServoKind::Pwm => "the rig cannot see a real board's PWM outputs",
-                    ServoKind::Ax12 if rehearsed => continue,
-                    ServoKind::Ax12 if b.ax12_port.is_none() => {
+                    (ServoKind::Pwm, false) => "the rig cannot see a real board's PWM outputs",
+                    (ServoKind::Ax12, false) if b.ax12_port.is_none() => {
                         "the board's AX-12 bus has no `ax12_port`, so the rig does not serve it"
                     }
-                    ServoKind::Ax12 => continue,
+                    _ => continue,
                 };
                 s.unobserved_servos.push(servo.id);
                 s.warnings.push(format!(

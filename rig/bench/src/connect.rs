@@ -24,6 +24,7 @@ use crate::rtt_log::RttBoardLog;
 use crate::serial::{open, SerialSettings};
 use crate::serial_node::{DynamixelFrames, SerialNode};
 use crate::BenchError;
+use rig_probe::defmt_log::RttLog;
 
 /// How long a rehearsed board may take to log its boot line (wall time).
 const BOOT_TIMEOUT: Duration = Duration::from_secs(10);
@@ -84,6 +85,9 @@ pub enum FlashError {
     /// The probe failed (none attached, several, the wrong core, a write that failed).
     #[error(transparent)]
     Probe(#[from] rig_probe::ProbeError),
+    /// The image's log cannot be read over RTT (no control block, no defmt table).
+    #[error(transparent)]
+    Log(#[from] rig_probe::defmt_log::LogError),
 }
 
 /// Why the bench could not be connected.
@@ -232,13 +236,12 @@ pub fn connect_with(
             "{name}: flashed {} bytes of the {} ({} sectors erased, {} pages written); waiting for its boot line over RTT",
             report.bytes, report.chip, report.sectors_erased, report.pages_programmed
         ));
-        let mut log =
-            RttBoardLog::start(name, probe, image.elf, Instant::now()).map_err(|source| {
-                ConnectError::LogThread {
-                    board: name.clone(),
-                    source,
-                }
-            })?;
+        let mut log = RttBoardLog::start(name, probe, image.log).map_err(|source| {
+            ConnectError::LogThread {
+                board: name.clone(),
+                source,
+            }
+        })?;
         let lines = log
             .wait_for_boot(BOOT_TIMEOUT)
             .map_err(|source| ConnectError::Log {
@@ -335,12 +338,11 @@ struct PortUse {
     bus: bool,
 }
 
-/// An image checked for the board the spec's `firmware` names and its chip, with the probe
-/// that is to flash it.
+/// An image checked for the board the spec's `firmware` names and its chip, the log it
+/// writes over RTT, and the probe that is to flash it.
 struct Checked {
-    elf: rig_probe::Elf,
     image: rig_probe::FlashImage,
-    chip: rig_probe::Chip,
+    log: RttLog,
     selector: Option<rig_probe::Selector>,
 }
 
@@ -362,10 +364,10 @@ fn check_image(firmware: &str, b: &BenchBoard, elf: &Path) -> Result<Checked, Fl
         .as_deref()
         .map(str::parse::<rig_probe::Selector>)
         .transpose()?;
+    let log = RttLog::new(&elf, Instant::now())?;
     Ok(Checked {
-        elf,
         image,
-        chip,
+        log,
         selector,
     })
 }
@@ -383,7 +385,7 @@ fn flash(
     ),
     FlashError,
 > {
-    let mut probe = open_probe(c.selector.as_ref(), c.chip)?;
+    let mut probe = open_probe(c.selector.as_ref(), c.image.chip())?;
     let report = rig_probe::flash_and_run(probe.as_mut(), &c.image, progress)?;
     Ok((probe, report))
 }

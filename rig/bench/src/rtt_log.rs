@@ -9,8 +9,8 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use rig_probe::defmt_log::{LogError, RttLog};
-use rig_probe::{BoardProbe, Elf, ProbeError};
+use rig_probe::defmt_log::RttLog;
+use rig_probe::{BoardProbe, ProbeError};
 use rig_qemu::{LineSource, LogLine};
 use rig_scenario::run::host::BoardLog;
 
@@ -64,14 +64,13 @@ pub struct RttBoardLog {
 }
 
 impl RttBoardLog {
-    /// Starts reading `elf`'s RTT log on the board behind `probe` (flashed and running); lines
-    /// are stamped with the host time since `started`.
+    /// Starts reading `log` on the board behind `probe` (flashed and running).
     pub fn start(
         board: &str,
         mut probe: Box<dyn BoardProbe + Send>,
-        elf: Elf,
-        started: Instant,
+        mut log: RttLog,
     ) -> std::io::Result<Self> {
+        let started = log.started();
         let (tx, events) = mpsc::channel();
         let stop = Arc::new(AtomicBool::new(false));
         let stopping = stop.clone();
@@ -81,11 +80,11 @@ impl RttBoardLog {
                 let probe = probe.as_mut();
                 let lost = |e: &dyn std::fmt::Display| tx.send(Event::Lost(e.to_string()));
                 let deadline = Instant::now() + ATTACH_TIMEOUT;
-                let mut log = loop {
-                    match RttLog::attach(probe, &elf, started) {
-                        Ok(log) => break log,
+                loop {
+                    match log.attach(probe) {
+                        Ok(()) => break,
                         // Not set up yet: the firmware's startup writes the control block.
-                        Err(LogError::Probe(ProbeError::RttAttach { .. }))
+                        Err(ProbeError::RttAttach { .. })
                             if Instant::now() < deadline && !stopping.load(Ordering::Relaxed) =>
                         {
                             std::thread::sleep(POLL)
@@ -95,7 +94,7 @@ impl RttBoardLog {
                             return;
                         }
                     }
-                };
+                }
                 // After the stop, reads go on until the buffer is empty (what was written
                 // before the stop is not lost), but no longer than a firmware that never
                 // stops logging allows.

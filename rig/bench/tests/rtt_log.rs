@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use rig_bench::rtt_log::{BootError, RttBoardLog};
+use rig_probe::defmt_log::RttLog;
 use rig_probe::{Chip, Elf, FakeProbe};
 use rig_qemu::LineSource;
 use rig_scenario::run::host::BoardLog;
@@ -20,13 +21,8 @@ fn mf() -> PathBuf {
 }
 
 fn start(fake: FakeProbe) -> RttBoardLog {
-    RttBoardLog::start(
-        "mf1",
-        Box::new(fake),
-        Elf::read(&mf()).unwrap(),
-        Instant::now(),
-    )
-    .unwrap()
+    let log = RttLog::new(&Elf::read(&mf()).unwrap(), Instant::now()).unwrap();
+    RttBoardLog::start("mf1", Box::new(fake), log).unwrap()
 }
 
 #[test]

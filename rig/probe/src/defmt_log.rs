@@ -32,31 +32,35 @@ pub struct StreamStats {
     pub malformed: usize,
 }
 
-/// A board's defmt log over RTT: attached to the image's control block, read in pieces.
+/// A board's defmt log over RTT: the image's control block and defmt table, read in pieces
+/// once attached.
 pub struct RttLog {
+    control_block: u64,
     splitter: Splitter,
     started: Instant,
     stats: StreamStats,
 }
 
 impl RttLog {
-    /// Attaches `probe` to `elf`'s RTT control block; lines are stamped with the host time
-    /// since `started`.
-    pub fn attach(
-        probe: &mut dyn BoardProbe,
-        elf: &Elf,
-        started: Instant,
-    ) -> Result<Self, LogError> {
+    /// The log of `elf` (its RTT control block, its defmt table); lines are stamped with the
+    /// host time since `started`. Nothing touches a probe yet.
+    pub fn new(elf: &Elf, started: Instant) -> Result<Self, LogError> {
         let control_block = elf.rtt_control_block().ok_or_else(|| ProbeError::NoRtt {
             path: elf.path().to_path_buf(),
         })?;
         let firmware = Arc::new(Firmware::load(elf.path())?);
-        probe.rtt_attach(control_block)?;
         Ok(Self {
+            control_block,
             splitter: Splitter::new(firmware),
             started,
             stats: StreamStats::default(),
         })
+    }
+
+    /// Attaches `probe` to the control block (fails until the firmware's startup has
+    /// written it).
+    pub fn attach(&self, probe: &mut dyn BoardProbe) -> Result<(), ProbeError> {
+        probe.rtt_attach(self.control_block)
     }
 
     /// One read of the up-channel: the bytes read (0: nothing new) and the lines they
@@ -87,6 +91,11 @@ impl RttLog {
     pub fn stats(&self) -> StreamStats {
         self.stats
     }
+
+    /// The instant the lines' host times count from.
+    pub fn started(&self) -> Instant {
+        self.started
+    }
 }
 
 /// Attaches to `elf`'s RTT control block on `probe` and hands every decoded line to `on_line`
@@ -99,7 +108,8 @@ pub fn stream(
     mut keep_going: impl FnMut() -> bool,
     until_idle: bool,
 ) -> Result<StreamStats, LogError> {
-    let mut log = RttLog::attach(probe, elf, Instant::now())?;
+    let mut log = RttLog::new(elf, Instant::now())?;
+    log.attach(probe)?;
     while keep_going() {
         let (n, lines) = log.poll(probe)?;
         lines.iter().for_each(&mut on_line);

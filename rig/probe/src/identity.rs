@@ -71,20 +71,21 @@ const PARTS: &[(u32, &str)] = &[
     (0x1816_902B, "LPC1311"),
 ];
 
-/// The part ID `chip`'s boot ROM answers.
+/// The part ID `chip`'s boot ROM answers (its row of the table).
 pub fn part_id(chip: Chip) -> u32 {
-    match chip {
-        Chip::Lpc1769 => 0x2611_3F37,
-        Chip::Lpc1347 => 0x0802_0543,
-    }
+    PARTS
+        .iter()
+        .find(|(_, name)| *name == chip.name())
+        .map(|(id, _)| *id)
+        .expect("every chip of ours is in the table")
 }
 
 /// The part a part ID names, for messages: `LPC1768 (part ID 0x26013f37)`, or
-/// `an unknown part (part ID ...)`.
+/// `unknown part (part ID ...)`.
 pub fn part_name(part_id: u32) -> String {
     match PARTS.iter().find(|(id, _)| *id == part_id) {
         Some((_, name)) => format!("{name} (part ID {part_id:#010x})"),
-        None => format!("part unknown to the rig (part ID {part_id:#010x})"),
+        None => format!("unknown part (part ID {part_id:#010x})"),
     }
 }
 
@@ -118,6 +119,11 @@ mod tests {
         );
         let err = check_part(Chip::Lpc1769, 0x2601_3F37).unwrap_err();
         assert!(err.to_string().contains("LPC1768"), "{err}");
-        assert!(part_name(0x1234_5678).contains("unknown"));
+        assert!(part_name(0x1234_5678).starts_with("unknown part"));
+        assert_eq!(
+            part_id(Chip::Lpc1769),
+            0x2611_3F37,
+            "UM10360 Table 603's LPC1769"
+        );
     }
 }

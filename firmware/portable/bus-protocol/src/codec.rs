@@ -4,8 +4,8 @@ use core::fmt;
 
 use crate::address::Address;
 use crate::frame::{
-    seal, DecodeError, FrameDecoder, RawFrame, RawFrameRef, RawHeader, Span, Stats, HEADER_LEN,
-    MAX_FRAME, SYNC0,
+    seal, BusFraming, DecodeError, FrameDecoder, RawFrame, RawFrameRef, RawHeader, Span, Stats,
+    HEADER_LEN, MAX_FRAME, SYNC0,
 };
 use crate::instructions::{Instruction, Message};
 use crate::wire::EncodeError;
@@ -265,15 +265,8 @@ impl Decoder {
 
     /// Feeds a slice and calls `f` for every event.
     #[inline]
-    pub fn feed(&mut self, bytes: &[u8], mut f: impl FnMut(Result<Frame, DecodeError>)) {
-        for &b in bytes {
-            if let Some(e) = self.push(b) {
-                f(e);
-                while let Some(e) = self.poll() {
-                    f(e);
-                }
-            }
-        }
+    pub fn feed(&mut self, bytes: &[u8], f: impl FnMut(Result<Frame, DecodeError>)) {
+        self.events(bytes).for_each(f);
     }
 
     /// [`feed`](Self::feed), then the line goes idle: every event of a complete burst.
@@ -287,40 +280,27 @@ impl Decoder {
         }
     }
 
-    /// Feeds a slice and iterates over every event.
+    /// Feeds a slice and iterates over every event (a frame the typed layer refuses is
+    /// rescanned, as in [`step`](Self::step)).
     pub fn events<'a>(&'a mut self, bytes: &'a [u8]) -> Events<'a> {
         Events {
-            dec: self,
-            bytes,
-            pending: false,
+            inner: self
+                .raw
+                .core_mut()
+                .typed_events(bytes, |f| Frame::from_ref(&RawFrameRef(f))),
         }
     }
 }
 
 /// Iterator returned by [`Decoder::events`].
 pub struct Events<'a> {
-    dec: &'a mut Decoder,
-    bytes: &'a [u8],
-    pending: bool,
+    inner: stream_core::Events<'a, BusFraming, MAX_FRAME, Frame>,
 }
 
 impl Iterator for Events<'_> {
     type Item = Result<Frame, DecodeError>;
     #[inline]
     fn next(&mut self) -> Option<Self::Item> {
-        if self.pending {
-            if let Some(e) = self.dec.poll() {
-                return Some(e);
-            }
-            self.pending = false;
-        }
-        while let Some((&b, rest)) = self.bytes.split_first() {
-            self.bytes = rest;
-            if let Some(e) = self.dec.push(b) {
-                self.pending = true;
-                return Some(e);
-            }
-        }
-        None
+        self.inner.next()
     }
 }

@@ -513,6 +513,20 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
             bytes,
             pending: false,
             map,
+            refusing: false,
+        }
+    }
+
+    /// [`events`](Self::events) for a typed layer: a frame `map` refuses is not one, and is
+    /// rescanned from the byte after its sync ([`refuse`](Self::refuse)).
+    pub fn typed_events<'a, T>(
+        &'a mut self,
+        bytes: &'a [u8],
+        map: fn(Frame<'_, F>) -> Result<T, F::Error>,
+    ) -> Events<'a, F, N, T> {
+        Events {
+            refusing: true,
+            ..self.events(bytes, map)
         }
     }
 }
@@ -784,6 +798,43 @@ pub struct Events<'a, F: Framing, const N: usize, T> {
     bytes: &'a [u8],
     pending: bool,
     map: fn(Frame<'_, F>) -> Result<T, F::Error>,
+    /// A frame `map` refuses is rescanned ([`StreamDecoder::typed_events`]).
+    refusing: bool,
+}
+
+impl<F: Framing, const N: usize, T> Events<'_, F, N, T> {
+    /// The next raw event, mapped.
+    fn next_raw(&mut self) -> Option<Result<T, F::Error>> {
+        let map = self.map;
+        let typed = if self.pending {
+            match self.dec.poll() {
+                Some(e) => e.map(map),
+                None => {
+                    self.pending = false;
+                    return self.next_raw();
+                }
+            }
+        } else {
+            loop {
+                let (&b, rest) = self.bytes.split_first()?;
+                self.bytes = rest;
+                if let Some(e) = self.dec.push(b) {
+                    self.pending = true;
+                    break e.map(map);
+                }
+            }
+        };
+        Some(match typed {
+            Ok(Ok(t)) => Ok(t),
+            Ok(Err(refused)) => {
+                if self.refusing {
+                    self.dec.refuse();
+                }
+                Err(refused)
+            }
+            Err(e) => Err(e),
+        })
+    }
 }
 
 impl<F: Framing, const N: usize, T> Iterator for Events<'_, F, N, T> {
@@ -791,21 +842,7 @@ impl<F: Framing, const N: usize, T> Iterator for Events<'_, F, N, T> {
 
     #[inline]
     fn next(&mut self) -> Option<Self::Item> {
-        let map = self.map;
-        if self.pending {
-            if let Some(e) = self.dec.poll() {
-                return Some(e.and_then(map));
-            }
-            self.pending = false;
-        }
-        while let Some((&b, rest)) = self.bytes.split_first() {
-            self.bytes = rest;
-            if let Some(e) = self.dec.push(b) {
-                self.pending = true;
-                return Some(e.and_then(map));
-            }
-        }
-        None
+        self.next_raw()
     }
 }
 
