@@ -41,6 +41,10 @@ firmware-lpc:
     CARGO_TARGET_DIR={{lpc_target}} scripts/fw-cargo build --release -p ia -p mf --no-default-features --features ia/lpc1769,mf/lpc1769
     CARGO_TARGET_DIR={{lpc_target}} scripts/fw-cargo build --release -p power --no-default-features --features power/lpc1347
 
+# Put `rig` on the PATH (~/.cargo/bin): `rig run SPEC`, `rig tap`, ... from any directory.
+install:
+    cargo install --locked --path rig/cli
+
 # The seed scenario end to end (two MF boards in QEMU, emulated IA and servos), summarised.
 demo: firmware plugin
     cargo run --quiet -p rig -- demo

@@ -40,6 +40,8 @@ use core::f64::consts::PI;
 
 use nalgebra::{Matrix2, Vector2};
 
+pub mod svg;
+
 /// One DC motor with its gearbox, and the friction of its wheel.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MotorParams {
@@ -420,89 +422,5 @@ impl SplitMix64 {
     /// Uniform in `0..n` (n ≥ 1).
     fn below(&mut self, n: u64) -> u64 {
         self.next() % n.max(1)
-    }
-}
-
-/// SVG pictures of the table.
-pub mod svg {
-    use core::fmt::Write as _;
-
-    /// One trajectory to draw: points in table millimetres.
-    #[derive(Debug, Clone, Copy)]
-    pub struct Trace<'a> {
-        /// Name (an SVG `<title>` and the legend).
-        pub label: &'a str,
-        /// Stroke colour (any SVG colour).
-        pub colour: &'a str,
-        /// The points, in order.
-        pub points: &'a [(f64, f64)],
-    }
-
-    /// An SVG of the table (`table_x_mm × table_y_mm`, y up) with the traces as polylines
-    /// (points closer than 0.5 mm to the previous drawn one are skipped) and the targets as
-    /// numbered circles. Every trace is a `<polyline class="trace" data-label=...>`, every
-    /// target a `<circle class="target">`.
-    pub fn table_svg(
-        table_x_mm: f64,
-        table_y_mm: f64,
-        traces: &[Trace<'_>],
-        targets: &[(f64, f64)],
-    ) -> String {
-        let mut s = String::new();
-        let _ = writeln!(
-            s,
-            r#"<svg xmlns="http://www.w3.org/2000/svg" viewBox="-50 -50 {} {}" width="{}" height="{}">"#,
-            table_x_mm + 100.0,
-            table_y_mm + 100.0,
-            (table_x_mm + 100.0) / 4.0,
-            (table_y_mm + 100.0) / 4.0
-        );
-        let _ = writeln!(
-            s,
-            r#"<g transform="translate(0 {table_y_mm}) scale(1 -1)"><rect class="table" x="0" y="0" width="{table_x_mm}" height="{table_y_mm}" fill="none" stroke="black" stroke-width="8"/>"#
-        );
-        for t in traces {
-            let _ = write!(
-                s,
-                r#"<polyline class="trace" data-label="{}" fill="none" stroke="{}" stroke-width="4" points=""#,
-                escape(t.label),
-                escape(t.colour)
-            );
-            let mut last: Option<(f64, f64)> = None;
-            for (i, &(x, y)) in t.points.iter().enumerate() {
-                let far = last.is_none_or(|(lx, ly)| (x - lx).hypot(y - ly) >= 0.5);
-                if far || i + 1 == t.points.len() {
-                    let _ = write!(s, "{x:.1},{y:.1} ");
-                    last = Some((x, y));
-                }
-            }
-            let _ = writeln!(s, r#""><title>{}</title></polyline>"#, escape(t.label));
-        }
-        for (i, &(x, y)) in targets.iter().enumerate() {
-            let _ = writeln!(
-                s,
-                r#"<circle class="target" cx="{x:.1}" cy="{y:.1}" r="20" fill="none" stroke="red" stroke-width="4"><title>target {}</title></circle>"#,
-                i + 1
-            );
-        }
-        s.push_str("</g>\n");
-        for (i, t) in traces.iter().enumerate() {
-            let _ = writeln!(
-                s,
-                r#"<text class="legend" x="30" y="{}" font-size="40" fill="{}">{}</text>"#,
-                60 + 45 * i,
-                escape(t.colour),
-                escape(t.label)
-            );
-        }
-        s.push_str("</svg>\n");
-        s
-    }
-
-    fn escape(s: &str) -> String {
-        s.replace('&', "&amp;")
-            .replace('<', "&lt;")
-            .replace('>', "&gt;")
-            .replace('"', "&quot;")
     }
 }

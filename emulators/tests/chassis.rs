@@ -1,7 +1,7 @@
 //! The chassis model on its own: motors, battery limit, encoder wheels, walls, slip and noise.
 use std::f64::consts::PI;
 
-use emulators::chassis::{svg, Chassis, ChassisConfig, GroundPose, Wall};
+use emulators::chassis::{Chassis, ChassisConfig, GroundPose, Wall};
 use proptest::prelude::*;
 
 fn at(x: f64, y: f64, theta: f64) -> GroundPose {
@@ -240,37 +240,4 @@ proptest! {
             prop_assert!(p.y_mm >= rad - 1e-6 && p.y_mm <= 2000.0 - rad + 1e-6, "{p:?}");
         }
     }
-}
-
-#[test]
-fn svg_draws_the_table_traces_and_targets() {
-    let traces = [
-        svg::Trace {
-            label: "ground <truth>",
-            colour: "blue",
-            points: &[(0.0, 0.0), (0.1, 0.0), (100.0, 50.0), (100.2, 50.0)],
-        },
-        svg::Trace {
-            label: "odometry",
-            colour: "green",
-            points: &[(10.0, 10.0)],
-        },
-    ];
-    let s = svg::table_svg(
-        3000.0,
-        2000.0,
-        &traces,
-        &[(1500.0, 1000.0), (2000.0, 700.0)],
-    );
-    assert!(s.starts_with("<svg") && s.trim_end().ends_with("</svg>"));
-    assert!(s.contains(r#"width="3000" height="2000""#));
-    assert_eq!(s.matches(r#"class="trace""#).count(), 2);
-    assert_eq!(s.matches(r#"class="target""#).count(), 2);
-    assert!(s.contains(r#"cx="2000.0" cy="700.0""#));
-    // Points closer than 0.5 mm to the previous drawn one are skipped, the last one is kept.
-    assert!(
-        s.contains(r#"points="0.0,0.0 100.0,50.0 100.2,50.0 ""#),
-        "{s}"
-    );
-    assert!(s.contains("ground &lt;truth&gt;") && !s.contains("<truth>"));
 }

@@ -16,6 +16,8 @@ struct Rig {
     chassis: Chassis,
     now_us: u64,
     period_us: u64,
+    /// The chassis's start pose, for the picture.
+    start: GroundPose,
     truth: Vec<(f64, f64)>,
     odo: Vec<(f64, f64)>,
 }
@@ -38,17 +40,16 @@ impl Rig {
         let config = Config::DEFAULT;
         let mut ctl = Controller::new(config).unwrap();
         ctl.set_pose(start);
-        let chassis = Chassis::new(
-            cfg,
-            GroundPose {
-                x_mm: start.x_mm.into(),
-                y_mm: start.y_mm.into(),
-                theta_rad: start.theta_rad.into(),
-            },
-        );
+        let start = GroundPose {
+            x_mm: start.x_mm.into(),
+            y_mm: start.y_mm.into(),
+            theta_rad: start.theta_rad.into(),
+        };
+        let chassis = Chassis::new(cfg, start);
         let mut rig = Rig {
             ctl,
             chassis,
+            start,
             now_us: 0,
             period_us: (config.period_s * 1e6).round() as u64,
             truth: Vec::new(),
@@ -194,23 +195,29 @@ fn check_leg(name: &str, leg: &Leg, target: (f64, f64), theory_s: f64) {
 
 /// Writes the run's SVG under the test's temp dir; returns its text.
 fn write_svg(rig: &Rig, name: &str, targets: &[(f64, f64)]) -> String {
-    let text = svg::table_svg(
-        3000.0,
-        2000.0,
-        &[
+    let text = svg::render(&svg::Picture {
+        table_x_mm: 3000.0,
+        table_y_mm: 2000.0,
+        robot_radius_mm: ChassisConfig::default().robot_radius_mm,
+        obstacles: &[],
+        traces: &[
             svg::Trace {
                 label: "ground truth",
-                colour: "blue",
+                colour: "steelblue",
+                stroke: svg::Stroke::Solid,
                 points: &rig.truth,
             },
             svg::Trace {
                 label: "odometry",
-                colour: "green",
+                colour: "darkorange",
+                stroke: svg::Stroke::Dashed,
                 points: &rig.odo,
             },
         ],
-        targets,
-    );
+        waypoints: targets,
+        start: Some(rig.start),
+        end: Some(rig.chassis.pose()),
+    });
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("chassis-closed-loop");
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join(format!("{name}.svg"));
@@ -219,7 +226,7 @@ fn write_svg(rig: &Rig, name: &str, targets: &[(f64, f64)]) -> String {
     std::fs::read_to_string(&path).unwrap()
 }
 
-/// The points of the polyline labelled `label` in an SVG from `table_svg`.
+/// The points of the polyline labelled `label` in an SVG from `svg::render`.
 fn polyline(svg_text: &str, label: &str) -> Vec<(f64, f64)> {
     let start = svg_text
         .find(&format!(r#"data-label="{label}""#))

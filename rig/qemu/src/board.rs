@@ -208,8 +208,12 @@ impl QemuBoard {
             "-monitor",
             "none",
             "-nodefaults",
-            "-net",
-            "none",
+            // lm3s6965evb always has its `stellaris_enet` NIC, and QEMU warns at every boot
+            // that a NIC has no peer (`-nic none` or `-net none` does not stop it, QEMU 10.0):
+            // give it a user-mode backend that reaches nothing (`restrict=on`; `ipv6=off`
+            // arms no router-advertisement timer). The firmware never enables the controller.
+            "-nic",
+            "user,restrict=on,ipv6=off",
             "-semihosting-config",
             "enable=on,target=native",
         ]

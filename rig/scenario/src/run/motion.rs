@@ -501,23 +501,34 @@ pub fn judge(
         ));
     }
     let m = chassis.config_table();
-    figures.svg = svg::table_svg(
-        m.0,
-        m.1,
-        &[
+    let pose = |s: &TruthSample| emulators::chassis::GroundPose {
+        x_mm: s.x_mm,
+        y_mm: s.y_mm,
+        theta_rad: s.theta_rad,
+    };
+    figures.svg = svg::render(&svg::Picture {
+        table_x_mm: m.0,
+        table_y_mm: m.1,
+        robot_radius_mm: spec.model_config().robot_radius_mm,
+        obstacles: &[],
+        traces: &[
             svg::Trace {
                 label: "ground truth",
                 colour: "steelblue",
+                stroke: svg::Stroke::Solid,
                 points: &truth_pts,
             },
             svg::Trace {
                 label: "odometry (board reports)",
                 colour: "darkorange",
+                stroke: svg::Stroke::Dashed,
                 points: &odo_pts,
             },
         ],
-        &targets,
-    );
+        waypoints: &targets,
+        start: chassis.truth.first().map(pose),
+        end: chassis.truth.last().map(pose),
+    });
     MotionResults {
         figures,
         assertions,
