@@ -8,7 +8,7 @@ use crate::frame::{
     HEADER_LEN, MAX_FRAME, SYNC0,
 };
 use crate::instructions::{Instruction, Message};
-use crate::wire::EncodeError;
+use crate::wire::{EncodeError, Writer};
 use stream_core::Input;
 
 /// A decoded (or to-be-encoded) frame.
@@ -157,18 +157,12 @@ pub fn encode(
         message.instruction().code(),
         0,
     ]);
-    let len = match message.encode_payload(body) {
-        Ok(len) => len,
-        Err(EncodeError::BufferTooSmall { .. }) => {
-            // Report the full frame size the caller needs.
-            let mut scratch = [0u8; crate::MAX_PAYLOAD];
-            let len = message.encode_payload(&mut scratch)?;
-            return Err(EncodeError::BufferTooSmall {
-                needed: len + crate::frame::OVERHEAD,
-                available,
-            });
-        }
-        Err(e) => return Err(e),
+    // Past the end of `out` the writer only counts, so that `seal` reports the full frame
+    // size the caller needs (one pass, no second encoding to measure it).
+    let len = {
+        let mut w = Writer::counting(body);
+        message.write_payload(&mut w)?;
+        w.len()
     };
     seal(out, len)
 }

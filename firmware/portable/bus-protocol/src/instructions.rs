@@ -18,8 +18,8 @@ use heapless::Vec;
 
 use crate::address::{GlobalServoId, Nodes};
 use crate::wire::{
-    values_in, wire_enum, EncodeError, Field, FieldShape, PayloadError, Reader, Shape, Values,
-    Writer, MAX_VALUES,
+    values_in, wire_enum, EncodeError, Field, FieldShape, Layout, PackedField, PayloadError,
+    Reader, Shape, Values, Writer, MAX_VALUES,
 };
 use crate::MAX_PAYLOAD;
 
@@ -77,14 +77,20 @@ pub trait Payload: Sized {
     const MIN_LEN: usize;
     /// Maximum encoded length.
     const MAX_LEN: usize;
-    /// A fixed layout, as the table-driven decoder reads it ([`Reader::fields`]); empty for
-    /// the payloads with a hand-written decoder.
+    /// A fixed layout, as the table-driven decoder reads it ([`Reader::fields`], from the
+    /// packed table of every layout); empty for the payloads with a hand-written decoder.
     const FIELDS: &'static [FieldShape] = &[];
     /// Appends the payload bytes.
     fn encode(&self, w: &mut Writer<'_>) -> Result<(), EncodeError>;
     /// Reads the payload; the caller checks with [`Reader::finish`] that no error was
     /// recorded and nothing is left (on an error the value is a placeholder).
     fn decode(r: &mut Reader<'_>) -> Self;
+    /// [`decode`](Self::decode) into `out`, replacing it: the large payloads override it to
+    /// fill `out` in place, so a message is decoded where it is wanted, without a copy.
+    #[inline(always)]
+    fn decode_into(r: &mut Reader<'_>, out: &mut Self) {
+        *out = Self::decode(r);
+    }
 }
 
 /// Test-only generator of arbitrary valid values (proptest).
@@ -124,7 +130,7 @@ macro_rules! payload_struct {
                 shape: <$fty as Field>::SHAPE,
             }, )* ];
             fn decode(r: &mut Reader<'_>) -> Self {
-                Self::from_values(&r.fields(Self::FIELDS))
+                Self::from_values(&r.fields(Instruction::$name.fields()))
             }
         }
 
@@ -181,10 +187,14 @@ macro_rules! payload_decode {
         *$out = Message::$name($name::decode_by_field(&mut $r))
     };
     (by_field custom $name:ident, $r:ident, $out:ident) => {
-        *$out = Message::$name(<$name as Payload>::decode(&mut $r))
+        payload_decode!(custom $name, $r, v, $out)
     };
     (custom $name:ident, $r:ident, $v:ident, $out:ident) => {{
-        *$out = Message::$name(<$name as Payload>::decode(&mut $r));
+        // In place: the message's payload is filled where it lies (no copy of it).
+        *$out = Message::$name($name::default());
+        if let Message::$name(p) = $out {
+            <$name as Payload>::decode_into(&mut $r, p);
+        }
     }};
 }
 
@@ -258,38 +268,34 @@ macro_rules! instructions {
                 match self { $( Instruction::$name => $to, )* }
             }
 
-            /// The fixed layout of its payload ([`Payload::FIELDS`]).
-            // Hosts: a match (inlined, resolved with the decoder's own match). Boards: the
-            // flat table, out of line, so that the decoder makes one call for every
-            // instruction.
-            #[cfg(target_pointer_width = "64")]
-            #[inline]
-            fn fields(self) -> &'static [FieldShape] {
-                self.fields_by_match()
-            }
-            #[cfg(not(target_pointer_width = "64"))]
-            #[inline(never)]
-            fn fields(self) -> &'static [FieldShape] {
-                self.fields_by_table()
-            }
-
-            #[cfg_attr(not(any(test, target_pointer_width = "64")), allow(dead_code))]
-            pub(crate) fn fields_by_match(self) -> &'static [FieldShape] {
-                match self { $( Instruction::$name => <$name as Payload>::FIELDS, )* }
-            }
-
-            #[cfg_attr(all(not(test), target_pointer_width = "64"), allow(dead_code))]
-            pub(crate) fn fields_by_table(self) -> &'static [FieldShape] {
+            /// The fixed layout of its payload ([`Payload::FIELDS`]), from the packed table
+            /// (the hosts decode field by field and read it only in tests and
+            /// [`Payload::decode`]). Boards: out of line, so that the decoder makes one call for
+            /// every instruction.
+            #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
+            fn fields(self) -> Layout {
                 let mut i = 0;
+                let mut fields: &'static [PackedField] = &[];
                 while let Some(&instruction) = Instruction::ALL.get(i) {
                     if instruction as u8 == self as u8 {
                         let (start, len) = FIELD_SPANS.get(i).copied().unwrap_or((0, 0));
                         let (start, len) = (usize::from(start), usize::from(len));
-                        return ALL_FIELDS.get(start..start + len).unwrap_or(&[]);
+                        fields = ALL_FIELDS.get(start..start + len).unwrap_or(&[]);
+                        break;
                     }
                     i += 1;
                 }
-                &[]
+                Layout { fields, names: FIELD_NAMES }
+            }
+
+            #[cfg(test)]
+            pub(crate) fn fields_by_match(self) -> &'static [FieldShape] {
+                match self { $( Instruction::$name => <$name as Payload>::FIELDS, )* }
+            }
+
+            #[cfg(test)]
+            pub(crate) fn fields_by_table(self) -> Layout {
+                self.fields()
             }
 
             /// Its row of the table.
@@ -333,7 +339,14 @@ macro_rules! instructions {
             usize,
         ) = crate::wire::pack(&[ $( <$name as Payload>::FIELDS, )* ]);
         const FIELDS_TOTAL: usize = crate::wire::total_len(&[ $( <$name as Payload>::FIELDS, )* ]);
-        static ALL_FIELDS: [FieldShape; PACKED.2] = crate::wire::prefix(&PACKED.0);
+        /// The names of `PACKED`'s fields in one string, each stored once.
+        const NAME_BYTES: ([u8; crate::wire::names_len(&PACKED.0, PACKED.2)], usize) =
+            crate::wire::pack_names(&PACKED.0, PACKED.2);
+        const NAMES_ARRAY: [u8; NAME_BYTES.1] = crate::wire::prefix_bytes(&NAME_BYTES.0);
+        const FIELD_NAMES: &str = crate::wire::names_str(&NAMES_ARRAY);
+        /// `PACKED`'s fields, 6 bytes each (their names in `FIELD_NAMES`).
+        static ALL_FIELDS: [PackedField; PACKED.2] =
+            crate::wire::pack_fields(&PACKED.0, &NAMES_ARRAY);
         /// `(start, len)` of each instruction's layout in `ALL_FIELDS`, in table order.
         static FIELD_SPANS: [(u8, u8); Instruction::ALL.len()] = PACKED.1;
 
@@ -360,8 +373,14 @@ macro_rules! instructions {
             /// Writes the payload into `out` and returns its length.
             pub fn encode_payload(&self, out: &mut [u8]) -> Result<usize, EncodeError> {
                 let mut w = Writer::new(out);
-                match self { $( Message::$name(p) => p.encode(&mut w)?, )* }
+                self.write_payload(&mut w)?;
                 Ok(w.len())
+            }
+
+            /// Appends the payload to `w`.
+            pub(crate) fn write_payload(&self, w: &mut Writer<'_>) -> Result<(), EncodeError> {
+                match self { $( Message::$name(p) => p.encode(w)?, )* }
+                Ok(())
             }
 
             /// Decodes the payload of instruction `instruction`. The whole payload must be used.
@@ -923,9 +942,17 @@ impl Payload for MoveServos {
     }
 
     fn decode(r: &mut Reader<'_>) -> Self {
+        let mut m = MoveServos::default();
+        Self::decode_into(r, &mut m);
+        m
+    }
+
+    /// Fills `out` in place.
+    fn decode_into(r: &mut Reader<'_>, out: &mut Self) {
         let count = u8::get(r, "count") as usize;
-        let time_ms = u16::get(r, "time_ms");
-        let mut servos = Vec::new();
+        out.time_ms = u16::get(r, "time_ms");
+        let servos = &mut out.servos;
+        servos.clear();
         if !r.failed() && (count > MAX_MOVE_SERVOS || r.remaining() != count * 5) {
             r.fail(PayloadError::CountMismatch {
                 field: "count",
@@ -944,7 +971,6 @@ impl Payload for MoveServos {
                 let _ = servos.push(s);
             }
         }
-        MoveServos { time_ms, servos }
     }
 }
 
@@ -1028,23 +1054,24 @@ impl Payload for LogChunk {
     }
 
     fn decode(r: &mut Reader<'_>) -> Self {
-        let chunk = u16::get(r, "chunk");
-        let offset = u32::get(r, "offset");
-        let total_len = u32::get(r, "total_len");
+        let mut c = LogChunk::default();
+        Self::decode_into(r, &mut c);
+        c
+    }
+
+    /// Fills `out` in place.
+    fn decode_into(r: &mut Reader<'_>, out: &mut Self) {
+        out.chunk = u16::get(r, "chunk");
+        out.offset = u32::get(r, "offset");
+        out.total_len = u32::get(r, "total_len");
+        out.data.clear();
         let rest = r.rest();
-        let data = Vec::from_slice(rest).unwrap_or_else(|_| {
+        if out.data.extend_from_slice(rest).is_err() {
             r.fail(PayloadError::CountMismatch {
                 field: "data",
                 declared: rest.len(),
                 actual: LOG_CHUNK_SIZE,
             });
-            Vec::new()
-        });
-        LogChunk {
-            chunk,
-            offset,
-            total_len,
-            data,
         }
     }
 }

@@ -480,7 +480,8 @@ proptest! {
 fn layout_table_matches_the_layouts() {
     // The boards read the fixed layouts from the flat table, the hosts through a match.
     for &i in Instruction::ALL {
-        assert_eq!(i.fields_by_table(), i.fields_by_match(), "{i}");
+        let table: std::vec::Vec<_> = i.fields_by_table().iter().collect();
+        assert_eq!(table, i.fields_by_match(), "{i}");
     }
 }
 

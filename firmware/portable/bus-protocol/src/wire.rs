@@ -116,12 +116,29 @@ impl defmt::Format for EncodeError {
 pub struct Writer<'a> {
     buf: &'a mut [u8],
     pos: usize,
+    /// Past the end of `buf`, count instead of failing (see [`counting`](Self::counting)).
+    counting: bool,
 }
 
 impl<'a> Writer<'a> {
     /// Writes into `buf` (its length is the capacity).
     pub fn new(buf: &'a mut [u8]) -> Self {
-        Writer { buf, pos: 0 }
+        Writer {
+            buf,
+            pos: 0,
+            counting: false,
+        }
+    }
+
+    /// Writes into `buf` as far as it goes, then only counts: [`len`](Self::len) is then the
+    /// whole payload's length (what a caller whose buffer is too small needs to know), and
+    /// the bytes past the first one that did not fit are not written.
+    pub(crate) fn counting(buf: &'a mut [u8]) -> Self {
+        Writer {
+            buf,
+            pos: 0,
+            counting: true,
+        }
     }
 
     /// Bytes written so far.
@@ -146,6 +163,10 @@ impl<'a> Writer<'a> {
                 for (d, s) in dst.iter_mut().zip(data) {
                     *d = *s;
                 }
+                self.pos = end;
+                Ok(())
+            }
+            None if self.counting => {
                 self.pos = end;
                 Ok(())
             }
@@ -399,17 +420,169 @@ pub(crate) const fn pack<const T: usize, const N: usize>(
     (table, spans, used)
 }
 
-/// The first `N` fields of `table`.
-pub(crate) const fn prefix<const N: usize, const T: usize>(
-    table: &[FieldShape; T],
-) -> [FieldShape; N] {
-    let mut out = [FieldShape {
-        name: "",
-        shape: Shape::int(1),
+/// One field of the boards' layout table ([`Layout`]), 6 bytes instead of a [`FieldShape`]'s
+/// 12: its name as a range of the table's name bytes, its shape in four bytes (size and count
+/// share one).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PackedField {
+    /// Offset of the name in [`Layout::names`].
+    name_at: u16,
+    /// Length of the name.
+    name_len: u8,
+    /// Bytes per value (low nibble) and number of values (high nibble).
+    size_count: u8,
+    /// Lowest valid value (one-byte values).
+    lo: u8,
+    /// Highest valid value (one-byte values).
+    hi: u8,
+}
+
+impl PackedField {
+    /// The field's shape.
+    #[inline(always)]
+    pub const fn shape(&self) -> Shape {
+        Shape {
+            size: self.size_count & 0x0F,
+            lo: self.lo,
+            hi: self.hi,
+            count: self.size_count >> 4,
+        }
+    }
+
+    /// The field's name, from the name bytes of its table (`""` if `names` is not its table's).
+    #[inline(always)]
+    pub fn name(&self, names: &'static str) -> &'static str {
+        let at = usize::from(self.name_at);
+        names.get(at..at + usize::from(self.name_len)).unwrap_or("")
+    }
+}
+
+/// A fixed payload layout as the table-driven decoder reads it ([`Reader::fields`]): its
+/// fields, packed, and the name bytes of their table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Layout {
+    /// The fields, in wire order.
+    pub fields: &'static [PackedField],
+    /// Every name of the table the fields come from.
+    pub names: &'static str,
+}
+
+impl Layout {
+    /// The fields, unpacked (tools and tests).
+    pub fn iter(&self) -> impl Iterator<Item = FieldShape> + '_ {
+        self.fields.iter().map(|f| FieldShape {
+            name: f.name(self.names),
+            shape: f.shape(),
+        })
+    }
+}
+
+/// Where `needle` first occurs in `hay[..used]`, or `used`.
+const fn find(hay: &[u8], used: usize, needle: &[u8]) -> usize {
+    let mut start = 0;
+    while start + needle.len() <= used {
+        let mut j = 0;
+        while j < needle.len() && hay[start + j] == needle[j] {
+            j += 1;
+        }
+        if j == needle.len() {
+            return start;
+        }
+        start += 1;
+    }
+    used
+}
+
+/// Total length of the names of `table[..n]`: room for their bytes ([`pack_names`]).
+pub(crate) const fn names_len(table: &[FieldShape], n: usize) -> usize {
+    let mut len = 0;
+    let mut i = 0;
+    while i < n {
+        len += table[i].name.len();
+        i += 1;
+    }
+    len
+}
+
+/// The names of `table[..n]` in one byte string, a name that already occurs in it (whole or
+/// inside a longer one) stored once: `(bytes, bytes used)`. `B` is [`names_len`].
+pub(crate) const fn pack_names<const B: usize>(table: &[FieldShape], n: usize) -> ([u8; B], usize) {
+    let mut out = [0u8; B];
+    let mut used = 0;
+    let mut i = 0;
+    while i < n {
+        let name = table[i].name.as_bytes();
+        if find(&out, used, name) == used {
+            let mut j = 0;
+            while j < name.len() {
+                out[used + j] = name[j];
+                j += 1;
+            }
+            used += name.len();
+        }
+        i += 1;
+    }
+    (out, used)
+}
+
+/// The first `N` bytes of `bytes`.
+pub(crate) const fn prefix_bytes<const N: usize, const B: usize>(bytes: &[u8; B]) -> [u8; N] {
+    let mut out = [0u8; N];
+    let mut i = 0;
+    while i < N {
+        out[i] = bytes[i];
+        i += 1;
+    }
+    out
+}
+
+/// The name bytes as a string (they are the names' own bytes, whole names: valid UTF-8).
+pub(crate) const fn names_str(bytes: &[u8]) -> &str {
+    match core::str::from_utf8(bytes) {
+        Ok(s) => s,
+        Err(_) => panic!("field names are UTF-8"),
+    }
+}
+
+/// `table[..N]` packed, each name found in `names` ([`pack_names`]).
+pub(crate) const fn pack_fields<const N: usize>(
+    table: &[FieldShape],
+    names: &[u8],
+) -> [PackedField; N] {
+    let mut out = [PackedField {
+        name_at: 0,
+        name_len: 0,
+        size_count: 0,
+        lo: 0,
+        hi: 0,
     }; N];
     let mut i = 0;
     while i < N {
-        out[i] = table[i];
+        let f = table[i];
+        let name = f.name.as_bytes();
+        let at = find(names, names.len(), name);
+        let Shape {
+            size,
+            lo,
+            hi,
+            count,
+        } = f.shape;
+        assert!(
+            at < names.len() || name.is_empty(),
+            "every name is in the name bytes"
+        );
+        assert!(
+            at <= u16::MAX as usize && name.len() <= u8::MAX as usize,
+            "a name's place fits its bytes"
+        );
+        assert!(size < 16 && count < 16, "size and count fit a nibble each");
+        out[i] = PackedField {
+            name_at: at as u16,
+            name_len: name.len() as u8,
+            size_count: size | count << 4,
+            lo,
+            hi,
+        };
         i += 1;
     }
     out
@@ -429,21 +602,22 @@ impl Reader<'_> {
     /// paths. One copy on the boards for every instruction.
     #[cfg_attr(target_pointer_width = "64", inline)]
     #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
-    pub fn fields(&mut self, fields: &[FieldShape]) -> Values {
+    pub fn fields(&mut self, layout: Layout) -> Values {
         let mut v = [0; MAX_VALUES];
         let mut k = 0;
-        for f in fields {
+        for f in layout.fields {
             let Shape {
                 size,
                 lo,
                 hi,
                 count,
-            } = f.shape;
+            } = f.shape();
+            let name = f.name(layout.names);
             for _ in 0..count {
                 let x = if size == 1 {
-                    self.byte_in(f.name, lo, hi).into()
+                    self.byte_in(name, lo, hi).into()
                 } else {
-                    self.uint(size.into(), f.name)
+                    self.uint(size.into(), name)
                 };
                 if let Some(slot) = v.get_mut(k) {
                     *slot = x;

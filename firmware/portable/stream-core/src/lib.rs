@@ -338,6 +338,9 @@ impl<F: Framing, const N: usize> StreamDecoder<F, N> {
     };
 
     /// A decoder at stream offset 0.
+    // Boards: out of line, so that a decoder built at run time is written where it goes (one
+    // call), not built in a temporary and copied.
+    #[cfg_attr(not(target_pointer_width = "64"), inline(never))]
     pub const fn new() -> Self {
         #[allow(clippy::let_unit_value)]
         let () = Self::BUFFER_FITS;
@@ -606,9 +609,11 @@ impl State {
         while done < live {
             let n = (live - done).min(start);
             // buf[done + start..][..n] → buf[done..][..n]: n <= start, so they do not overlap.
-            let (dst, src) = buf.split_at_mut(done + start);
-            if let (Some(d), Some(s)) = (dst.get_mut(done..done + n), src.get(..n)) {
-                d.copy_from_slice(s);
+            // (The checked split: no panic path, with its message, on the boards.)
+            if let Some((dst, src)) = buf.split_at_mut_checked(done + start) {
+                if let (Some(d), Some(s)) = (dst.get_mut(done..done + n), src.get(..n)) {
+                    d.copy_from_slice(s);
+                }
             }
             done += n;
         }
