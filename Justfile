@@ -81,10 +81,28 @@ bench-m3:
     scripts/fw-cargo build --release -p astar-bench -p motion-bench
     for b in astar-bench motion-bench; do qemu-system-arm -machine lm3s6965evb -cpu cortex-m3 -nographic -icount shift=3,align=off,sleep=off -semihosting-config enable=on,target=native -kernel firmware/target/thumbv7m-none-eabi/release/$b; done
 
-# Regenerate golden files (insta snapshots, generated specs, fuzz seed corpora), then review
-# with `git diff`.
-bless: flash-algos
-    INSTA_UPDATE=always UPDATE_SPECS=1 UPDATE_CORPUS=1 cargo nextest run --workspace --no-fail-fast
+# The crates' `committed_seeds_are_current` tests check what it writes.
+# Regenerate the fuzz seed corpora (fuzz/corpus/ of bus-protocol and dynamixel) from the encoders.
+corpus:
+    cargo run --quiet -p bus-protocol --example write_bus_protocol_corpus
+    cargo run --quiet -p dynamixel --example write_dynamixel_corpus
+
+# bus-protocol's test `spec_is_current` checks what it writes.
+# Regenerate specs/protocol.md from bus-protocol's instruction table and template.
+specs:
+    cargo run --quiet -p bus-protocol --features std --example write_protocol_spec
+
+# run-format's test `checked_in_schemas_are_current` checks what it writes.
+# Regenerate the run directory's JSON Schemas (specs/run-format/) from rig/run-format's types.
+schemas:
+    cargo run --quiet -p run-format --bin run-format-schemas
+
+# The corpora, specs/protocol.md and the run-format schemas first (`just corpus`, `just specs`,
+# `just schemas`), then the suite runs with INSTA_UPDATE=always (insta snapshots) and
+# UPDATE_SPECS=1 (rig/probe's target YAML).
+# Regenerate every golden file, then review with `git diff`.
+bless: flash-algos corpus specs schemas
+    INSTA_UPDATE=always UPDATE_SPECS=1 cargo nextest run --workspace --no-fail-fast
 
 # Format and lint both workspaces.
 lint:

@@ -1,6 +1,7 @@
 //! report.html: one self-contained page. Checked as text here, and rendered in headless
-//! Chromium (Debian's `chromium`) where it is installed: no console errors, the expected
-//! elements in the DOM after the scripts ran, and a screenshot.
+//! Chromium (Debian's `chromium`; without it those tests are ignored, or fail under CI: see
+//! `build.rs`): no console errors, the expected elements in the DOM after the scripts ran, and
+//! a screenshot.
 mod support;
 
 use std::path::{Path, PathBuf};
@@ -8,6 +9,7 @@ use std::process::Command;
 
 use rig_reports::html;
 use support::seed_dir;
+use support::tools::CHROMIUM;
 
 #[test]
 fn the_page_holds_every_section() {
@@ -183,26 +185,17 @@ fn embedded_data(page: &str) -> serde_json::Value {
 
 // --- Headless Chromium -----------------------------------------------------------------
 
-fn chromium() -> Option<&'static str> {
-    ["chromium", "chromium-browser"].into_iter().find(|c| {
-        Command::new(c)
-            .arg("--version")
-            .output()
-            .is_ok_and(|o| o.status.success())
-    })
-}
-
 /// Runs headless Chromium on `page` with `extra` arguments; returns (stdout, stderr).
-fn run_chromium(bin: &str, page: &Path, extra: &[String]) -> (String, String) {
-    run_chromium_url(bin, &format!("file://{}", page.display()), extra)
+fn run_chromium(page: &Path, extra: &[String]) -> (String, String) {
+    run_chromium_url(&format!("file://{}", page.display()), extra)
 }
 
 /// Runs headless Chromium on `url`.
-fn run_chromium_url(bin: &str, url: &str, extra: &[String]) -> (String, String) {
+fn run_chromium_url(url: &str, extra: &[String]) -> (String, String) {
     let profile = tempfile::tempdir().unwrap();
     let out = Command::new("timeout")
         .arg("120")
-        .arg(bin)
+        .arg(support::tool(&CHROMIUM))
         .args([
             "--headless",
             "--no-sandbox",
@@ -249,23 +242,16 @@ fn page_errors(dom: &str, stderr: &str) -> Vec<String> {
     errors
 }
 
-fn skip_without_chromium() -> Option<&'static str> {
-    let bin = chromium();
-    if bin.is_none() {
-        eprintln!("SKIPPED: chromium is not installed (Debian package `chromium`)");
-    }
-    bin
-}
-
 #[test]
+#[cfg_attr(
+    missing_chromium,
+    ignore = "chromium is not installed: scripts/setup installs it (Debian package chromium)"
+)]
 fn chromium_renders_the_page_without_errors_and_takes_a_screenshot() {
-    let Some(bin) = skip_without_chromium() else {
-        return;
-    };
+    support::tool(&CHROMIUM);
     let (dir, _) = seed_dir();
     let page = html::write(dir.path()).unwrap();
     let (dom, stderr) = run_chromium(
-        bin,
         &page,
         &["--dump-dom".into(), "--virtual-time-budget=3000".into()],
     );
@@ -289,7 +275,6 @@ fn chromium_renders_the_page_without_errors_and_takes_a_screenshot() {
 
     let shot = dir.path().join("report.png");
     run_chromium(
-        bin,
         &page,
         &[
             format!("--screenshot={}", shot.display()),
@@ -315,10 +300,12 @@ fn chromium_renders_the_page_without_errors_and_takes_a_screenshot() {
 }
 
 #[test]
+#[cfg_attr(
+    missing_chromium,
+    ignore = "chromium is not installed: scripts/setup installs it (Debian package chromium)"
+)]
 fn the_console_check_catches_a_broken_page() {
-    let Some(bin) = skip_without_chromium() else {
-        return;
-    };
+    support::tool(&CHROMIUM);
     let dir = tempfile::tempdir().unwrap();
     let page = dir.path().join("broken.html");
     std::fs::write(
@@ -326,7 +313,7 @@ fn the_console_check_catches_a_broken_page() {
         "<!DOCTYPE html><html><body><p>x</p><script>console.error('boom'); noSuchFunction();</script></body></html>",
     )
     .unwrap();
-    let (dom, stderr) = run_chromium(bin, &page, &["--dump-dom".into()]);
+    let (dom, stderr) = run_chromium(&page, &["--dump-dom".into()]);
     let errors = page_errors(&dom, &stderr);
     assert!(
         errors
@@ -337,15 +324,16 @@ fn the_console_check_catches_a_broken_page() {
 }
 
 #[test]
+#[cfg_attr(
+    missing_chromium,
+    ignore = "chromium is not installed: scripts/setup installs it (Debian package chromium)"
+)]
 fn a_link_opens_the_timeline_on_its_window_with_labels() {
-    let Some(bin) = skip_without_chromium() else {
-        return;
-    };
+    support::tool(&CHROMIUM);
     let (dir, _) = seed_dir();
     let page = html::write(dir.path()).unwrap();
     let url = format!("file://{}#t=4.9,5.4", page.display());
     let (dom, stderr) = run_chromium_url(
-        bin,
         &url,
         &["--dump-dom".into(), "--window-size=1400,1000".into()],
     );
@@ -368,7 +356,6 @@ fn a_link_opens_the_timeline_on_its_window_with_labels() {
     // Around the first polls, each answer has its latency mark.
     let url = format!("file://{}#t=1.9,3.1", page.display());
     let (dom, _) = run_chromium_url(
-        bin,
         &url,
         &["--dump-dom".into(), "--window-size=1400,1000".into()],
     );
@@ -384,7 +371,6 @@ fn a_link_opens_the_timeline_on_its_window_with_labels() {
     if let Some(keep) = std::env::var_os("RIG_REPORTS_KEEP") {
         let shot = PathBuf::from(keep).join("zoomed.png");
         run_chromium_url(
-            bin,
             &url,
             &[
                 format!("--screenshot={}", shot.display()),
@@ -395,14 +381,16 @@ fn a_link_opens_the_timeline_on_its_window_with_labels() {
 }
 
 #[test]
+#[cfg_attr(
+    missing_chromium,
+    ignore = "chromium is not installed: scripts/setup installs it (Debian package chromium)"
+)]
 fn chromium_draws_a_long_run_without_errors() {
-    let Some(bin) = skip_without_chromium() else {
-        return;
-    };
+    support::tool(&CHROMIUM);
     let dir = tempfile::tempdir().unwrap();
     support::SampleRun::polling(2000).write(dir.path());
     let page = html::write(dir.path()).unwrap();
-    let (dom, stderr) = run_chromium(bin, &page, &["--dump-dom".into()]);
+    let (dom, stderr) = run_chromium(&page, &["--dump-dom".into()]);
     let errors = page_errors(&dom, &stderr);
     assert!(errors.is_empty(), "{errors:#?}");
     assert!(
@@ -412,7 +400,6 @@ fn chromium_draws_a_long_run_without_errors() {
     if let Some(keep) = std::env::var_os("RIG_REPORTS_KEEP") {
         let shot = PathBuf::from(keep).join("long.png");
         run_chromium(
-            bin,
             &page,
             &[
                 format!("--screenshot={}", shot.display()),

@@ -1,7 +1,8 @@
 //! Renders `specs/protocol.md` from the instruction table and the hand-written template
 //! `spec/protocol.template.md` (feature `std`, or tests).
 //!
-//! Regenerate with `UPDATE_SPECS=1 cargo test -p bus-protocol spec_is_current`.
+//! Regenerate with `just specs` (`examples/write_protocol_spec.rs`); the test
+//! `spec_is_current` fails while the committed file differs.
 
 use std::fmt::Write as _;
 use std::format;
@@ -352,18 +353,15 @@ mod tests {
 
     const SPEC_PATH: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../specs/protocol.md");
 
+    /// The committed spec is what `just specs` (`examples/write_protocol_spec.rs`) writes.
     #[test]
     fn spec_is_current() {
         let rendered = render_markdown();
-        if std::env::var_os("UPDATE_SPECS").is_some() {
-            std::fs::write(SPEC_PATH, &rendered).expect("write specs/protocol.md");
-            return;
-        }
         let current = std::fs::read_to_string(SPEC_PATH).unwrap_or_default();
         assert!(
             current == rendered,
-            "specs/protocol.md is out of date with the instruction table; regenerate it with:\n    \
-             UPDATE_SPECS=1 cargo test -p bus-protocol spec_is_current"
+            "specs/protocol.md is out of date with the instruction table or the template; \
+             regenerate it with `just specs` and review the diff"
         );
     }
 

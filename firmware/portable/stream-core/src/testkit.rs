@@ -25,8 +25,8 @@ pub struct FuzzDir {
     root: PathBuf,
 }
 
-/// The environment variable that makes [`FuzzDir::write_seeds`] (re)write the seeds.
-pub const UPDATE_CORPUS: &str = "UPDATE_CORPUS";
+/// The command that regenerates the seed corpora (the codecs' `write_*_corpus` examples).
+pub const REGENERATE_CORPUS: &str = "just corpus";
 
 impl FuzzDir {
     /// The `fuzz/` directory of the crate at `manifest_dir` (pass `env!("CARGO_MANIFEST_DIR")`).
@@ -41,29 +41,56 @@ impl FuzzDir {
         &self.root
     }
 
-    /// When `UPDATE_CORPUS` is set, writes `seeds` as `corpus/<target>/<name>` (other files,
-    /// such as minimised inputs found by the fuzzer, stay). Returns whether it wrote.
+    /// Writes `seeds` as `corpus/<target>/<name>`, each file only if it differs (other files,
+    /// such as minimised inputs found by the fuzzer, stay). For the generators, not the tests.
+    /// Returns (seeds, files written).
     pub fn write_seeds<N: AsRef<str>>(
         &self,
         target: &str,
         seeds: impl IntoIterator<Item = (N, Vec<u8>)>,
-    ) -> bool {
-        if std::env::var_os(UPDATE_CORPUS).is_none() {
-            return false;
-        }
+    ) -> (usize, usize) {
         let dir = self.root.join("corpus").join(target);
         std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+        let (mut n, mut written) = (0, 0);
         for (name, bytes) in seeds {
+            n += 1;
+            if self.seed_is_current(target, name.as_ref(), &bytes) {
+                continue;
+            }
             let path = dir.join(name.as_ref());
             std::fs::write(&path, bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            written += 1;
         }
-        true
+        (n, written)
     }
 
     /// `true` if `corpus/<target>/<name>` holds exactly `bytes` (the committed seeds are
     /// what the generator writes today).
     pub fn seed_is_current(&self, target: &str, name: &str, bytes: &[u8]) -> bool {
         std::fs::read(self.root.join("corpus").join(target).join(name)).is_ok_and(|b| b == bytes)
+    }
+
+    /// Panics, naming every missing or different file and [`REGENERATE_CORPUS`], unless each
+    /// of `seeds` is committed as `corpus/<target>/<name>` byte for byte.
+    #[track_caller]
+    pub fn assert_seeds_current<N: AsRef<str>>(
+        &self,
+        target: &str,
+        seeds: impl IntoIterator<Item = (N, Vec<u8>)>,
+    ) {
+        let stale: Vec<String> = seeds
+            .into_iter()
+            .filter(|(name, bytes)| !self.seed_is_current(target, name.as_ref(), bytes))
+            .map(|(name, _)| format!("corpus/{target}/{}", name.as_ref()))
+            .collect();
+        assert!(
+            stale.is_empty(),
+            "{} seed(s) under {} are missing or not what the generator writes: {}; \
+             regenerate them with `{REGENERATE_CORPUS}` and review the diff",
+            stale.len(),
+            self.root.display(),
+            stale.join(", ")
+        );
     }
 
     /// Calls `check` on every file of `corpus/<target>/` for each target, then of
@@ -93,7 +120,7 @@ impl FuzzDir {
         }
         assert!(
             n > 0,
-            "no corpus files under {}; regenerate with {UPDATE_CORPUS}=1 (see the crate README)",
+            "no corpus files under {}; regenerate the seeds with `{REGENERATE_CORPUS}`",
             self.root.display()
         );
         n
