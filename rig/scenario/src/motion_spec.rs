@@ -20,8 +20,8 @@ pub struct ChassisSpec {
     /// Start heading (mrad, counter-clockwise from +x, `-3142..=3142`).
     #[serde(default)]
     pub theta_mrad: i16,
-    /// Encoder counts per encoder-wheel revolution (quadrature edges). The firmware's
-    /// odometry assumes 14 400 (`motion::Config::DEFAULT`): another value makes the odometry
+    /// Encoder counts per encoder-wheel revolution (quadrature edges). The MF firmware's
+    /// odometry assumes 14 400 (issue 9's encoder wheels): another value makes the odometry
     /// wrong on purpose.
     #[serde(default = "default_cpr")]
     pub counts_per_rev: u32,
@@ -38,10 +38,69 @@ pub struct ChassisSpec {
     /// From this time on (ms after the scenario starts) the right encoder reads a constant
     /// count, as a broken or unplugged encoder would.
     pub stuck_encoder_at_ms: Option<u64>,
+    /// `[chassis.limits]`: the robot's motion as the team requires it, what the motion judge
+    /// computes each leg's theoretical time from (with the `SetSpeedLimits` the IA sends) and
+    /// the turn-in-place threshold it checks. Without it, [`RobotLimits::REQUIRED`].
+    pub limits: Option<RobotLimits>,
 }
 
 fn default_cpr() -> u32 {
     14_400
+}
+
+/// `[chassis.limits]`: the speed and acceleration limits the robot must drive at, and the
+/// angular error above which it must turn in place (the team's requirement, issue 9), written
+/// in the spec so the judge's theoretical times never come from the firmware's own constants:
+/// a units bug in the firmware cannot move the oracle with it. Every key is required.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotLimits {
+    /// Cruise (maximum) forward speed (mm/s).
+    pub speed_mm_s: f64,
+    /// Forward acceleration and deceleration (mm/s²).
+    pub accel_mm_s2: f64,
+    /// Rotation speed (mrad/s).
+    pub rot_speed_mrad_s: f64,
+    /// Angular acceleration and deceleration (mrad/s²).
+    pub rot_accel_mrad_s2: f64,
+    /// Angular error (mrad) above which a `goto` turns in place before advancing.
+    pub turn_in_place_mrad: f64,
+}
+
+impl RobotLimits {
+    /// The rig's default, for a `[chassis]` without `limits`: issue 9's robot, 0.5 m/s at
+    /// 1 m/s², 3 rad/s at 10 rad/s², turning in place above 0.35 rad. Written here, in the rig,
+    /// from the requirement; never read from the firmware (`motion::Config`).
+    pub const REQUIRED: RobotLimits = RobotLimits {
+        speed_mm_s: 500.0,
+        accel_mm_s2: 1000.0,
+        rot_speed_mrad_s: 3000.0,
+        rot_accel_mrad_s2: 10_000.0,
+        turn_in_place_mrad: 350.0,
+    };
+
+    /// What makes no sense: the message names the key as `limits.<key> = <value>`.
+    pub fn problem(&self) -> Option<String> {
+        let keys = [
+            ("speed_mm_s", self.speed_mm_s),
+            ("accel_mm_s2", self.accel_mm_s2),
+            ("rot_speed_mrad_s", self.rot_speed_mrad_s),
+            ("rot_accel_mrad_s2", self.rot_accel_mrad_s2),
+            ("turn_in_place_mrad", self.turn_in_place_mrad),
+        ];
+        if let Some((key, v)) = keys.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
+            return Some(format!(
+                "limits.{key} = {v}: a limit is a finite number > 0"
+            ));
+        }
+        if self.turn_in_place_mrad > 3142.0 {
+            return Some(format!(
+                "limits.turn_in_place_mrad = {}: an angular error is at most 3142 mrad (half a turn)",
+                self.turn_in_place_mrad
+            ));
+        }
+        None
+    }
 }
 
 /// `goto = { board = 1, x_mm = 2000, y_mm = 700 }`.
@@ -167,6 +226,12 @@ impl ChassisSpec {
         }
     }
 
+    /// The limits the motion judge holds the robot to: `[chassis.limits]`, else
+    /// [`RobotLimits::REQUIRED`].
+    pub fn limits(&self) -> RobotLimits {
+        self.limits.unwrap_or(RobotLimits::REQUIRED)
+    }
+
     /// The model's configuration.
     pub fn model_config(&self) -> emulators::chassis::ChassisConfig {
         emulators::chassis::ChassisConfig {
@@ -225,6 +290,10 @@ impl ChassisSpec {
                 "chassis: counts_per_rev = 0: an encoder has at least one count per turn".into(),
             ));
         }
+        if let Some(p) = self.limits.as_ref().and_then(RobotLimits::problem) {
+            // Reported at the `[chassis]` table (the spans know its keys, not the sub-table's).
+            return Some(("limits", format!("chassis: {p}")));
+        }
         if !(0.0..1.0).contains(&self.slip) {
             return Some((
                 "slip",
@@ -273,5 +342,122 @@ pub fn order_problem(
             "angular_mrad_s = 0: the rotation speed must be > 0".into(),
         )),
         _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spec::Scenario;
+    use std::path::Path;
+
+    const HEAD: &str = concat!(
+        "name = \"x\"\nduration_ms = 5\n",
+        "[[node]]\nkind = \"emulated-ia\"\nname = \"ia\"\npoll = [1]\n",
+        "[[node]]\nkind = \"qemu\"\nname = \"mf1\"\nfirmware = \"mf\"\naddress = 1\n",
+        "[chassis]\nboard = 1\nx_mm = 1000\ny_mm = 700\n",
+    );
+    const LIMITS: &str = "[chassis.limits]\nspeed_mm_s = 400\naccel_mm_s2 = 800.5\nrot_speed_mrad_s = 2000\nrot_accel_mrad_s2 = 5000\nturn_in_place_mrad = 300\n";
+
+    fn parse(text: &str) -> Result<Scenario, String> {
+        Scenario::parse(text, Path::new("specs/bad.toml")).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn the_limits_are_the_specs() {
+        let s = parse(&format!("{HEAD}{LIMITS}")).unwrap();
+        assert_eq!(
+            s.chassis.unwrap().limits(),
+            RobotLimits {
+                speed_mm_s: 400.0,
+                accel_mm_s2: 800.5,
+                rot_speed_mrad_s: 2000.0,
+                rot_accel_mrad_s2: 5000.0,
+                turn_in_place_mrad: 300.0,
+            }
+        );
+    }
+
+    #[test]
+    fn without_limits_the_rigs_documented_requirement_applies() {
+        let s = parse(HEAD).unwrap();
+        assert_eq!(s.chassis.unwrap().limits(), RobotLimits::REQUIRED);
+        assert_eq!(RobotLimits::REQUIRED.speed_mm_s, 500.0);
+    }
+
+    #[test]
+    fn every_goto_spec_states_its_limits() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../specs");
+        let mut seen = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            let name = path.file_name().unwrap().to_string_lossy().to_string();
+            if !(name.starts_with("goto-") && name.ends_with(".toml")) {
+                continue;
+            }
+            let s = Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            let c = s.chassis.unwrap_or_else(|| panic!("{name}: no [chassis]"));
+            assert!(c.limits.is_some(), "{name}: no [chassis.limits]");
+            seen += 1;
+        }
+        assert!(seen >= 5, "{seen} goto specs");
+    }
+
+    #[test]
+    fn a_missing_or_unknown_limit_is_refused_with_its_line() {
+        let e = parse(&format!(
+            "{HEAD}{}",
+            LIMITS.replace("turn_in_place_mrad = 300\n", "")
+        ))
+        .unwrap_err();
+        assert!(
+            e.starts_with("specs/bad.toml:") && e.contains("turn_in_place_mrad"),
+            "{e}"
+        );
+        let text = format!("{HEAD}{LIMITS}speed_m_s = 1\n");
+        let e = parse(&text).unwrap_err();
+        let line = text
+            .lines()
+            .position(|l| l.starts_with("speed_m_s"))
+            .unwrap()
+            + 1;
+        assert!(
+            e.starts_with(&format!("specs/bad.toml:{line}:")) && e.contains("speed_m_s"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn nonsense_limits_are_refused_naming_file_line_and_key() {
+        let chassis_line = HEAD.lines().position(|l| l == "[chassis]").unwrap() + 1;
+        for (from, to, expected) in [
+            (
+                "speed_mm_s = 400",
+                "speed_mm_s = 0",
+                "limits.speed_mm_s = 0",
+            ),
+            (
+                "accel_mm_s2 = 800.5",
+                "accel_mm_s2 = -1",
+                "limits.accel_mm_s2 = -1",
+            ),
+            (
+                "rot_speed_mrad_s = 2000",
+                "rot_speed_mrad_s = nan",
+                "limits.rot_speed_mrad_s = NaN",
+            ),
+            (
+                "turn_in_place_mrad = 300",
+                "turn_in_place_mrad = 4000",
+                "limits.turn_in_place_mrad = 4000",
+            ),
+        ] {
+            let e = parse(&format!("{HEAD}{}", LIMITS.replace(from, to))).unwrap_err();
+            assert!(
+                e.starts_with(&format!("specs/bad.toml:{chassis_line}:"))
+                    && e.contains(&format!(": chassis: {expected}")),
+                "{to}: {e}"
+            );
+        }
     }
 }

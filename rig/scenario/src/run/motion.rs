@@ -1,11 +1,18 @@
 //! Phase 4, motion scenarios: what the chassis's board reported (its `PoseReport`,
 //! `MotionStatus` and `Nack` frames on the bus, and its `motion state=...` log lines with the
-//! odometry in full precision), against the chassis's ground truth; the `motion`, `blocked`
-//! and `refused` expectations; `trajectory.csv`, `odometry.csv` and `trajectory.svg`.
+//! odometry in full precision), against the chassis's ground truth; the `motion`,
+//! `turns-in-place`, `blocked` and `refused` expectations; `trajectory.csv`, `odometry.csv` and
+//! `trajectory.svg`.
+//!
+//! Each judge is a unit of its own, with its tests: [`frames`] (what the wire says: the
+//! board's frames, the IA's orders and the board's answers), [`limits`] (the limits in force and
+//! the profile times, computed in the rig from the spec's `[chassis.limits]` and the
+//! acknowledged `SetSpeedLimits` on the wire, never from the firmware's crates), [`legs`] (leg
+//! timing and the `motion` expectation), [`contact`] (wall contact, the cause of a block),
+//! [`blocked`], [`turns`] (turns in place) and [`refused`].
 use bus_hub::WireEvent;
-use bus_protocol::{Decoder, Frame, Message, MotionState, NackCode};
+use bus_protocol::Message;
 use emulators::chassis::svg;
-use motion::loops::trapezoid_time;
 use rig_qemu::LogLine;
 use serde::Serialize;
 
@@ -14,11 +21,13 @@ use crate::motion_spec::MotionOrder;
 use crate::report::Assertion;
 use crate::spec::{Expectation, Scenario};
 
-/// A frame the board sent, with the wire end time of its last byte (µs).
-struct BoardFrame {
-    t_us: f64,
-    message: Message,
-}
+mod blocked;
+mod contact;
+mod frames;
+mod legs;
+mod limits;
+mod refused;
+mod turns;
 
 /// The board's odometry at a state change, from its log (guest time, µs).
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -76,27 +85,6 @@ pub struct MotionFigures {
     pub svg: String,
 }
 
-fn board_frames(events: &[WireEvent], names: &[String], board: &str) -> Vec<BoardFrame> {
-    let mut dec = Decoder::new();
-    let mut out = Vec::new();
-    for e in events {
-        if names.get(e.node.0 as usize).map(String::as_str) != Some(board) {
-            continue;
-        }
-        let mut ev = dec.push(e.byte);
-        while let Some(r) = ev {
-            if let Ok(Frame { message, .. }) = r {
-                out.push(BoardFrame {
-                    t_us: e.end_ns as f64 / 1e3,
-                    message,
-                });
-            }
-            ev = dec.poll();
-        }
-    }
-    out
-}
-
 /// Parses `motion state=<s> x_mm=<f> y_mm=<f> theta_mrad=<f>`.
 pub fn state_line(line: &LogLine) -> Option<StateLine> {
     let rest = line.message.strip_prefix("motion ")?;
@@ -140,26 +128,6 @@ pub const REST_MM: f64 = 0.5;
 /// See [`REST_MM`].
 pub const REST_RAD: f64 = 0.002;
 
-/// When the ground truth came to rest in `[from, until)`: the first sample from which every
-/// later one of the window stays within [`REST_MM`] and [`REST_RAD`] of the last.
-fn rest_since(truth: &[TruthSample], from: u64, until: u64) -> Option<u64> {
-    let window: Vec<&TruthSample> = truth
-        .iter()
-        .filter(|s| s.t_us >= from && s.t_us < until)
-        .collect();
-    let last = *window.last()?;
-    let near = |s: &TruthSample| {
-        (s.x_mm - last.x_mm).hypot(s.y_mm - last.y_mm) <= REST_MM
-            && (s.theta_rad - last.theta_rad).abs() <= REST_RAD
-    };
-    let moving = window.iter().rposition(|s| !near(s));
-    window.get(moving.map_or(0, |i| i + 1)).map(|s| s.t_us)
-}
-
-fn truth_at(truth: &[TruthSample], t_us: u64) -> Option<&TruthSample> {
-    truth.iter().min_by_key(|s| s.t_us.abs_diff(t_us))
-}
-
 /// Everything about the motion of a run: figures, assertions, files' contents.
 pub struct MotionResults {
     /// For `report.json`.
@@ -184,139 +152,41 @@ pub fn judge(
     sent_us: &[u64],
     end_us: u64,
 ) -> MotionResults {
-    // The limits in force: the firmware's defaults, then each configuration order the board
-    // took (the same fold the board makes, `board_logic::mf::configured`).
-    let mut cfg = motion::Config::DEFAULT;
-    let frames = board_frames(events, names, board_name);
-    let states: Vec<StateLine> = logs.iter().filter_map(state_line).collect();
     let spec = scenario.chassis.as_ref().expect("judged with a chassis");
-    let mut pose = (
-        f64::from(spec.x_mm),
-        f64::from(spec.y_mm),
-        f64::from(spec.theta_mrad) / 1000.0,
+    let frames = frames::board_frames(events, names, board_name);
+    let states: Vec<StateLine> = logs.iter().filter_map(state_line).collect();
+    let required = spec.limits();
+    // The limits in force: the spec's, then each limits order the IA put on the wire to the
+    // board and the board acknowledged.
+    let schedule = limits::Schedule::new(
+        limits::Limits::required(&required),
+        &frames::orders_to(events, spec.board, &frames),
     );
-    let mut legs = Vec::new();
-    let mut targets = Vec::new();
     let orders: Vec<(usize, MotionOrder)> = scenario
         .stimuli
         .iter()
         .enumerate()
         .filter_map(|(i, s)| s.motion().map(|m| (i, m)))
         .collect();
-    for (k, &(i, order)) in orders.iter().enumerate() {
-        let Some(&sent) = sent_us.get(i) else {
-            continue;
-        };
-        let until = orders
-            .get(k + 1)
-            .and_then(|(j, _)| sent_us.get(*j).copied())
-            .unwrap_or(end_us);
-        let refused = frames.iter().any(|f| {
-            f.t_us >= sent as f64
-                && f.t_us < until as f64
-                && matches!(&f.message, Message::Nack(n) if n.instruction == order.message().instruction().code())
-        });
-        if refused {
-            continue;
-        }
-        if !order.is_leg() {
-            if let Some(Ok(new)) = board_logic::mf::configured(cfg, &order.message()) {
-                if new.validate().is_ok() {
-                    cfg = new;
-                }
-            }
-            continue;
-        }
-        let arrival = states
-            .iter()
-            .find(|s| s.t_us > sent && s.t_us < until && s.state == "arrived");
-        let (theoretical_s, target, dir) = match order {
-            MotionOrder::Goto(g) => {
-                let (tx, ty) = (f64::from(g.x_mm), f64::from(g.y_mm));
-                let (dx, dy) = (tx - pose.0, ty - pose.1);
-                let d = dx.hypot(dy);
-                let turn = wrap(dy.atan2(dx) - pose.2).abs();
-                let t = trapezoid_time(
-                    turn as f32,
-                    cfg.max_rot_speed_rad_s,
-                    cfg.max_rot_accel_rad_s2,
-                ) + trapezoid_time(d as f32, cfg.max_speed_mm_s, cfg.max_accel_mm_s2);
-                (
-                    f64::from(t),
-                    Some((tx, ty)),
-                    (dx / d.max(1e-9), dy / d.max(1e-9)),
-                )
-            }
-            MotionOrder::Straight(s) => {
-                let d = f64::from(s.distance_mm);
-                let (c, sn) = (pose.2.cos(), pose.2.sin());
-                let t = trapezoid_time(d as f32, cfg.max_speed_mm_s, cfg.max_accel_mm_s2);
-                let sign = d.signum();
-                (
-                    f64::from(t),
-                    Some((pose.0 + d * c, pose.1 + d * sn)),
-                    (sign * c, sign * sn),
-                )
-            }
-            MotionOrder::Rotate(r) => {
-                let turn = wrap(f64::from(r.theta_mrad) / 1000.0 - pose.2).abs();
-                let t = trapezoid_time(
-                    turn as f32,
-                    cfg.max_rot_speed_rad_s,
-                    cfg.max_rot_accel_rad_s2,
-                );
-                (f64::from(t), None, (0.0, 0.0))
-            }
-            _ => continue,
-        };
-        let mut leg = Leg {
-            stimulus: i,
-            target: match (order, target) {
-                (MotionOrder::Rotate(r), _) => format!("heading {} mrad", r.theta_mrad),
-                (_, Some((x, y))) => format!("({x:.1}, {y:.1}) mm"),
-                _ => String::new(),
-            },
-            time_ms: arrival
-                .and_then(|_| rest_since(&chassis.truth, sent, until))
-                .map(|t| t.saturating_sub(sent) as f64 / 1e3),
-            board_time_ms: arrival.map(|a| (a.t_us - sent) as f64 / 1e3),
-            theoretical_ms: theoretical_s * 1e3,
-            final_error: None,
-            overshoot_mm: None,
-            truth_vs_odometry_mm: None,
-        };
-        if let Some(a) = arrival {
-            leg.final_error = Some(match (order, target) {
-                (MotionOrder::Rotate(r), _) => {
-                    (wrap((a.theta_mrad - f64::from(r.theta_mrad)) / 1000.0) * 1000.0).abs()
-                }
-                (_, Some((x, y))) => (a.x_mm - x).hypot(a.y_mm - y),
-                _ => 0.0,
-            });
-            leg.truth_vs_odometry_mm =
-                truth_at(&chassis.truth, a.t_us).map(|t| (t.x_mm - a.x_mm).hypot(t.y_mm - a.y_mm));
-            pose = (a.x_mm, a.y_mm, a.theta_mrad / 1000.0);
-        }
-        if let Some((x, y)) = target {
-            targets.push((x, y));
-            leg.overshoot_mm = chassis
-                .truth
-                .iter()
-                .filter(|s| s.t_us >= sent && s.t_us < until)
-                .map(|s| (s.x_mm - x) * dir.0 + (s.y_mm - y) * dir.1)
-                .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))))
-                .map(|v| v.max(0.0));
-        }
-        legs.push(leg);
-    }
-    let blocked_reported = frames.iter().find(
-        |f| matches!(&f.message, Message::MotionStatus(s) if s.state == MotionState::Blocked),
-    );
-    let wall_contact_ms = chassis.contacts.first().map(|&t| t as f64 / 1e3);
+    let judged = legs::legs(&legs::Run {
+        orders: &orders,
+        sent_us,
+        end_us,
+        start: (
+            f64::from(spec.x_mm),
+            f64::from(spec.y_mm),
+            f64::from(spec.theta_mrad) / 1000.0,
+        ),
+        truth: &chassis.truth,
+        frames: &frames,
+        states: &states,
+        limits: &schedule,
+    });
+    let targets: Vec<(f64, f64)> = judged.iter().filter_map(|j| j.point).collect();
     let mut figures = MotionFigures {
-        legs,
-        wall_contact_ms,
-        blocked_reported_ms: blocked_reported.map(|f| f.t_us / 1e3),
+        legs: judged.into_iter().map(|j| j.leg).collect(),
+        wall_contact_ms: contact::first_contact_ms(&chassis.contacts),
+        blocked_reported_ms: blocked::first_report_ms(&frames),
         encoder_stuck_ms: chassis.stuck_since_us().map(|t| t as f64 / 1e3),
         states,
         svg: String::new(),
@@ -324,15 +194,6 @@ pub fn judge(
 
     let mut assertions = Vec::new();
     let mut refusals = Vec::new();
-    let mut push = |name: String, passed: bool, measured: serde_json::Value, limit: f64, unit| {
-        assertions.push(Assertion {
-            name,
-            passed,
-            measured,
-            limit: limit.into(),
-            unit,
-        })
-    };
     for exp in &scenario.expectations {
         match exp {
             Expectation::Motion {
@@ -340,123 +201,43 @@ pub fn judge(
                 overshoot_mm,
                 time_pct,
                 truth_vs_odometry_mm,
-            } => {
-                for leg in &figures.legs {
-                    let s = leg.stimulus;
-                    let rotation = leg.target.starts_with("heading");
-                    let Some(t) = leg.time_ms else {
-                        push(
-                            format!("stimulus {s}: arrives at {}", leg.target),
-                            false,
-                            "never arrived".into(),
-                            leg.theoretical_ms * (1.0 + time_pct / 100.0),
-                            "ms",
-                        );
-                        continue;
-                    };
-                    let off = (t / leg.theoretical_ms - 1.0) * 100.0;
-                    push(
-                        format!(
-                            "stimulus {s}: time to {} against the trapezoid's {:.0} ms",
-                            leg.target, leg.theoretical_ms
-                        ),
-                        off.abs() <= *time_pct,
-                        ((off * 100.0).round() / 100.0).into(),
-                        *time_pct,
-                        "%",
-                    );
-                    if let Some(e) = leg.final_error.filter(|_| !rotation) {
-                        push(
-                            format!("stimulus {s}: odometry to target at arrival"),
-                            e < *final_mm,
-                            ((e * 1000.0).round() / 1000.0).into(),
-                            *final_mm,
-                            "mm",
-                        );
-                    }
-                    if let Some(o) = leg.overshoot_mm {
-                        push(
-                            format!("stimulus {s}: overshoot (ground truth)"),
-                            o < *overshoot_mm,
-                            ((o * 1000.0).round() / 1000.0).into(),
-                            *overshoot_mm,
-                            "mm",
-                        );
-                    }
-                    if let Some(d) = leg.truth_vs_odometry_mm {
-                        push(
-                            format!("stimulus {s}: ground truth against odometry at arrival"),
-                            d < *truth_vs_odometry_mm,
-                            ((d * 1000.0).round() / 1000.0).into(),
-                            *truth_vs_odometry_mm,
-                            "mm",
-                        );
-                    }
-                }
-            }
-            Expectation::Blocked { within_ms } => {
-                // A stuck encoder is the cause when there is one; else the wall.
-                let reference = chassis
-                    .stuck_since_us()
-                    .map(|t| t as f64 / 1e3)
-                    .or(figures.wall_contact_ms);
-                let measured = match (reference, figures.blocked_reported_ms) {
-                    (Some(c), Some(b)) if b >= c => Some(b - c),
+            } => assertions.extend(legs::judge(
+                &figures.legs,
+                &legs::Tolerances {
+                    final_mm: *final_mm,
+                    overshoot_mm: *overshoot_mm,
+                    time_pct: *time_pct,
+                    truth_vs_odometry_mm: *truth_vs_odometry_mm,
+                },
+            )),
+            Expectation::Blocked { within_ms } => assertions.push(blocked::judge(
+                contact::blocking_cause_ms(figures.encoder_stuck_ms, figures.wall_contact_ms),
+                figures.blocked_reported_ms,
+                *within_ms,
+            )),
+            Expectation::TurnsInPlace { stimulus, max_mm } => {
+                let threshold = required.turn_in_place_mrad / 1000.0;
+                let moved = match (
+                    scenario.stimuli.get(*stimulus).and_then(|s| s.motion()),
+                    sent_us.get(*stimulus),
+                ) {
+                    (Some(MotionOrder::Goto(g)), Some(&sent)) => turns::travel_until_facing(
+                        &chassis.truth,
+                        sent,
+                        (f64::from(g.x_mm), f64::from(g.y_mm)),
+                        threshold,
+                    ),
                     _ => None,
                 };
-                push(
-                    "blocked reported after the wall contact (or the stuck encoder)".into(),
-                    measured.is_some_and(|m| m <= *within_ms),
-                    measured.map_or_else(
-                        || {
-                            format!(
-                                "contact {reference:?} ms, blocked reported {:?} ms",
-                                figures.blocked_reported_ms
-                            )
-                            .into()
-                        },
-                        |m| ((m * 1000.0).round() / 1000.0).into(),
-                    ),
-                    *within_ms,
-                    "ms",
-                );
-            }
-            Expectation::TurnsInPlace { stimulus, max_mm } => {
-                let moved = turn_in_place_travel(scenario, chassis, sent_us, *stimulus);
-                push(
-                    format!(
-                        "stimulus {stimulus}: turns in place first (ground-truth travel until the heading is within {:.2} rad of the target's bearing)",
-                        cfg.turn_in_place_threshold_rad
-                    ),
-                    moved.is_some_and(|m| m <= *max_mm),
-                    moved.map_or("the heading never came round".into(), |m| {
-                        ((m * 1000.0).round() / 1000.0).into()
-                    }),
-                    *max_mm,
-                    "mm",
-                );
+                assertions.push(turns::judge(*stimulus, moved, *max_mm, threshold));
             }
             Expectation::Refused { stimulus } => {
                 let order = scenario.stimuli.get(*stimulus).and_then(|s| s.motion());
                 let sent = sent_us.get(*stimulus).copied();
-                let nack = match (order, sent) {
-                    (Some(o), Some(sent)) => frames.iter().find(|f| {
-                        f.t_us >= sent as f64
-                            && matches!(&f.message, Message::Nack(n)
-                                if n.instruction == o.message().instruction().code()
-                                    && n.error == NackCode::OutOfRange)
-                    }),
-                    _ => None,
-                };
-                refusals.push(Assertion {
-                    name: format!("stimulus {stimulus}: refused with Nack OutOfRange"),
-                    passed: nack.is_some(),
-                    measured: nack
-                        .map_or("no Nack OutOfRange".to_string(), |f| f.message.to_string())
-                        .into(),
-                    limit: "Nack OutOfRange".into(),
-                    unit: "",
-                });
+                let sent_order = order
+                    .zip(sent)
+                    .map(|(o, t)| (o.message().instruction().code(), t));
+                refusals.push(refused::judge(*stimulus, sent_order, &frames));
             }
             _ => {}
         }
@@ -537,27 +318,24 @@ pub fn judge(
     }
 }
 
-/// Ground-truth distance travelled from the order of `goto` stimulus `i` until the heading
-/// is within the turn-in-place threshold of the bearing to its target (`None`: never).
-fn turn_in_place_travel(
-    scenario: &Scenario,
-    chassis: &ChassisPlant,
-    sent_us: &[u64],
-    i: usize,
-) -> Option<f64> {
-    let Some(MotionOrder::Goto(g)) = scenario.stimuli.get(i)?.motion() else {
-        return None;
-    };
-    let sent = *sent_us.get(i)?;
-    let threshold = f64::from(motion::Config::DEFAULT.turn_in_place_threshold_rad);
-    let mut samples = chassis.truth.iter().filter(|s| s.t_us >= sent);
-    let start = samples.next()?;
-    let (tx, ty) = (f64::from(g.x_mm), f64::from(g.y_mm));
-    for s in std::iter::once(start).chain(samples) {
-        let bearing = (ty - s.y_mm).atan2(tx - s.x_mm);
-        if wrap(bearing - s.theta_rad).abs() <= threshold {
-            return Some((s.x_mm - start.x_mm).hypot(s.y_mm - start.y_mm));
-        }
+/// One assertion of the motion judges.
+fn assertion(
+    name: String,
+    passed: bool,
+    measured: serde_json::Value,
+    limit: f64,
+    unit: &'static str,
+) -> Assertion {
+    Assertion {
+        name,
+        passed,
+        measured,
+        limit: limit.into(),
+        unit: unit.into(),
     }
-    None
+}
+
+/// `v` rounded to `1 / per` (`per` = 1000: to the thousandth).
+fn round(v: f64, per: f64) -> f64 {
+    (v * per).round() / per
 }
