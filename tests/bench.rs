@@ -104,13 +104,17 @@ fn the_seed_scenario_through_pseudo_terminals_decodes_to_its_golden_frames() {
     let out = tmp.path();
     let report = run(&scenario, boards, out);
     let summary = rig_scenario::report::summary(&report);
-    assert_eq!(report.clock.clock, "host", "{summary}");
+    assert_eq!(
+        report.clock.clock,
+        Some(run_format::Clock::Host),
+        "{summary}"
+    );
     assert_eq!(report.bus.decode_errors, 0, "{summary}");
     let frames = rig_scenario::replay::frames_of(out).unwrap();
     let unanswered: Vec<String> = rig_scenario::replay::exchanges(&frames)
         .iter()
         .filter(|x| x.answers.is_empty() && !x.question.contains("->0xff"))
-        .map(|x| format!("{} at {:.3} ms", x.question, x.at_us / 1e3))
+        .map(|x| format!("{} at {:.3} ms", x.question, run_format::clock::ms(x.at_ns)))
         .collect();
     assert_eq!(
         report.bus.timeouts, 0,
@@ -143,7 +147,10 @@ fn the_seed_scenario_through_pseudo_terminals_decodes_to_its_golden_frames() {
             .board_clocks
             .get(board)
             .unwrap_or_else(|| panic!("{summary}"));
-        assert!(c.host_s > 1.5 && c.board_s > 1.0, "{board}: {c:?}");
+        assert!(
+            c.host_ns > 1_500_000_000 && c.board_ns > 1_000_000_000,
+            "{board}: {c:?}"
+        );
         assert!(
             summary.contains(&format!("{board}'s own clock against the host's")),
             "{summary}"
@@ -214,13 +221,14 @@ fn a_board_that_goes_away_mid_run_is_reported_and_the_trace_is_kept() {
         frames
             .iter()
             .filter(|f| f.node == node)
-            .map(|f| f.start_us)
-            .fold(0.0, f64::max)
+            .map(|f| f.start_ns)
+            .max()
+            .unwrap_or(0)
     };
     let (mf1, mf3) = (last("mf1"), last("mf3"));
-    assert!(mf3 > 0.0, "mf3 answered until it left");
+    assert!(mf3 > 0, "mf3 answered until it left");
     assert!(
-        mf1 - mf3 > 1_000_000.0,
-        "mf1 answered to the end: {mf1} µs vs {mf3} µs"
+        mf1.saturating_sub(mf3) > 1_000_000_000,
+        "mf1 answered to the end: {mf1} ns vs {mf3} ns"
     );
 }

@@ -19,9 +19,9 @@ fn the_ia_image_discovers_and_polls_two_mf_images_within_the_answer_window() {
     // The IA polled on its own: ~10 ms cycles after ~100 ms of discovery over 16 addresses.
     for node in ["mf1", "mf3"] {
         let l = &report.latency[node];
-        assert_eq!(l.clock, "virtual");
+        assert_eq!(l.clock, run_format::Clock::Virtual);
         assert!(l.count >= 80, "{node}: only {} answers\n{summary}", l.count);
-        assert!(l.max_us < 500.0, "{node}: {} µs\n{summary}", l.max_us);
+        assert!(l.max_ns < 500_000, "{node}: {} ns\n{summary}", l.max_ns);
     }
     // Every question the IA put to a board was answered, and paired on the wire.
     let frames = std::fs::read_to_string(out.join("frames.jsonl")).unwrap();
@@ -36,7 +36,7 @@ fn the_ia_image_discovers_and_polls_two_mf_images_within_the_answer_window() {
     };
     let answered = |node: &str| {
         rows.iter()
-            .filter(|r| r["node"] == node && r["latency_us"].is_number())
+            .filter(|r| r["node"] == node && r["latency_ns"].is_number())
             .count()
     };
     assert_eq!(

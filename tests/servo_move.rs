@@ -47,28 +47,27 @@ fn seed_scenario_passes_on_real_timing_and_repeats_byte_for_byte_on_a_loaded_hos
     assert!(report.passed, "{}", explain(&report));
     assert_eq!(report.bus.timeouts, 0, "{}", explain(&report));
     let c = &report.clock;
-    assert_eq!(c.clock, "virtual");
-    assert_eq!(c.resolution_ns, 8);
-    assert!(
-        c.delivery_error_max_ns <= 10_000,
-        "a byte reached a board {} ns late",
-        c.delivery_error_max_ns
-    );
+    assert_eq!(c.clock, Some(run_format::Clock::Virtual));
+    assert_eq!(c.resolution_ns, Some(8));
+    let late = c
+        .delivery_error_max_ns
+        .expect("the lockstep measures delivery");
+    assert!(late <= 10_000, "a byte reached a board {late} ns late");
     assert_eq!(
         c.wfi, 0,
         "a board slept in wfi: its clock left the instruction clock"
     );
     assert_eq!(c.tx_dropped, 0);
     for (node, l) in &report.latency {
-        assert_eq!(l.clock, "virtual");
+        assert_eq!(l.clock, run_format::Clock::Virtual);
         assert!(l.count > 100, "{node}: only {} answers measured", l.count);
-        assert!(l.p99_us < 500.0, "{node}: latency {} µs", l.p99_us);
+        assert!(l.p99_ns < 500_000, "{node}: latency {} ns", l.p99_ns);
         let own = &report.firmware_latency[node];
         assert!(
-            (l.median_us - own.median_us).abs() < 5.0,
-            "{node}: the wire says {} µs, the board says {} µs",
-            l.median_us,
-            own.median_us
+            l.median_ns.abs_diff(own.median_ns) < 5_000,
+            "{node}: the wire says {} ns, the board says {} ns",
+            l.median_ns,
+            own.median_ns
         );
     }
     assert_golden("servo-move-seed", &first);
@@ -97,11 +96,16 @@ fn long_steps_while_the_bus_is_silent_change_nothing() {
         o.protocol_lookahead = false
     });
     assert!(
-        a.clock.longest_step_ns > 10 * a.clock.quantum_ns,
+        a.clock.longest_step_ns > 10 * a.clock.quantum_ns.unwrap(),
         "{:?}",
         a.clock
     );
-    assert_eq!(b.clock.longest_step_ns, b.clock.quantum_ns, "{:?}", b.clock);
+    assert_eq!(
+        Some(b.clock.longest_step_ns),
+        b.clock.quantum_ns,
+        "{:?}",
+        b.clock
+    );
     assert!(b.clock.barriers > 5 * a.clock.barriers);
     assert!(trace(&fast) == trace(&exact), "the byte traces differ");
 }
@@ -192,8 +196,8 @@ fn every_line_is_traced_on_the_one_clock() {
         let mine: Vec<_> = rows.iter().filter(|r| r["wire"] == wire).collect();
         assert!(!mine.is_empty(), "no byte of {wire}");
         for r in mine {
-            let d = r["end_us"].as_f64().unwrap() - r["start_us"].as_f64().unwrap();
-            assert!((d - 10.0).abs() < 1e-6, "{wire}: a character lasted {d} µs");
+            let d = r["end_ns"].as_u64().unwrap() - r["start_ns"].as_u64().unwrap();
+            assert_eq!(d, 10_000, "{wire}: a character lasted {d} ns");
         }
     }
 }
@@ -212,12 +216,12 @@ fn two_orders_moving_one_servo_are_each_judged_on_their_own() {
     let arrivals: Vec<(usize, u8, u16, f64)> = report
         .arrivals
         .iter()
-        .flatten()
-        .map(|a| {
+        .flat_map(|o| o.servos.iter().map(move |a| (o.stimulus, a)))
+        .map(|(stimulus, a)| {
             let after = a
-                .after_ms
-                .unwrap_or_else(|| panic!("stimulus {}: servo {} never arrived", a.stimulus, a.id));
-            (a.stimulus, a.id, a.destination, after)
+                .after_ns
+                .unwrap_or_else(|| panic!("stimulus {stimulus}: servo {} never arrived", a.id));
+            (stimulus, a.id, a.destination, run_format::clock::ms(after))
         })
         .collect();
     assert_eq!(arrivals.len(), 2, "{arrivals:?}");

@@ -7,6 +7,7 @@
 //! - A QEMU board killed mid-run is reported as dead at its virtual time; one that stops
 //!   reaching the barrier (SIGSTOP) is reported stuck after the wall-clock limit. The rest of
 //!   the run is recorded and nothing is left behind.
+use run_format::clock::us;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -73,12 +74,15 @@ fn an_answer_held_back_300_us_passes_with_300_us_more_on_the_wire() {
         let wire = &report.latency[node];
         let own = &report.firmware_latency[node];
         assert!(
-            (wire.median_us - own.median_us - 300.0).abs() < 15.0,
+            (us(wire.median_ns) - us(own.median_ns) - 300.0).abs() < 15.0,
             "{node}: wire {} µs, board {} µs",
-            wire.median_us,
-            own.median_us
+            us(wire.median_ns),
+            us(own.median_ns)
         );
-        assert!(own.median_us < 50.0, "the board does not see its own delay");
+        assert!(
+            us(own.median_ns) < 50.0,
+            "the board does not see its own delay"
+        );
         let (passed, measured) = latency_assertion(&report, node);
         assert!(passed && measured > 300.0 && measured < 500.0, "{measured}");
     }
@@ -97,17 +101,17 @@ fn an_answer_held_back_600_us_fails_the_latency_budget_with_the_figure() {
         let wire = &report.latency[node];
         let own = &report.firmware_latency[node];
         assert!(
-            (wire.median_us - own.median_us - 600.0).abs() < 15.0,
+            (us(wire.median_ns) - us(own.median_ns) - 600.0).abs() < 15.0,
             "{node}: wire {} µs, board {} µs",
-            wire.median_us,
-            own.median_us
+            us(wire.median_ns),
+            us(own.median_ns)
         );
         assert!(
-            measured >= wire.median_us,
+            measured >= us(wire.median_ns),
             "the limit is held on the worst answer"
         );
         // The board's own figure would have passed.
-        assert!(own.max_us < 50.0);
+        assert!(us(own.max_ns) < 50.0);
     }
     let json = std::fs::read_to_string(tmp.path().join("out/report.json")).unwrap();
     assert!(json.contains("\"clock\": \"virtual\""), "{json}");
@@ -187,10 +191,11 @@ fn a_board_killed_mid_run_is_reported_dead_and_the_run_goes_on() {
         .faults
         .get(&victim)
         .unwrap_or_else(|| panic!("{report:#?}"));
-    let Fate::Died { at_ms, .. } = fate else {
+    let Fate::Died { at_ns, .. } = fate else {
         panic!("{fate:?}")
     };
-    assert!(*at_ms > 0.0 && *at_ms < 2_500.0, "{at_ms}");
+    let at_ms = run_format::clock::ms(*at_ns);
+    assert!(at_ms > 0.0 && at_ms < 2_500.0, "{at_ms}");
     assert!(!report.passed);
     // The other board kept answering after the death; everything was written.
     let frames = std::fs::read_to_string(tmp.path().join("out/frames.jsonl")).unwrap();
@@ -198,15 +203,12 @@ fn a_board_killed_mid_run_is_reported_dead_and_the_run_goes_on() {
         .lines()
         .rfind(|l| l.contains("\"node\":\"mf3\""))
         .map(|l| {
-            serde_json::from_str::<serde_json::Value>(l).unwrap()["start_us"]
-                .as_f64()
+            serde_json::from_str::<run_format::Frame>(l)
                 .unwrap()
+                .start_ns
         })
         .expect("mf3 answered");
-    assert!(
-        last_mf3 / 1000.0 > *at_ms,
-        "mf3's last answer at {last_mf3} µs"
-    );
+    assert!(*at_ns < last_mf3, "mf3's last answer at {last_mf3} ns");
     assert!(report.bus.timeouts > 0, "polls to the dead board time out");
     assert_nothing_left(&victim);
 }
@@ -227,10 +229,11 @@ fn a_board_that_stops_reaching_the_barrier_is_reported_stuck() {
         .faults
         .get(&victim)
         .unwrap_or_else(|| panic!("{report:#?}"));
-    let Fate::Stuck { waited_s, .. } = fate else {
+    let Fate::Stuck { waited_ns, .. } = fate else {
         panic!("{fate:?}")
     };
-    assert!((2.0..5.0).contains(waited_s), "{waited_s}");
+    let waited_s = run_format::clock::s(*waited_ns);
+    assert!((2.0..5.0).contains(&waited_s), "{waited_s}");
     assert!(started.elapsed() < Duration::from_secs(60));
     assert!(report.latency.contains_key("mf3"));
     assert_nothing_left(&victim);

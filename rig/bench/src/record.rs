@@ -149,9 +149,7 @@ pub fn record(
                 }
                 let names = [NODE.to_string()];
                 for row in &rig_scenario::trace::bytes(&events[first..], &names) {
-                    serde_json::to_writer(&mut trace, row)
-                        .map_err(|e| write_err(&trace_path)(e.into()))?;
-                    trace.write_all(b"\n").map_err(write_err(&trace_path))?;
+                    run_format::jsonl::append(&mut trace, row).map_err(write_err(&trace_path))?;
                 }
                 trace.flush().map_err(write_err(&trace_path))?;
             }
@@ -197,33 +195,40 @@ fn finish(
         })?;
         Ok(path)
     };
-    let mut frames_text = String::new();
-    for f in &decoded.frames {
-        frames_text.push_str(&serde_json::to_string(f).expect("a frame serialises"));
-        frames_text.push('\n');
-    }
+    let format_err = |e: run_format::FormatError| RecordError::Write {
+        path: e.path().to_path_buf(),
+        source: std::io::Error::other(e.to_string()),
+    };
+    run_format::jsonl::write(&out.join(run_format::FRAMES), &decoded.frames).map_err(format_err)?;
     let errors = decoded.frames.iter().filter(|f| f.error).count();
     let frames = decoded.frames.len() - errors;
-    let report = serde_json::json!({
-        "scenario": "record",
-        "passed": true,
-        "interrupted": false,
-        "assertions": [],
-        "bus": {"frames": frames, "decode_errors": errors, "collisions": 0, "timeouts": 0, "polls": 0},
-        "lines": [{"name": "bus", "baud": baud}],
-        "clock": {"clock": "host", "virtual_s": null, "wall_s": seconds},
-        "warnings": [
-            "a recording: wire times are host time when the adapter delivered each chunk, late by its latency (up to 1 ms on a USB adapter in low-latency mode)"
-        ],
-    });
+    // A recording judges nothing and cannot know what was asked of whom: no assertions, no
+    // pass or fail to claim, no timeouts to count (a sniffer does not know the poll plan).
+    let mut report = run_format::Report::new("record", run_format::Clock::Host);
+    report.bus = run_format::report::BusHealth {
+        frames,
+        decode_errors: errors,
+        ..Default::default()
+    };
+    report.lines = vec![run_format::report::Line {
+        name: run_format::wire::BUS.into(),
+        baud,
+        chars: events.len(),
+    }];
+    report.clock.finish(
+        events.last().map_or(0, |e| e.end_ns),
+        std::time::Duration::from_secs_f64(seconds),
+    );
+    report.warnings.push(
+        "a recording: wire times are host time when the adapter delivered each chunk, late by its latency (up to 1 ms on a USB adapter in low-latency mode); nothing is judged"
+            .into(),
+    );
+    run_format::dir::write_report(out, &report).map_err(format_err)?;
     let mut files = vec![
-        out.join("trace.jsonl"),
-        write("frames.jsonl", frames_text)?,
+        out.join(run_format::TRACE),
+        out.join(run_format::FRAMES),
         write("golden.txt", rig_scenario::trace::golden(&decoded.frames))?,
-        write(
-            "report.json",
-            serde_json::to_string_pretty(&report).expect("the report serialises"),
-        )?,
+        out.join(run_format::REPORT),
     ];
     let written = rig_reports::write_all(out).map_err(|source| RecordError::Reports {
         dir: out.to_path_buf(),

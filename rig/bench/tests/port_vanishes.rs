@@ -60,11 +60,11 @@ fn an_adapter_that_goes_away_is_reported_and_the_trace_is_kept() {
         Some(Fate::Disconnected {
             line,
             reason,
-            at_ms,
+            at_ns,
         }) => {
             assert_eq!(line, "bus", "{summary}");
             assert!(reason.contains("serial port"), "{reason}");
-            assert!(*at_ms > 0.0, "{summary}");
+            assert!(*at_ns > 0, "{summary}");
         }
         other => panic!("mf1 should have left the bus: {other:?}\n{summary}"),
     }

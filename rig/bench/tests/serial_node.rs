@@ -178,7 +178,7 @@ fn a_frame_handed_over_in_pieces_is_put_on_the_wire_whole() {
         .filter(|f| f.node == "ia")
         .zip(framed.iter().filter(|f| f.node == "mf1"))
     {
-        let after_ms = (answer.start_us - polls.end_us) / 1e3;
+        let after_ms = (answer.start_ns as f64 - polls.end_ns as f64) / 1e6;
         assert!(
             after_ms < 15.0,
             "answer {after_ms} ms after its poll: held for the gap"

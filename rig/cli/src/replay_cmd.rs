@@ -119,7 +119,7 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode, String> {
     )?;
     let recorded = replay::frames_of(&dir).map_err(|e| e.to_string())?;
     let replayed = replay::frames_of(&args.out).map_err(|e| e.to_string())?;
-    let comparison = replay::compare(&recorded, &script.clock, &replayed, report.clock.clock);
+    let comparison = replay::compare(&recorded, script.clock, &replayed, report.clock.clock());
     let json = serde_json::to_string_pretty(&comparison).expect("the comparison serialises");
     let file = args.out.join("replay.json");
     std::fs::write(&file, json).map_err(|e| format!("writing {}: {e}", file.display()))?;
@@ -128,7 +128,8 @@ pub fn run(args: ReplayArgs) -> Result<ExitCode, String> {
         "replay run directory: {} (replay.json, report.html)",
         args.out.display()
     );
-    let latency_ok = match (args.max_latency_change_us, comparison.max_latency_change_us) {
+    let change_us = comparison.max_latency_change_ns.map(|ns| ns as f64 / 1e3);
+    let latency_ok = match (args.max_latency_change_us, change_us) {
         (Some(limit), Some(change)) if change.abs() > limit => {
             println!(
                 "latency changed by {change:+.3} µs, more than --max-latency-change-us {limit}"

@@ -84,9 +84,9 @@ fn a_recording_decodes_like_a_qemu_run_and_ctrl_c_keeps_it() {
         .map(|b| b["byte"].as_u64().unwrap() as u8)
         .collect();
     assert_eq!(bytes, sent, "every byte, in order");
-    let times: Vec<f64> = trace
+    let times: Vec<u64> = trace
         .iter()
-        .map(|b| b["end_us"].as_f64().unwrap())
+        .map(|b| b["end_ns"].as_u64().unwrap())
         .collect();
     assert!(times.windows(2).all(|w| w[1] > w[0]), "{times:?}");
     let frames = lines(&out.join("frames.jsonl"));

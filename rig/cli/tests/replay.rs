@@ -82,7 +82,7 @@ fn a_replay_answers_as_recorded_and_names_what_changed() {
     let questions = j["recorded_questions"].as_u64().unwrap();
     assert!(questions > 40, "{j}");
     assert_eq!(j["same"].as_u64(), Some(questions), "{j}");
-    assert_eq!(j["max_latency_change_us"].as_f64(), Some(0.0), "{j}");
+    assert_eq!(j["max_latency_change_ns"].as_i64(), Some(0), "{j}");
     assert!(text(&o).contains(&format!(
         "{questions} of {questions} questions answered as recorded"
     )));
@@ -118,8 +118,8 @@ fn a_replay_answers_as_recorded_and_names_what_changed() {
     );
     let j = replay_json(&out);
     assert_eq!(j["differences"].as_array().unwrap().len(), 0, "{j}");
-    let change = j["max_latency_change_us"].as_f64().unwrap();
-    assert!((45.0..=60.0).contains(&change), "{change}");
+    let change = j["max_latency_change_ns"].as_i64().unwrap();
+    assert!((45_000..=60_000).contains(&change), "{change} ns");
     assert!(
         text(&o).contains("more than --max-latency-change-us 10"),
         "{}",

@@ -58,6 +58,9 @@ pub enum Error {
         /// The parse error.
         source: std::num::ParseIntError,
     },
+    /// The run directory was written in a format this rig does not read (the versions named).
+    #[error(transparent)]
+    Version(run_format::FormatError),
     /// The XML writer failed (only on an I/O error of its output).
     #[error("cannot write JUnit XML: {source}")]
     Xml {
@@ -66,19 +69,24 @@ pub enum Error {
     },
 }
 
-impl Error {
-    /// A JSON error at `line` of `path`, its message stripped of serde's own position.
-    pub(crate) fn json(path: PathBuf, line: usize, source: serde_json::Error) -> Error {
-        let full = source.to_string();
-        let message = match full.rfind(" at line ") {
-            Some(at) if full[at..].contains(" column ") => full[..at].to_string(),
-            _ => full,
-        };
-        Error::Json {
-            path,
-            line,
-            message,
-            source,
+impl From<run_format::FormatError> for Error {
+    fn from(e: run_format::FormatError) -> Error {
+        use run_format::FormatError as F;
+        match e {
+            F::Read { path, source } => Error::Read { path, source },
+            F::Write { path, source } => Error::Write { path, source },
+            F::Json {
+                path,
+                line,
+                message,
+                source,
+            } => Error::Json {
+                path,
+                line,
+                message,
+                source,
+            },
+            v @ F::Version { .. } => Error::Version(v),
         }
     }
 }

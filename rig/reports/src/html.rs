@@ -12,6 +12,8 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use run_format::clock::{ms, us};
+
 use crate::junit::show_f64;
 use crate::run_dir::{
     exchanges, guest_latencies, Exchange, Frame, Latency, OrderArrivals, ServoSample,
@@ -94,7 +96,7 @@ pub fn orders(frames: &[Frame], arrivals: &[OrderArrivals]) -> Vec<Order> {
         .filter_map(|f| {
             let (time_ms, moves) = parse_move_servos(&f.text)?;
             Some(Order {
-                t_us: f.start_us,
+                t_us: us(f.start_ns),
                 time_ms,
                 arrived_ms: vec![None; moves.len()],
                 moves,
@@ -115,7 +117,7 @@ pub fn orders(frames: &[Frame], arrivals: &[OrderArrivals]) -> Vec<Order> {
             let o = &mut orders[k];
             for a in &group.servos {
                 if let Some(j) = o.moves.iter().position(|m| *m == (a.id, a.destination)) {
-                    o.arrived_ms[j] = a.after_ms;
+                    o.arrived_ms[j] = a.after_ns.map(ms);
                 }
             }
         }
@@ -139,6 +141,8 @@ struct TimelineData {
     t1: f64,
     /// The scenario's time zero (end of discovery), µs, if known.
     zero_us: Option<f64>,
+    /// The clock of every time on the page (`virtual clock`, `host clock`).
+    clock: String,
 }
 
 /// A burst of raw bytes: start µs, end µs, the line bytes.
@@ -168,8 +172,8 @@ fn timeline(run: &RunDir, exchanges: &[Exchange]) -> TimelineData {
         };
         out.push((
             lane(&f.wire, &f.node),
-            f.start_us,
-            f.end_us,
+            us(f.start_ns),
+            us(f.end_ns),
             u8::from(f.error),
             text,
         ));
@@ -178,13 +182,13 @@ fn timeline(run: &RunDir, exchanges: &[Exchange]) -> TimelineData {
     let mut bursts: BTreeMap<(String, String), Vec<Burst>> = BTreeMap::new();
     for b in trace.iter().filter(|b| !framed.contains(&b.wire.as_str())) {
         let list = bursts.entry((b.wire.clone(), b.node.clone())).or_default();
-        let char_us = (b.end_us - b.start_us).max(0.0);
+        let char_us = (us(b.end_ns) - us(b.start_ns)).max(0.0);
         match list.last_mut() {
-            Some(last) if b.start_us - last.1 < 2.0 * char_us => {
-                last.1 = b.end_us;
+            Some(last) if us(b.start_ns) - last.1 < 2.0 * char_us => {
+                last.1 = us(b.end_ns);
                 last.2.push(b.line);
             }
-            _ => list.push((b.start_us, b.end_us, vec![b.line])),
+            _ => list.push((us(b.start_ns), us(b.end_ns), vec![b.line])),
         }
     }
     let mut burst_rows: Vec<(String, String, f64, f64, Vec<u8>)> = bursts
@@ -203,7 +207,7 @@ fn timeline(run: &RunDir, exchanges: &[Exchange]) -> TimelineData {
     }
     let marks: Vec<(usize, f64, f64)> = exchanges
         .iter()
-        .map(|x| (lane(&x.wire, &x.node), x.q_end_us, x.a_start_us))
+        .map(|x| (lane(&x.wire, &x.node), us(x.q_end_ns), us(x.a_start_ns)))
         .collect();
     // Lanes: the bus first, then the other wires; within a wire, first appearance.
     let mut order: Vec<usize> = (0..lanes.len()).collect();
@@ -236,16 +240,16 @@ fn timeline(run: &RunDir, exchanges: &[Exchange]) -> TimelineData {
         .filter(|f| f.text.contains("MoveServos ") && !f.error)
     {
         interest.push((
-            format!("order at {} ms", show_f64(f.start_us / 1e3)),
-            f.start_us,
-            f.end_us,
+            format!("order at {} ms", show_f64(us(f.start_ns) / 1e3)),
+            us(f.start_ns),
+            us(f.end_ns),
         ));
     }
     for f in frames.iter().filter(|f| f.error).take(50) {
         interest.push((
-            format!("decode error at {} ms", show_f64(f.start_us / 1e3)),
-            f.start_us,
-            f.end_us,
+            format!("decode error at {} ms", show_f64(us(f.start_ns) / 1e3)),
+            us(f.start_ns),
+            us(f.end_ns),
         ));
     }
     interest.sort_by(|a, b| a.1.total_cmp(&b.1));
@@ -265,7 +269,8 @@ fn timeline(run: &RunDir, exchanges: &[Exchange]) -> TimelineData {
         marks_of_interest: interest,
         t0: (t0 - pad).max(0.0),
         t1: t1 + pad,
-        zero_us: run.report.bus.discovery_ms.map(|ms| ms * 1e3),
+        zero_us: run.report.bus.discovery_ns.map(us),
+        clock: summary::clock_word(&run.report),
     }
 }
 
@@ -305,8 +310,8 @@ pub fn render_run(run: &RunDir) -> String {
     let span_ms = run
         .trace
         .as_deref()
-        .and_then(|t| t.iter().map(|b| b.end_us).reduce(f64::max))
-        .map(|us| us / 1e3);
+        .and_then(|t| t.iter().map(|b| b.end_ns).max())
+        .map(ms);
     let b = &r.bus;
     let cards: Vec<(String, String, bool)> = vec![
         (
@@ -363,10 +368,17 @@ pub fn render_run(run: &RunDir) -> String {
             "<p class=\"warn\">The run was interrupted: its figures cover only what ran.</p>\n",
         );
     }
-    h.push_str(
-        "<p class=\"clocks\">Times: virtual time (the one clock of the boards, the lines, the plant and the trace), ms. \
+    let clock = summary::clock_word(r);
+    let times = if r.clock.clock() == run_format::Clock::Host {
+        "host time (the rig's clock for the lines, the plant and the trace; each board keeps its own)"
+    } else {
+        "virtual time (the one clock of the boards, the lines, the plant and the trace)"
+    };
+    let _ = write!(
+        h,
+        "<p class=\"clocks\">Times: {times}, ms. \
          Latencies: µs, on the firmware's own <b>guest</b> clock or on the <b>wire</b> \
-         (question end to answer start, virtual clock).</p>\n</header>\n",
+         (question end to answer start, {clock}).</p>\n</header>\n",
     );
     h.push_str(
         "<nav><a href=\"#summary\">Summary</a><a href=\"#expectations\">Expectations</a><a href=\"#timeline\">Bus timeline</a>\
@@ -375,8 +387,8 @@ pub fn render_run(run: &RunDir) -> String {
 
     summary_section(&mut h, run);
     expectations_section(&mut h, run);
-    timeline_section(&mut h);
-    let orders = orders(frames, &r.arrivals());
+    timeline_section(&mut h, &clock);
+    let orders = orders(frames, &r.arrivals);
     servos_section(&mut h, run, &orders);
     latency_section(&mut h, run, &exchanges);
     logs_section(&mut h, run);
@@ -395,20 +407,7 @@ pub fn render_run(run: &RunDir) -> String {
         h,
         "<script type=\"application/json\" id=\"run-data\">{json}</script>\n<script>\n{JS}</script>\n</body>\n</html>\n"
     );
-    on_its_clock(h, &summary::clock_word(r))
-}
-
-/// The page says `virtual clock` where the run's figures are on it; a run on the host clock
-/// (the bench, a recording) gets its own clock named everywhere instead.
-fn on_its_clock(page: String, clock: &str) -> String {
-    if clock == "virtual clock" {
-        return page;
-    }
-    page.replace(
-        "Times: virtual time (the one clock of the boards, the lines, the plant and the trace)",
-        "Times: host time (the rig's clock for the lines, the plant and the trace; each board keeps its own)",
-    )
-    .replace("virtual clock", clock)
+    h
 }
 
 fn expectations_section(h: &mut String, run: &RunDir) {
@@ -471,8 +470,9 @@ fn summary_section(h: &mut String, run: &RunDir) {
     h.push_str("</section>\n");
 }
 
-fn timeline_section(h: &mut String) {
-    h.push_str(
+fn timeline_section(h: &mut String, clock: &str) {
+    let _ = write!(
+        h,
         "<section id=\"timeline\">\n<h2>Bus timeline</h2>\n\
          <div class=\"toolbar\"><button type=\"button\" id=\"tl-fit\">Fit</button>\
          <button type=\"button\" id=\"tl-in\">Zoom in</button><button type=\"button\" id=\"tl-out\">Zoom out</button>\
@@ -483,7 +483,7 @@ fn timeline_section(h: &mut String) {
          <div class=\"timeline-box\"><svg id=\"timeline-svg\" xmlns=\"http://www.w3.org/2000/svg\" role=\"img\" aria-label=\"bus timeline\"></svg>\
          <div id=\"tl-tip\" class=\"tip\" hidden></div></div>\n\
          <p class=\"legend\"><span class=\"sw frame\"></span> frame (colour per node) \
-         <span class=\"sw error\"></span> decode error <span class=\"sw mark\"></span> answer latency (wire, virtual clock)</p>\n\
+         <span class=\"sw error\"></span> decode error <span class=\"sw mark\"></span> answer latency (wire, {clock})</p>\n\
          <noscript><p class=\"empty\">The timeline needs JavaScript.</p></noscript>\n</section>\n",
     );
 }
@@ -579,13 +579,15 @@ fn axes(h: &mut String, x: Scale, y: Scale, x_label: &str, y_label: &str) {
 }
 
 fn servos_section(h: &mut String, run: &RunDir, orders: &[Order]) {
+    let clock = summary::clock_word(&run.report);
     h.push_str("<section id=\"servos\">\n<h2>Servos</h2>\n");
     let Some(samples) = run.servos.as_deref().filter(|s| !s.is_empty()) else {
         h.push_str("<p class=\"empty\">No servo positions were recorded (<code>servos.csv</code>).</p>\n</section>\n");
         return;
     };
-    h.push_str(
-        "<p class=\"legend\"><span class=\"sw pos\"></span> position (virtual clock) \
+    let _ = write!(
+        h,
+        "<p class=\"legend\"><span class=\"sw pos\"></span> position ({clock}) \
          <span class=\"sw target\"></span> target of an order <span class=\"sw due\"></span> due (order + move time) \
          <span class=\"sw arrived\"></span> arrived (report)</p>\n<div class=\"plots\">\n",
     );
@@ -596,7 +598,7 @@ fn servos_section(h: &mut String, run: &RunDir, orders: &[Order]) {
     let t_end_us = samples
         .iter()
         .map(|s| s.t_us as f64)
-        .chain(run.trace.iter().flatten().map(|b| b.end_us))
+        .chain(run.trace.iter().flatten().map(|b| us(b.end_ns)))
         .chain(orders.iter().map(|o| o.t_us + o.time_ms * 1e3 * 1.2))
         .fold(0.0, f64::max);
     let x_max_ms = (t_end_us / 1e3).max(1.0);
@@ -608,7 +610,7 @@ fn servos_section(h: &mut String, run: &RunDir, orders: &[Order]) {
     };
     let report_targets: Vec<(u8, u16)> = run
         .report
-        .arrivals()
+        .arrivals
         .iter()
         .flat_map(|o| o.servos.iter().map(|a| (a.id, a.destination)))
         .collect();
@@ -659,7 +661,7 @@ fn servos_section(h: &mut String, run: &RunDir, orders: &[Order]) {
             id % 10,
             if moved { "moved" } else { "still" }
         );
-        axes(h, x, y, "ms (virtual clock)", "position");
+        axes(h, x, y, &format!("ms ({clock})"), "position");
         // Targets: from each order to the next order moving this servo.
         for (k, (o, j)) in mine.iter().enumerate() {
             let dest = f64::from(o.moves[*j].1);
@@ -804,23 +806,6 @@ fn histogram(h: &mut String, title: &str, class: &str, samples: &[f64], budget: 
     h.push_str("</svg></figure>\n");
 }
 
-/// Count, min, median and max of `samples` (for run directories whose `report.json` lacks them).
-fn stats(samples: &[f64]) -> Option<Latency> {
-    if samples.is_empty() {
-        return None;
-    }
-    let mut s = samples.to_vec();
-    s.sort_by(f64::total_cmp);
-    Some(Latency {
-        clock: String::new(),
-        count: s.len(),
-        min_us: s[0],
-        median_us: s[s.len() / 2],
-        max_us: s[s.len() - 1],
-        p99_us: None,
-    })
-}
-
 fn latency_section(h: &mut String, run: &RunDir, exchanges: &[Exchange]) {
     let r = &run.report;
     let clock = summary::clock_word(r);
@@ -852,10 +837,10 @@ fn latency_section(h: &mut String, run: &RunDir, exchanges: &[Exchange]) {
             esc(node),
             esc(what),
             l.count,
-            show_f64(l.min_us),
-            show_f64(l.median_us),
-            l.p99_us.map_or("–".into(), show_f64),
-            show_f64(l.max_us)
+            show_f64(us(l.min_ns)),
+            show_f64(us(l.median_ns)),
+            show_f64(us(l.p99_ns)),
+            show_f64(us(l.max_ns))
         );
     };
     let mut per_node = Vec::new();
@@ -865,24 +850,31 @@ fn latency_section(h: &mut String, run: &RunDir, exchanges: &[Exchange]) {
             .get(node)
             .map(|l| guest_latencies(l))
             .unwrap_or_default();
-        let wire: Vec<f64> = exchanges
+        let wire: Vec<u64> = exchanges
             .iter()
             .filter(|x| &x.node == node)
-            .map(|x| x.a_start_us - x.q_end_us)
+            .map(|x| x.a_start_ns - x.q_end_ns)
             .collect();
         // The runner's figures when it gave them, else the same figures from the files.
-        if let Some(l) = r.latency.get(node).cloned().or_else(|| stats(&wire)) {
+        let of = |clock, samples: &[u64]| Latency::of(clock, samples.to_vec());
+        if let Some(l) = r
+            .latency
+            .get(node)
+            .copied()
+            .or_else(|| of(r.clock.clock(), &wire))
+        {
             row(h, "wire", node, &summary::wire_latency(&clock), &l);
         }
         if let Some(l) = r
             .firmware_latency
             .get(node)
-            .cloned()
-            .or_else(|| stats(&own))
+            .copied()
+            .or_else(|| of(run_format::Clock::Guest, &own))
         {
             row(h, "own", node, summary::OWN_LATENCY, &l);
         }
-        per_node.push((node.clone(), own, wire));
+        let in_us = |v: Vec<u64>| -> Vec<f64> { v.into_iter().map(us).collect() };
+        per_node.push((node.clone(), in_us(own), in_us(wire)));
     }
     h.push_str("</tbody>\n</table>\n<div class=\"plots\">\n");
     for (node, own, wire) in per_node {

@@ -4,7 +4,10 @@
 use std::fmt::Write as _;
 
 use crate::junit::{show_f64, show_value};
-use crate::run_dir::{Assertion, Latency, Report};
+use run_format::clock::{ms, s as secs, us};
+use run_format::Clock;
+
+use crate::run_dir::{Assertion, Fate, Latency, Report};
 
 /// One titled group of sentences (`Bus`, `Answer latency`, ...).
 #[derive(Debug, Clone, PartialEq)]
@@ -49,8 +52,7 @@ pub fn wire_latency(clock: &str) -> String {
 /// The run's clock as figures name it: `virtual clock` (the lockstep), `host clock` (the
 /// bench, recordings).
 pub fn clock_word(r: &Report) -> String {
-    let clock = r.clock.as_ref().map_or("", |c| c.clock.as_str());
-    format!("{} clock", if clock.is_empty() { "virtual" } else { clock })
+    r.clock.clock().to_string()
 }
 /// What latency figures a board measured itself are called.
 pub const OWN_LATENCY: &str = "by its own timer (guest clock)";
@@ -99,10 +101,13 @@ pub fn assertion_line(a: &Assertion) -> String {
 
 /// `201 answers, min 17.6 / median 17.6 / p99 17.6 / max 116.6 µs`.
 pub fn latency_figures(l: &Latency) -> String {
-    let p99 = l.p99_us.map_or(String::new(), |p| format!(" / p99 {p:.1}"));
     format!(
-        "{} answers, min {:.1} / median {:.1}{p99} / max {:.1} µs",
-        l.count, l.min_us, l.median_us, l.max_us
+        "{} answers, min {:.1} / median {:.1} / p99 {:.1} / max {:.1} µs",
+        l.count,
+        us(l.min_ns),
+        us(l.median_ns),
+        us(l.p99_ns),
+        us(l.max_ns)
     )
 }
 
@@ -133,15 +138,13 @@ pub fn summarise(r: &Report) -> Summary {
     );
     push(
         &arrivals_title(&clock),
-        r.arrivals()
+        r.arrivals
             .iter()
             .flat_map(|order| {
-                let stimulus = order
-                    .stimulus
-                    .map_or(String::new(), |s| format!("stimulus {s}: "));
+                let stimulus = format!("stimulus {}: ", order.stimulus);
                 order.servos.iter().map(move |a| {
-                    let when = a.after_ms.map_or("did not arrive".to_string(), |t| {
-                        format!("arrived after {t:.1} ms")
+                    let when = a.after_ns.map_or("did not arrive".to_string(), |t| {
+                        format!("arrived after {:.1} ms", ms(t))
                     });
                     format!("{stimulus}servo {} -> {} {when}", a.id, a.destination)
                 })
@@ -174,9 +177,10 @@ pub fn summarise(r: &Report) -> Summary {
         "{} frames, {} polls, {} answer timeouts, {} decode errors, {} collisions",
         b.frames, b.polls, b.timeouts, b.decode_errors, b.collisions
     )];
-    if let Some(ms) = b.discovery_ms {
+    if let Some(ns) = b.discovery_ns {
         bus.push(format!(
-            "discovery took {ms:.1} ms ({clock}): the scenario's time zero"
+            "discovery took {:.1} ms ({clock}): the scenario's time zero",
+            ms(ns)
         ));
     }
     if !b.absent.is_empty() {
@@ -187,33 +191,33 @@ pub fn summarise(r: &Report) -> Summary {
     }
     push(BUS, bus);
 
-    if let Some(c) = r.clock.as_ref().filter(|c| c.clock == "host") {
+    let c = &r.clock;
+    if c.clock() == Clock::Host {
         // The bench, a recording: the boards' clocks cannot be stopped; the rig stamps what
         // it reads when it reads it.
         let mut line =
             "the host clock for the lines and the plant; each board keeps its own".to_string();
-        if let Some(v) = c.virtual_s {
-            let _ = write!(line, ": {:.1} ms of run time", v * 1e3);
+        if c.run_ns > 0 {
+            let _ = write!(line, ": {:.1} ms of run time", ms(c.run_ns));
         }
         let mut lines = vec![line];
         for (board, b) in &c.board_clocks {
             lines.push(format!(
                 "{board}'s own clock against the host's: {:.3} s vs {:.3} s ({:+.1} %)",
-                b.board_s, b.host_s, b.drift_pct
+                secs(b.board_ns),
+                secs(b.host_ns),
+                b.drift_pct
             ));
         }
         push(CLOCK, lines);
-    } else if let Some(c) = &r.clock {
-        let mut line = format!(
-            "one {} clock for the boards, the lines and the plant",
-            c.clock
-        );
+    } else {
+        let mut line = format!("one {clock} for the boards, the lines and the plant");
         let mut details = Vec::new();
         if let Some(ns) = c.resolution_ns {
             details.push(format!("{ns} ns resolution"));
         }
         if let Some(ns) = c.quantum_ns {
-            details.push(format!("{} µs quantum", show_f64(ns as f64 / 1e3)));
+            details.push(format!("{} µs quantum", show_f64(us(ns))));
         }
         if let Some(ns) = c.delivery_error_max_ns {
             details.push(format!("worst byte delivery error {ns} ns"));
@@ -221,16 +225,14 @@ pub fn summarise(r: &Report) -> Summary {
         if !details.is_empty() {
             let _ = write!(line, " ({})", details.join(", "));
         }
-        if let (Some(v), Some(w)) = (c.virtual_s, c.wall_s) {
+        if c.wall_ns > 0 {
             let _ = write!(
                 line,
-                ": {:.1} ms of virtual time in {:.1} ms of host time",
-                v * 1e3,
-                w * 1e3
+                ": {:.1} ms of virtual time in {:.1} ms of host time, {:.2}x real time",
+                ms(c.run_ns),
+                ms(c.wall_ns),
+                c.real_time_factor
             );
-            if let Some(rtf) = c.real_time_factor {
-                let _ = write!(line, ", {rtf:.2}x real time");
-            }
         }
         push(CLOCK, vec![line]);
     }
@@ -245,26 +247,21 @@ pub fn summarise(r: &Report) -> Summary {
     Summary { headline, sections }
 }
 
-/// `died at 120.0 ms (virtual clock): signal 9`, from a `faults` entry of `report.json`.
-fn fate_text(fate: &serde_json::Value, clock: &str) -> String {
-    let kind = fate.get("kind").and_then(|k| k.as_str()).unwrap_or("left");
-    let at = fate
-        .get("at_ms")
-        .and_then(|t| t.as_f64())
-        .map_or(String::new(), |t| format!(" at {t:.1} ms ({clock})"));
-    let rest: Vec<String> = fate
-        .as_object()
-        .into_iter()
-        .flatten()
-        .filter(|(k, _)| !matches!(k.as_str(), "kind" | "at_ms"))
-        .map(|(k, v)| format!("{} {}", k.replace('_', " "), show_value(v)))
-        .collect();
-    let rest = if rest.is_empty() {
-        String::new()
-    } else {
-        format!(": {}", rest.join(", "))
-    };
-    format!("{kind}{at}{rest}")
+/// `died at 120.0 ms (virtual clock): status signal 9`, from a `faults` entry.
+fn fate_text(fate: &Fate, clock: &str) -> String {
+    let at = format!(" at {:.1} ms ({clock})", ms(fate.at_ns()));
+    match fate {
+        Fate::Died { status, .. } => format!("died{at}: status {status}"),
+        Fate::Disconnected { line, reason, .. } => {
+            format!("disconnected{at}: line {line}, reason {reason}")
+        }
+        Fate::Stuck { waited_ns, .. } => {
+            format!(
+                "stuck{at}: waited {} s (wall time)",
+                show_f64(secs(*waited_ns))
+            )
+        }
+    }
 }
 
 impl Summary {
@@ -298,6 +295,7 @@ mod tests {
     #[test]
     fn figures_carry_their_units_and_clocks() {
         let r = report(serde_json::json!({
+            "format_version": run_format::FORMAT_VERSION,
             "scenario": "s", "passed": false,
             "assertions": [
                 {"name": "servo 12 reaches 12546 in 1000 ms ± 5 %", "passed": false,
@@ -305,14 +303,15 @@ mod tests {
                 {"name": "mf1: answer latency < 500 µs", "passed": true,
                  "measured": 17.6, "limit": 500.0, "unit": "µs"}
             ],
-            "latency": {"mf1": {"clock": "virtual", "count": 3, "min_us": 17.6,
-                                "median_us": 17.6, "p99_us": 17.6, "max_us": 116.56}},
-            "firmware_latency": {"mf1": {"clock": "guest", "count": 3, "min_us": 17.0,
-                                         "median_us": 17.0, "max_us": 17.0}},
+            "latency": {"mf1": {"clock": "virtual", "count": 3, "min_ns": 17_600,
+                                "median_ns": 17_600, "p99_ns": 17_600, "max_ns": 116_560}},
+            "firmware_latency": {"mf1": {"clock": "guest", "count": 3, "min_ns": 17_000,
+                                         "median_ns": 17_000, "p99_ns": 17_000,
+                                         "max_ns": 17_000}},
             "clock": {"clock": "virtual", "resolution_ns": 8, "quantum_ns": 10000,
-                      "delivery_error_max_ns": 120, "virtual_s": 2.0105, "wall_s": 6.98,
-                      "real_time_factor": 0.288},
-            "faults": {"mf3": {"kind": "died", "at_ms": 120.0, "status": "signal 9"}},
+                      "delivery_error_max_ns": 120, "run_ns": 2_010_500_000,
+                      "wall_ns": 6_980_000_000u64, "real_time_factor": 0.288},
+            "faults": {"mf3": {"kind": "died", "at_ns": 120_000_000, "status": "signal 9"}},
             "warnings": ["specs/x.toml:3:1: servo 10 ..."]
         }));
         let s = summarise(&r);
@@ -333,7 +332,7 @@ mod tests {
         );
         assert_eq!(
             lat[1],
-            "mf1 by its own timer (guest clock): 3 answers, min 17.0 / median 17.0 / max 17.0 µs"
+            "mf1 by its own timer (guest clock): 3 answers, min 17.0 / median 17.0 / p99 17.0 / max 17.0 µs"
         );
         let clock = &s.section(CLOCK).unwrap().lines[0];
         assert!(
@@ -356,10 +355,17 @@ mod tests {
 
     #[test]
     fn a_report_without_figures_has_only_the_headline_and_bus() {
-        let r = report(serde_json::json!({"scenario": "s", "passed": true}));
+        let r = report(serde_json::json!({
+            "format_version": run_format::FORMAT_VERSION,
+            "scenario": "s", "passed": true, "clock": {}
+        }));
         let s = summarise(&r);
         assert_eq!(s.headline, "s: PASSED, 0 of 0 expectations held");
         let titles: Vec<&str> = s.sections.iter().map(|s| s.title.as_str()).collect();
-        assert_eq!(titles, [BUS]);
+        assert_eq!(titles, [BUS, CLOCK]);
+        assert_eq!(
+            s.section(CLOCK).unwrap().lines,
+            ["one virtual clock for the boards, the lines and the plant"]
+        );
     }
 }

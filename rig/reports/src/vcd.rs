@@ -126,7 +126,7 @@ pub fn render(trace: &[WireByte], lines: &[Line]) -> String {
     let signals = signals(trace, lines);
     let min_start_ns = trace
         .iter()
-        .map(|b| b.start_us * 1e3)
+        .map(|b| b.start_ns as f64)
         .fold(f64::INFINITY, f64::min);
     let offset_ns = if min_start_ns < 1_000.0 {
         1_000.0 - min_start_ns
@@ -140,8 +140,8 @@ pub fn render(trace: &[WireByte], lines: &[Line]) -> String {
         let bit_ns = 1e9 / f64::from(sig.baud.max(1));
         let mut lows = Vec::new();
         for b in trace.iter().filter(|b| b.wire == sig.wire) {
-            low_intervals(b.byte, b.start_us * 1e3 + offset_ns, bit_ns, &mut lows);
-            last_ns = last_ns.max((b.start_us * 1e3 + offset_ns + 12.0 * bit_ns).round() as u64);
+            low_intervals(b.byte, b.start_ns as f64 + offset_ns, bit_ns, &mut lows);
+            last_ns = last_ns.max((b.start_ns as f64 + offset_ns + 12.0 * bit_ns).round() as u64);
         }
         lows.sort_unstable();
         let mut merged: Vec<(u64, u64)> = Vec::new();

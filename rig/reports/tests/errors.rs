@@ -13,13 +13,13 @@ fn a_frame_without_a_field_is_named_with_its_line() {
     let (dir, _) = seed_dir();
     let path = dir.path().join("frames.jsonl");
     let mut text = std::fs::read_to_string(&path).unwrap();
-    text.push_str("{\"node\":\"ia\",\"start_us\":1.0}\n");
+    text.push_str("{\"wire\":\"bus\",\"node\":\"ia\",\"start_ns\":1000}\n");
     let n = text.lines().count();
     std::fs::write(&path, text).unwrap();
     let e = read_frames(dir.path()).unwrap_err();
     assert_eq!(
         e.to_string(),
-        format!("{}:{n}: missing field `end_us`", path.display())
+        format!("{}:{n}: missing field `end_ns`", path.display())
     );
     assert!(matches!(e, Error::Json { line, .. } if line == n));
     assert!(e.source().is_some(), "the serde error is kept");
@@ -36,13 +36,13 @@ fn a_report_of_the_wrong_shape_is_named_with_its_line() {
     let path = dir.path().join("report.json");
     std::fs::write(
         &path,
-        "{\n  \"scenario\": \"x\",\n  \"passed\": \"yes\"\n}\n",
+        "{\n  \"format_version\": 2,\n  \"scenario\": \"x\",\n  \"passed\": \"yes\"\n}\n",
     )
     .unwrap();
     let e = read_report(dir.path()).unwrap_err().to_string();
     assert!(
         e.starts_with(&format!(
-            "{}:3: invalid type: string \"yes\"",
+            "{}:4: invalid type: string \"yes\"",
             path.display()
         )),
         "{e}"
@@ -78,41 +78,72 @@ fn a_servo_row_that_is_not_a_number_is_named() {
 fn unknown_fields_and_missing_new_fields_are_fine() {
     let (dir, _) = seed_dir();
     let run = RunDir::load(dir.path()).unwrap();
-    // `report.json` has a field the readers do not know; bus bytes have no `wire`.
+    // `report.json` has a field the readers do not know.
     assert_eq!(run.report.scenario, "sample-seed");
     let trace = run.trace.unwrap();
     assert!(trace.iter().any(|b| b.wire == "bus"));
     assert!(trace.iter().any(|b| b.wire == "ax12:mf1"));
-    assert_eq!(run.report.latency["mf3"].p99_us, Some(22.0));
-    assert_eq!(run.report.latency["mf1"].p99_us, None);
+    assert_eq!(run.report.latency["mf3"].p99_ns, 22_000);
     assert_eq!(run.report.baud("link:mf1"), support::LINK_BAUD);
     assert_eq!(run.report.baud("ax12:mf9"), 1_000_000, "default baud");
     assert_eq!(run.logs.keys().collect::<Vec<_>>(), ["mf1", "mf3"]);
+    assert!(run.truncated.is_empty());
 }
 
 #[test]
-fn arrivals_are_read_in_both_shapes() {
+fn arrivals_name_their_order() {
+    let (dir, _) = seed_dir();
+    let arrivals = read_report(dir.path()).unwrap().arrivals;
+    assert_eq!(arrivals.len(), 1);
+    assert_eq!(arrivals[0].stimulus, 0);
+    assert_eq!(arrivals[0].servos[1].after_ns, Some(5_610_000));
+}
+
+/// A run directory of another format version is refused with both versions named; one from
+/// before versions (times in µs) is version 1.
+#[test]
+fn a_run_directory_of_another_version_is_refused_naming_the_versions() {
     let (dir, mut run) = seed_dir();
-    let old = read_report(dir.path()).unwrap().arrivals();
-    assert_eq!(old.len(), 1);
-    assert_eq!(old[0].stimulus, None);
-    assert_eq!(old[0].servos[1].after_ms, Some(5.61));
-    run.report["arrivals"] = serde_json::json!([
-        {"stimulus": 2, "servos": [{"id": 12, "destination": 12546, "after_ms": null}]}
-    ]);
+    run.report.as_object_mut().unwrap().remove("format_version");
     run.write(dir.path());
-    let new = read_report(dir.path()).unwrap().arrivals();
-    assert_eq!(new[0].stimulus, Some(2));
-    assert_eq!(new[0].servos[0].id, 12);
-    assert_eq!(new[0].servos[0].after_ms, None);
-    // The runner's shape: an array per order whose entries name their stimulus.
-    run.report["arrivals"] = serde_json::json!([
-        [{"stimulus": 3, "id": 10, "destination": 12000, "after_ms": 502.7}]
-    ]);
+    let e = RunDir::load(dir.path()).unwrap_err();
+    assert!(matches!(e, Error::Version(_)), "{e:?}");
+    let text = e.to_string();
+    assert!(
+        text.contains("format_version 1, but this rig reads versions 2 to 2"),
+        "{text}"
+    );
+    run.report["format_version"] = serde_json::json!(99);
     run.write(dir.path());
-    let runner = read_report(dir.path()).unwrap().arrivals();
-    assert_eq!(runner[0].stimulus, Some(3));
-    assert_eq!(runner[0].servos[0].after_ms, Some(502.7));
+    let text = RunDir::load(dir.path()).unwrap_err().to_string();
+    assert!(
+        text.contains("format_version 99") && text.contains("newer rig"),
+        "{text}"
+    );
+}
+
+/// A run killed while writing `trace.jsonl` is read up to its last whole line, and the report
+/// (summary and page) says the file was cut.
+#[test]
+fn a_truncated_trace_is_read_to_its_last_whole_line_and_said() {
+    let (dir, _) = seed_dir();
+    let path = dir.path().join("trace.jsonl");
+    let whole = std::fs::read_to_string(&path).unwrap();
+    let rows = whole.lines().count();
+    let cut = &whole[..whole.len() - 20];
+    std::fs::write(&path, cut).unwrap();
+    let run = RunDir::load(dir.path()).unwrap();
+    assert_eq!(run.trace.as_ref().unwrap().len(), rows - 1);
+    assert_eq!(run.truncated, [("trace.jsonl", rows)]);
+    let said = format!("trace.jsonl was cut short at line {rows}");
+    assert!(
+        run.report.warnings.iter().any(|w| w.contains(&said)),
+        "{:?}",
+        run.report.warnings
+    );
+    let summary = rig_reports::summary::summarise(&run.report).text();
+    assert!(summary.contains(&said), "{summary}");
+    assert!(rig_reports::html::render_run(&run).contains(&said));
 }
 
 #[test]

@@ -5,6 +5,7 @@ mod support;
 use quick_xml::events::Event;
 use quick_xml::{Reader, XmlVersion};
 use rig_reports::junit;
+use support::tools::PYTHON;
 use support::{seed_dir, SampleRun};
 
 /// (element name, attributes) of every start or empty element, parsing the whole document.
@@ -106,7 +107,7 @@ fn one_suite_per_run_one_case_per_expectation() {
     assert!(attr(&errors[0].1, "message").contains("interrupted"));
     // Latency figures name their clock.
     assert!(
-        xml.contains("name=\"Answer latency (question end to answer start, µs)\" value=\"mf1 on the wire (virtual clock): 6 answers, min 18.0 / median 19.0 / max 22.0 µs\""),
+        xml.contains("name=\"Answer latency (question end to answer start, µs)\" value=\"mf1 on the wire (virtual clock): 6 answers, min 18.0 / median 19.0 / p99 22.0 / max 22.0 µs\""),
         "{xml}"
     );
 }
@@ -157,20 +158,17 @@ fn values_read_as_people_write_them() {
 }
 
 #[test]
+#[cfg_attr(
+    missing_python3,
+    ignore = "python3 is not installed: install the Debian package python3 (scripts/setup does not install it)"
+)]
 fn another_xml_parser_reads_it_too() {
-    // Python's standard XML parser, where python3 is installed: a parser nobody here wrote.
-    if std::process::Command::new("python3")
-        .arg("--version")
-        .output()
-        .is_err()
-    {
-        eprintln!("SKIPPED: python3 is not installed");
-        return;
-    }
+    // Python's standard XML parser: a parser nobody here wrote.
+    let python = support::tool(&PYTHON);
     let (dir, _) = seed_dir();
     let out = dir.path().join("junit.xml");
     junit::write(&[dir.path()], &out).unwrap();
-    let check = std::process::Command::new("python3")
+    let check = std::process::Command::new(python)
         .arg("-c")
         .arg(
             "import sys, xml.etree.ElementTree as E\n\
@@ -190,4 +188,17 @@ fn another_xml_parser_reads_it_too() {
         String::from_utf8_lossy(&check.stdout).trim(),
         "testsuites sample-seed 7 2"
     );
+}
+
+/// An `ignore` reason has to be a literal: each test's is its tool's failure message.
+#[test]
+fn ignore_reasons_are_the_tools_messages() {
+    for (source, tool, tests) in [
+        (include_str!("vcd.rs"), &support::tools::SIGROK, 1),
+        (include_str!("html.rs"), &support::tools::CHROMIUM, 4),
+        (include_str!("junit.rs"), &PYTHON, 1),
+    ] {
+        let attr = format!("    {},\n    ignore = {:?}\n)]", tool.cfg, tool.missing);
+        assert_eq!(source.matches(&attr).count(), tests, "{attr}");
+    }
 }

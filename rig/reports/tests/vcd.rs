@@ -1,11 +1,13 @@
 //! bus.vcd: one signal per wire, 8N1 at bit level. Decoded back by a tiny sampler here, and by
-//! sigrok's UART decoder (a tool nobody here wrote) where `sigrok-cli` is installed.
+//! sigrok's UART decoder (a tool nobody here wrote; without `sigrok-cli` its test is ignored,
+//! or fails under CI: see `build.rs`).
 mod support;
 
 use std::collections::BTreeMap;
 use std::process::Command;
 
 use rig_reports::vcd;
+use support::tools::SIGROK;
 use support::{seed_dir, SampleRun, LINK_BAUD};
 
 /// A parsed VCD: signal name → level changes (ns, level), plus the header lines.
@@ -213,13 +215,14 @@ fn a_bad_trace_line_is_named() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(
         dir.path().join("trace.jsonl"),
-        "{\"node\":\"ia\",\"byte\":1,\"line\":1,\"start_us\":1.0,\"end_us\":11.0,\"collided\":false}\n\
-         {\"node\":\"ia\",\"byte\":2,\"line\":2,\"start_us\":11.0,\"collided\":false}\n",
+        "{\"wire\":\"bus\",\"node\":\"ia\",\"byte\":1,\"line\":1,\"start_ns\":1000,\"end_ns\":11000,\"collided\":false}\n\
+         {\"wire\":\"bus\",\"node\":\"ia\",\"byte\":2,\"line\":2,\"start_ns\":11000,\"collided\":false}\n\
+         {\"wire\":\"bus\",\"node\":\"ia\",\"byte\":3,\"line\":3,\"start_ns\":21000,\"end_ns\":31000,\"collided\":false}\n",
     )
     .unwrap();
     let e = vcd::write(dir.path()).unwrap_err().to_string();
     let file = dir.path().join("trace.jsonl");
-    assert_eq!(e, format!("{}:2: missing field `end_us`", file.display()));
+    assert_eq!(e, format!("{}:2: missing field `end_ns`", file.display()));
     assert!(!dir.path().join("bus.vcd").exists());
 }
 
@@ -230,8 +233,8 @@ fn to_bytes(run: &SampleRun) -> Vec<rig_reports::run_dir::WireByte> {
             node: b.node.clone(),
             byte: b.byte,
             line: b.line,
-            start_us: b.start_us,
-            end_us: b.end_us,
+            start_ns: support::ns(b.start_us),
+            end_ns: support::ns(b.end_us),
             collided: b.collided,
             wire: b.wire.clone(),
         })
@@ -240,7 +243,7 @@ fn to_bytes(run: &SampleRun) -> Vec<rig_reports::run_dir::WireByte> {
 
 /// `sigrok-cli`'s UART decoder on one signal: the bytes it prints.
 fn sigrok_uart(vcd: &std::path::Path, signal: &str, baud: u32) -> Vec<u8> {
-    let out = Command::new("sigrok-cli")
+    let out = Command::new(support::tool(&SIGROK))
         .arg("-I")
         .arg("vcd")
         .arg("-i")
@@ -268,15 +271,12 @@ fn sigrok_uart(vcd: &std::path::Path, signal: &str, baud: u32) -> Vec<u8> {
 }
 
 #[test]
+#[cfg_attr(
+    missing_sigrok,
+    ignore = "sigrok-cli is not installed: scripts/setup installs it (Debian package sigrok-cli)"
+)]
 fn sigrok_decodes_each_wire_to_its_trace_bytes() {
-    if Command::new("sigrok-cli")
-        .arg("--version")
-        .output()
-        .is_err()
-    {
-        eprintln!("SKIPPED: sigrok-cli is not installed (Debian package `sigrok-cli`)");
-        return;
-    }
+    support::tool(&SIGROK);
     let (dir, run) = seed_dir();
     let path = vcd::write(dir.path()).unwrap();
     if let Some(keep) = std::env::var_os("RIG_REPORTS_KEEP") {

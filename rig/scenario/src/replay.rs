@@ -15,6 +15,8 @@ use bus_hub::{Responder, RxChar};
 use bus_protocol::{Address, Message};
 use serde::Serialize;
 
+use run_format::Clock;
+
 use crate::ia::IaRecord;
 use crate::trace::{TraceByte, TraceFrame};
 
@@ -38,7 +40,7 @@ pub struct Script {
     /// In time order.
     pub frames: Vec<ScriptFrame>,
     /// The recording's clock (`virtual`, `host`), from its `report.json`.
-    pub clock: String,
+    pub clock: Clock,
     /// How long past its recorded time a question waits for the answer the recording had,
     /// ns (default: the protocol's 1 ms answer window; a bench's adapters need more). Then
     /// the replay goes on without it.
@@ -48,24 +50,10 @@ pub struct Script {
 /// Why a recording cannot be replayed.
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
-    /// A file of the run directory is missing or unreadable.
-    #[error("cannot read {path}: {source}")]
-    Unreadable {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        source: std::io::Error,
-    },
-    /// A line of a JSON-lines file does not parse.
-    #[error("{path}:{line}: {message}")]
-    Malformed {
-        /// The file.
-        path: PathBuf,
-        /// 1-based line.
-        line: usize,
-        /// What is wrong.
-        message: String,
-    },
+    /// A file of the run directory is missing, unreadable, malformed or of another format
+    /// version.
+    #[error(transparent)]
+    Format(#[from] run_format::FormatError),
     /// The recording holds nothing the IA sent.
     #[error("{path}: no frame from the IA (address 0x00) to replay")]
     NothingToPlay {
@@ -74,36 +62,14 @@ pub enum ReplayError {
     },
 }
 
-fn read_jsonl<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>, ReplayError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ReplayError::Unreadable {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    text.lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
-        .map(|(i, l)| {
-            serde_json::from_str(l).map_err(|e| ReplayError::Malformed {
-                path: path.to_path_buf(),
-                line: i + 1,
-                message: e.to_string(),
-            })
-        })
-        .collect()
-}
-
-/// The decoded frames of a run directory (`frames.jsonl`).
+/// The decoded frames of a run directory (`frames.jsonl`, up to its last whole line).
 pub fn frames_of(dir: &Path) -> Result<Vec<TraceFrame>, ReplayError> {
-    read_jsonl(&dir.join("frames.jsonl"))
+    Ok(run_format::jsonl::read(&dir.join(run_format::FRAMES))?.rows)
 }
 
-/// The clock of a run directory's figures, from its `report.json` (`virtual` if it says none).
-pub fn clock_of(dir: &Path) -> String {
-    std::fs::read_to_string(dir.join("report.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .and_then(|v| v["clock"]["clock"].as_str().map(str::to_string))
-        .unwrap_or_else(|| "virtual".to_string())
+/// The clock of a run directory's figures, from its `report.json`.
+pub fn clock_of(dir: &Path) -> Result<Clock, ReplayError> {
+    Ok(run_format::dir::read_report(dir)?.clock.clock())
 }
 
 impl Script {
@@ -113,10 +79,12 @@ impl Script {
     /// shifted so the first goes out `host_start_ns` into the new run.
     pub fn from_run_dir(dir: &Path, host_start_ns: u64) -> Result<Script, ReplayError> {
         let frames = frames_of(dir)?;
-        let bytes: Vec<TraceByte> = read_jsonl(&dir.join("trace.jsonl"))?;
-        let bus: Vec<&TraceByte> = bytes.iter().filter(|b| b.wire == "bus").collect();
-        let clock = clock_of(dir);
-        let ns = |us: f64| (us * 1e3).round() as u64;
+        let bytes: Vec<TraceByte> = run_format::jsonl::read(&dir.join(run_format::TRACE))?.rows;
+        let bus: Vec<&TraceByte> = bytes
+            .iter()
+            .filter(|b| b.wire == run_format::wire::BUS)
+            .collect();
+        let clock = clock_of(dir)?;
         let mut out: Vec<ScriptFrame> = Vec::new();
         let mut last_end_ns = 0;
         for f in &frames {
@@ -124,16 +92,16 @@ impl Script {
                 if let Some(prev) = out.last_mut() {
                     prev.answered = true;
                 }
-                last_end_ns = ns(f.end_us);
+                last_end_ns = f.end_ns;
                 continue;
             }
             let bytes: Vec<u8> = bus
                 .iter()
-                .filter(|b| b.start_us >= f.start_us - 1e-3 && b.end_us <= f.end_us + 1e-3)
+                .filter(|b| b.start_ns >= f.start_ns && b.end_ns <= f.end_ns)
                 .filter(|b| b.node == f.node)
                 .map(|b| b.byte)
                 .collect();
-            let at_ns = ns(f.start_us);
+            let at_ns = f.start_ns;
             if !bytes.is_empty() {
                 out.push(ScriptFrame {
                     at_ns,
@@ -142,14 +110,14 @@ impl Script {
                     gap_ns: at_ns.saturating_sub(last_end_ns),
                 });
             }
-            last_end_ns = ns(f.end_us);
+            last_end_ns = f.end_ns;
         }
         if out.is_empty() {
             return Err(ReplayError::NothingToPlay {
                 path: dir.join("frames.jsonl"),
             });
         }
-        if clock == "host" {
+        if clock == Clock::Host {
             let first = out[0].at_ns;
             for f in &mut out {
                 f.at_ns = f.at_ns - first + host_start_ns;
@@ -275,12 +243,13 @@ impl Responder for ReplayIa {
 pub struct Exchange {
     /// The question, as the golden trace prints it (`0x00->0x01 Poll budget=8`).
     pub question: String,
-    /// When it went out, µs.
-    pub at_us: f64,
+    /// When it went out, ns.
+    pub at_ns: u64,
     /// The frames that followed it before the IA spoke again.
     pub answers: Vec<String>,
-    /// Question end to the first answer's start, µs.
-    pub latency_us: Option<f64>,
+    /// Its answer's latency on the wire, ns, as the run paired them (`latency_ns` of
+    /// `frames.jsonl`: `run_format::exchange`, the one pairing).
+    pub latency_ns: Option<u64>,
 }
 
 fn text(f: &TraceFrame) -> String {
@@ -293,20 +262,16 @@ fn text(f: &TraceFrame) -> String {
 /// The IA's questions in `frames`, each with its answers.
 pub fn exchanges(frames: &[TraceFrame]) -> Vec<Exchange> {
     let mut out: Vec<Exchange> = Vec::new();
-    let mut q_end = 0.0;
     for f in frames {
         if !f.error && f.src == Some(Address::IA.raw()) {
-            q_end = f.end_us;
             out.push(Exchange {
                 question: text(f),
-                at_us: f.start_us,
+                at_ns: f.start_ns,
                 answers: Vec::new(),
-                latency_us: None,
+                latency_ns: None,
             });
         } else if let Some(x) = out.last_mut() {
-            if x.answers.is_empty() {
-                x.latency_us = Some(((f.start_us - q_end) * 1e3).round() / 1e3);
-            }
+            x.latency_ns = x.latency_ns.or(f.latency_ns);
             x.answers.push(text(f));
         }
     }
@@ -330,9 +295,9 @@ pub struct Difference {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Comparison {
     /// The recording's clock and the replay's.
-    pub recorded_clock: String,
+    pub recorded_clock: Clock,
     /// See `recorded_clock`.
-    pub replayed_clock: String,
+    pub replayed_clock: Clock,
     /// Questions in the recording, and in the replay.
     pub recorded_questions: usize,
     /// See `recorded_questions`.
@@ -341,13 +306,13 @@ pub struct Comparison {
     pub same: usize,
     /// Questions answered differently, or asked in one trace only.
     pub differences: Vec<Difference>,
-    /// For the questions answered alike: replayed minus recorded latency, µs (each on its
+    /// For the questions answered alike: replayed minus recorded latency, ns (each on its
     /// own clock): the largest in magnitude, and where.
-    pub max_latency_change_us: Option<f64>,
-    /// See `max_latency_change_us`.
+    pub max_latency_change_ns: Option<i64>,
+    /// See `max_latency_change_ns`.
     pub max_latency_change_at: Option<usize>,
-    /// Every latency pair of the questions answered alike: (index, recorded µs, replayed µs).
-    pub latencies: Vec<(usize, f64, f64)>,
+    /// Every latency pair of the questions answered alike: (index, recorded ns, replayed ns).
+    pub latencies: Vec<(usize, u64, u64)>,
 }
 
 impl Comparison {
@@ -379,10 +344,12 @@ impl Comparison {
                 self.differences.len() - 10
             ));
         }
-        if let (Some(d), Some(i)) = (self.max_latency_change_us, self.max_latency_change_at) {
+        if let (Some(d), Some(i)) = (self.max_latency_change_ns, self.max_latency_change_at) {
             s.push_str(&format!(
-                "latency: largest change {d:+.3} µs at question {i} (recorded on the {} clock, replayed on the {} clock)\n",
-                self.recorded_clock, self.replayed_clock
+                "latency: largest change {:+.3} µs at question {i} (recorded on the {}, replayed on the {})\n",
+                d as f64 / 1e3,
+                self.recorded_clock,
+                self.replayed_clock
             ));
         }
         s
@@ -392,20 +359,20 @@ impl Comparison {
 /// Compares the replayed frames with the recorded ones, question by question.
 pub fn compare(
     recorded: &[TraceFrame],
-    recorded_clock: &str,
+    recorded_clock: Clock,
     replayed: &[TraceFrame],
-    replayed_clock: &str,
+    replayed_clock: Clock,
 ) -> Comparison {
     let a = exchanges(recorded);
     let b = exchanges(replayed);
     let mut c = Comparison {
-        recorded_clock: recorded_clock.to_string(),
-        replayed_clock: replayed_clock.to_string(),
+        recorded_clock,
+        replayed_clock,
         recorded_questions: a.len(),
         replayed_questions: b.len(),
         same: 0,
         differences: Vec::new(),
-        max_latency_change_us: None,
+        max_latency_change_ns: None,
         max_latency_change_at: None,
         latencies: Vec::new(),
     };
@@ -427,11 +394,11 @@ pub fn compare(
         }
         c.same += 1;
         let (x, y) = (x.expect("alike"), y.expect("alike"));
-        if let (Some(l0), Some(l1)) = (x.latency_us, y.latency_us) {
+        if let (Some(l0), Some(l1)) = (x.latency_ns, y.latency_ns) {
             c.latencies.push((i, l0, l1));
-            let d = ((l1 - l0) * 1e3).round() / 1e3;
-            if c.max_latency_change_us.is_none_or(|m| d.abs() > m.abs()) {
-                c.max_latency_change_us = Some(d);
+            let d = l1 as i64 - l0 as i64;
+            if c.max_latency_change_ns.is_none_or(|m| d.abs() > m.abs()) {
+                c.max_latency_change_ns = Some(d);
                 c.max_latency_change_at = Some(i);
             }
         }
@@ -443,68 +410,75 @@ pub fn compare(
 mod tests {
     use super::*;
 
-    fn f(src: u8, dst: u8, text: &str, start_us: f64, end_us: f64) -> TraceFrame {
+    fn f(src: u8, dst: u8, text: &str, start_us: u64, end_us: u64) -> TraceFrame {
         TraceFrame {
+            wire: "bus".into(),
             node: if src == 0 {
                 "ia".into()
             } else {
                 format!("mf{src}")
             },
-            start_us,
-            end_us,
+            start_ns: start_us * 1000,
+            end_ns: end_us * 1000,
             src: Some(src),
             dst: Some(dst),
             text: text.into(),
             error: false,
-            latency_us: None,
+            latency_ns: None,
         }
+    }
+
+    /// The frames as a run writes them: answers paired on the wire.
+    fn paired<const N: usize>(mut frames: [TraceFrame; N]) -> [TraceFrame; N] {
+        run_format::exchange::annotate(&mut frames, "ia");
+        frames
     }
 
     #[test]
     fn exchanges_pair_each_question_with_what_followed_it() {
-        let frames = [
-            f(0, 1, "Poll budget=8", 0.0, 90.0),
-            f(1, 0, "NothingToSend", 110.0, 190.0),
-            f(0, 0xFF, "MatchEnd", 1000.0, 1080.0),
-            f(0, 3, "Poll budget=8", 2000.0, 2090.0),
-            f(3, 0, "PoseReport x=1", 2120.0, 2200.0),
-            f(3, 0, "NothingToSend", 2200.0, 2280.0),
-        ];
+        let frames = paired([
+            f(0, 1, "Poll budget=8", 0, 90),
+            f(1, 0, "NothingToSend", 110, 190),
+            f(0, 0xFF, "MatchEnd", 1000, 1080),
+            f(0, 3, "Poll budget=8", 2000, 2090),
+            f(3, 0, "PoseReport x=1", 2120, 2200),
+            f(3, 0, "NothingToSend", 2200, 2280),
+        ]);
         let x = exchanges(&frames);
         assert_eq!(x.len(), 3);
         assert_eq!(x[0].answers, ["0x01->0x00 NothingToSend"]);
-        assert_eq!(x[0].latency_us, Some(20.0));
-        assert!(x[1].answers.is_empty() && x[1].latency_us.is_none());
+        assert_eq!(x[0].latency_ns, Some(20_000));
+        assert!(x[1].answers.is_empty() && x[1].latency_ns.is_none());
         assert_eq!(x[2].answers.len(), 2);
-        assert_eq!(x[2].latency_us, Some(30.0));
+        assert_eq!(x[2].latency_ns, Some(30_000));
     }
 
     #[test]
     fn the_comparison_names_each_question_answered_otherwise_and_the_latency_change() {
-        let rec = [
-            f(0, 1, "Poll budget=8", 0.0, 90.0),
-            f(1, 0, "NothingToSend", 110.0, 190.0),
-            f(0, 3, "Poll budget=8", 1000.0, 1090.0),
-            f(3, 0, "NothingToSend", 1110.0, 1190.0),
-        ];
-        let same = compare(&rec, "virtual", &rec, "virtual");
+        let rec = paired([
+            f(0, 1, "Poll budget=8", 0, 90),
+            f(1, 0, "NothingToSend", 110, 190),
+            f(0, 3, "Poll budget=8", 1000, 1090),
+            f(3, 0, "NothingToSend", 1110, 1190),
+        ]);
+        let same = compare(&rec, Clock::Virtual, &rec, Clock::Virtual);
         assert!(same.same_answers());
-        assert_eq!((same.same, same.max_latency_change_us), (2, Some(0.0)));
+        assert_eq!((same.same, same.max_latency_change_ns), (2, Some(0)));
         // The replay: board 1 answers 15 µs later, board 3 does not answer.
-        let rep = [
-            f(0, 1, "Poll budget=8", 0.0, 90.0),
-            f(1, 0, "NothingToSend", 125.0, 205.0),
-            f(0, 3, "Poll budget=8", 1000.0, 1090.0),
-        ];
-        let c = compare(&rec, "virtual", &rep, "host");
+        let rep = paired([
+            f(0, 1, "Poll budget=8", 0, 90),
+            f(1, 0, "NothingToSend", 125, 205),
+            f(0, 3, "Poll budget=8", 1000, 1090),
+        ]);
+        let c = compare(&rec, Clock::Virtual, &rep, Clock::Host);
         assert!(!c.same_answers());
         assert_eq!(c.same, 1);
         assert_eq!(c.differences.len(), 1);
         assert_eq!(c.differences[0].index, 1);
         assert_eq!(c.differences[0].recorded, ["0x03->0x00 NothingToSend"]);
         assert!(c.differences[0].replayed.is_empty());
-        assert_eq!(c.max_latency_change_us, Some(15.0));
-        assert_eq!(c.latencies, [(0, 20.0, 35.0)]);
+        assert_eq!(c.max_latency_change_ns, Some(15_000));
+        assert_eq!(c.latencies, [(0, 20_000, 35_000)]);
         let text = c.summary();
         assert!(
             text.contains("1 of 2 questions answered as recorded; 1 differ"),
@@ -515,8 +489,8 @@ mod tests {
 
     #[test]
     fn a_question_asked_in_one_trace_only_is_a_difference() {
-        let rec = [f(0, 1, "Poll budget=8", 0.0, 90.0)];
-        let c = compare(&rec, "virtual", &[], "virtual");
+        let rec = [f(0, 1, "Poll budget=8", 0, 90)];
+        let c = compare(&rec, Clock::Virtual, &[], Clock::Virtual);
         assert_eq!(c.differences.len(), 1);
         assert_eq!(c.replayed_questions, 0);
     }

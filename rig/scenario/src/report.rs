@@ -15,140 +15,12 @@ pub struct ServoSample {
     pub position: u16,
 }
 
-/// Answer latency of one node: count and distribution, in the named clock.
-#[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct Latency {
-    /// Which clock the figures are in: `virtual` (the rig's, measured on the wire from the
-    /// end of the question's last stop bit to the start of the answer's first start bit) or
-    /// `guest` (the board's own SysTick, between two instructions of its RX handler).
-    pub clock: &'static str,
-    /// Number of question/answer pairs.
-    pub count: usize,
-    /// Smallest, µs.
-    pub min_us: f64,
-    /// Median, µs.
-    pub median_us: f64,
-    /// 99th percentile (nearest rank), µs.
-    pub p99_us: f64,
-    /// Largest, µs.
-    pub max_us: f64,
-}
-
-impl Latency {
-    /// Statistics of `samples` (µs) in `clock`, `None` when empty.
-    pub fn of(clock: &'static str, mut samples: Vec<f64>) -> Option<Latency> {
-        if samples.is_empty() {
-            return None;
-        }
-        samples.sort_by(f64::total_cmp);
-        let n = samples.len();
-        let rank = |p: f64| samples[((p * n as f64).ceil() as usize).clamp(1, n) - 1];
-        Some(Latency {
-            clock,
-            count: n,
-            min_us: samples[0],
-            median_us: rank(0.5),
-            p99_us: rank(0.99),
-            max_us: samples[n - 1],
-        })
-    }
-}
-
-/// One checked assertion.
-#[derive(Debug, Clone, Serialize)]
-pub struct Assertion {
-    /// What was checked.
-    pub name: String,
-    /// Whether it held.
-    pub passed: bool,
-    /// What was measured.
-    pub measured: serde_json::Value,
-    /// The limit it was held against.
-    pub limit: serde_json::Value,
-    /// The unit of `measured` and `limit` (`ms`, `µs`; empty for counts).
-    #[serde(skip_serializing_if = "str::is_empty")]
-    pub unit: &'static str,
-}
-
-/// Bus health figures.
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct BusHealth {
-    /// Frames decoded.
-    pub frames: usize,
-    /// Decode errors (garbage, bad CRC, truncated, ...).
-    pub decode_errors: usize,
-    /// Collisions counted by the hub.
-    pub collisions: u64,
-    /// Polls without an answer in time (after discovery). With a QEMU board as master
-    /// (no emulated IA), read off the wire: unanswered questions to a board of the topology
-    /// after its first answer.
-    pub timeouts: usize,
-    /// Timeouts per polled address (only addresses that had some).
-    pub timeouts_by_address: std::collections::BTreeMap<u8, usize>,
-    /// Polls sent (after discovery).
-    pub polls: usize,
-    /// Boards that never answered during the IA's discovery (with a QEMU master: boards of
-    /// the topology that never answered it).
-    pub absent: Vec<u8>,
-    /// How long discovery took, ms (the scenario's time zero).
-    pub discovery_ms: Option<f64>,
-}
-
-/// Arrival of one servo of a stimulus.
-#[derive(Debug, Clone, Serialize)]
-pub struct Arrival {
-    /// The stimulus, numbered as in the spec (0 = its first `[[stimulus]]`).
-    pub stimulus: usize,
-    /// Global ID.
-    pub id: u8,
-    /// Destination.
-    pub destination: u16,
-    /// ms after the stimulus went on the wire, if it arrived.
-    pub after_ms: Option<f64>,
-}
-
-/// `report.json`.
-#[derive(Debug, Clone, Serialize)]
-pub struct Report {
-    /// Scenario name.
-    pub scenario: String,
-    /// All assertions held (and the run was not interrupted).
-    pub passed: bool,
-    /// The run was stopped early (Ctrl-C): the figures cover only what ran.
-    pub interrupted: bool,
-    /// Each assertion.
-    pub assertions: Vec<Assertion>,
-    /// Answer latency per answering node, measured by the rig on the wire (`virtual` clock).
-    pub latency: std::collections::BTreeMap<String, Latency>,
-    /// Per node: the latency the board measured itself (its guest clock), a cross-check.
-    pub firmware_latency: std::collections::BTreeMap<String, Latency>,
-    /// Bus health.
-    pub bus: BusHealth,
-    /// Servo arrivals per stimulus.
-    pub arrivals: Vec<Vec<Arrival>>,
-    /// The run's one virtual clock: resolution, quantum, delivery error, real-time factor.
-    pub clock: crate::run::ClockFigures,
-    /// The lines of the run and their baud rates (the bus, each AX-12 bus, each I/O link).
-    pub lines: Vec<LineInfo>,
-    /// QEMU boards that left the run early (died or stuck), by name.
-    pub faults: std::collections::BTreeMap<String, crate::run::Fate>,
-    /// What in the spec cannot hold as written, found before the run (`file:line:column: ...`).
-    pub warnings: Vec<String>,
-    /// Motion scenarios: each leg, the wall contact and the blocked report.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub motion: Option<crate::run::MotionFigures>,
-}
-
-/// One line of the run.
-#[derive(Debug, Clone, Serialize)]
-pub struct LineInfo {
-    /// `bus`, `ax12:<board>`, `link:<board>`.
-    pub name: String,
-    /// Baud rate.
-    pub baud: u32,
-    /// Characters that crossed it.
-    pub chars: usize,
-}
+pub use run_format::report::{
+    Arrival, Assertion, BusHealth, ClockFigures, Fate, Line as LineInfo, OrderArrivals,
+};
+pub use run_format::stats::Latency;
+use run_format::Clock;
+pub use run_format::Report;
 
 /// What the runner measured, for checking.
 pub struct Measured<'a> {
@@ -156,22 +28,22 @@ pub struct Measured<'a> {
     pub samples: &'a [ServoSample],
     /// Initial position of every servo of the plant.
     pub initial: &'a [(u8, u16)],
-    /// When each stimulus went on the wire, µs.
-    pub stimuli_sent_us: &'a [u64],
+    /// When each stimulus went on the wire, ns.
+    pub stimuli_sent_ns: &'a [u64],
     /// Decoded frames.
     pub frames: &'a [TraceFrame],
     /// Bus health.
     pub bus: BusHealth,
-    /// Latency samples per node measured on the wire (virtual clock), µs.
-    pub latency: std::collections::BTreeMap<String, Vec<f64>>,
-    /// Latency samples per node the boards measured themselves (guest clock), µs.
-    pub firmware_latency: std::collections::BTreeMap<String, Vec<f64>>,
+    /// Latency samples per node measured on the wire (the run's clock), ns.
+    pub latency: std::collections::BTreeMap<String, Vec<u64>>,
+    /// Latency samples per node the boards measured themselves (guest clock), ns.
+    pub firmware_latency: std::collections::BTreeMap<String, Vec<u64>>,
     /// The clock's figures.
-    pub clock: crate::run::ClockFigures,
+    pub clock: ClockFigures,
     /// The lines.
     pub lines: Vec<LineInfo>,
     /// Boards that left early.
-    pub faults: std::collections::BTreeMap<String, crate::run::Fate>,
+    pub faults: std::collections::BTreeMap<String, Fate>,
 }
 
 /// When servo `id` came to rest within `tol` of `dest`, at or after `from_us` and before
@@ -220,7 +92,7 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                 let Some(mv) = &stim.move_servos else {
                     continue;
                 };
-                let sent = m.stimuli_sent_us.get(*stimulus).copied();
+                let sent = m.stimuli_sent_ns.get(*stimulus).map(|t| t / 1000);
                 let mut these = Vec::new();
                 for entry in &mv.servos {
                     let (id, dest) = (entry[0] as u8, entry[1]);
@@ -240,11 +112,12 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                                 .as_ref()
                                 .is_some_and(|mv| mv.servos.iter().any(|e| e[0] as u8 == id))
                         })
-                        .and_then(|(j, _)| m.stimuli_sent_us.get(j).copied());
-                    let after_ms = sent.and_then(|t0| {
+                        .and_then(|(j, _)| m.stimuli_sent_ns.get(j).map(|t| t / 1000));
+                    let after_ns = sent.and_then(|t0| {
                         arrival_us(m.samples, id, dest, *position_tolerance, t0, next)
-                            .map(|t| (t - t0) as f64 / 1e3)
+                            .map(|t| (t - t0) * 1000)
                     });
+                    let after_ms = after_ns.map(run_format::clock::ms);
                     let lo = f64::from(mv.time_ms) * (1.0 - tolerance_pct / 100.0);
                     let hi = f64::from(mv.time_ms) * (1.0 + tolerance_pct / 100.0);
                     assertions.push(Assertion {
@@ -255,20 +128,22 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                         passed: after_ms.is_some_and(|a| a >= lo && a <= hi),
                         measured: after_ms.map_or(serde_json::Value::Null, |a| a.into()),
                         limit: serde_json::json!([lo, hi]),
-                        unit: "ms",
+                        unit: "ms".into(),
                     });
                     these.push(Arrival {
-                        stimulus: *stimulus,
                         id,
                         destination: dest,
-                        after_ms,
+                        after_ns,
                     });
                 }
                 if these.is_empty() {
                     // Every servo of the order is out of the rig's sight (a warning said so).
                     continue;
                 }
-                let times: Vec<f64> = these.iter().filter_map(|a| a.after_ms).collect();
+                let times: Vec<f64> = these
+                    .iter()
+                    .filter_map(|a| a.after_ns.map(run_format::clock::ms))
+                    .collect();
                 let spread = (times.len() == these.len() && !times.is_empty()).then(|| {
                     times.iter().copied().fold(f64::MIN, f64::max)
                         - times.iter().copied().fold(f64::MAX, f64::min)
@@ -280,9 +155,12 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                     passed: spread.is_some_and(|s| s <= *spread_ms),
                     measured: spread.map_or(serde_json::Value::Null, |s| s.into()),
                     limit: (*spread_ms).into(),
-                    unit: "ms",
+                    unit: "ms".into(),
                 });
-                arrivals.push(these);
+                arrivals.push(OrderArrivals {
+                    stimulus: *stimulus,
+                    servos: these,
+                });
             }
             Expectation::OthersStill { position_tolerance } => {
                 let judged =
@@ -300,7 +178,7 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                         passed: worst <= *position_tolerance,
                         measured: worst.into(),
                         limit: (*position_tolerance).into(),
-                        unit: position_unit(scenario, id),
+                        unit: position_unit(scenario, id).into(),
                     });
                 }
             }
@@ -316,25 +194,26 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                         passed: n == 0,
                         measured: n.into(),
                         limit: 0.into(),
-                        unit: "",
+                        unit: String::new(),
                     });
                 }
             }
             Expectation::Polled { node, max_gap_ms } => {
-                let starts: Vec<f64> = m
+                let starts: Vec<u64> = m
                     .frames
                     .iter()
-                    .filter(|f| &f.node == node && f.latency_us.is_some())
-                    .map(|f| f.start_us)
+                    .filter(|f| &f.node == node && f.latency_ns.is_some())
+                    .map(|f| f.start_ns)
                     .collect();
-                let end_us = m.clock.virtual_s * 1e6;
+                let end_ns = m.clock.run_ns;
                 let gap_ms = starts.first().map(|_| {
-                    starts
+                    let gap = starts
                         .windows(2)
                         .map(|w| w[1] - w[0])
-                        .chain(starts.last().map(|&l| end_us - l))
-                        .fold(0.0f64, f64::max)
-                        / 1e3
+                        .chain(starts.last().map(|&l| end_ns.saturating_sub(l)))
+                        .max()
+                        .unwrap_or(0);
+                    run_format::clock::ms(gap)
                 });
                 assertions.push(Assertion {
                     name: format!(
@@ -344,7 +223,7 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                     passed: gap_ms.is_some_and(|g| g <= *max_gap_ms),
                     measured: gap_ms.map_or(serde_json::Value::Null, |g| g.into()),
                     limit: (*max_gap_ms).into(),
-                    unit: "ms",
+                    unit: "ms".into(),
                 });
             }
             // Judged with the chassis's ground truth (run/motion.rs).
@@ -357,30 +236,32 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
                     .latency
                     .get(node)
                     .cloned()
-                    .and_then(|v| Latency::of(m.clock.clock, v));
+                    .and_then(|v| Latency::of(m.clock.clock(), v));
+                let worst_us = |s: &Latency| run_format::clock::us(s.max_ns);
                 assertions.push(Assertion {
                     name: format!(
-                        "{node}: answer latency < {max_us} µs ({} clock, on the wire)",
-                        m.clock.clock
+                        "{node}: answer latency < {max_us} µs ({}, on the wire)",
+                        m.clock.clock()
                     ),
-                    passed: stats.as_ref().is_some_and(|s| s.max_us < *max_us),
+                    passed: stats.as_ref().is_some_and(|s| worst_us(s) < *max_us),
                     measured: stats
                         .as_ref()
-                        .map_or(serde_json::Value::Null, |s| s.max_us.into()),
+                        .map_or(serde_json::Value::Null, |s| worst_us(s).into()),
                     limit: (*max_us).into(),
-                    unit: "µs",
+                    unit: "µs".into(),
                 });
             }
         }
     }
-    let stats = |clock, all: std::collections::BTreeMap<String, Vec<f64>>| {
+    let stats = |clock, all: std::collections::BTreeMap<String, Vec<u64>>| {
         all.into_iter()
             .filter_map(|(node, samples)| Latency::of(clock, samples).map(|l| (node, l)))
             .collect()
     };
-    let latency = stats(m.clock.clock, m.latency);
-    let firmware_latency = stats("guest", m.firmware_latency);
+    let latency = stats(m.clock.clock(), m.latency);
+    let firmware_latency = stats(Clock::Guest, m.firmware_latency);
     Report {
+        format_version: run_format::FORMAT_VERSION,
         scenario: scenario.name.clone(),
         passed: assertions.iter().all(|a| a.passed),
         interrupted: false,
@@ -407,31 +288,14 @@ fn position_unit(scenario: &Scenario, id: u8) -> &'static str {
 }
 
 /// The summary people read (the terminal's, and the top of `report.html`): the one wording of
-/// [`rig_reports::summary`], from the same `report.json` fields.
+/// [`rig_reports::summary`].
 pub fn summary(report: &Report) -> String {
-    let json = serde_json::to_value(report).expect("a report serialises");
-    match serde_json::from_value::<rig_reports::run_dir::Report>(json) {
-        Ok(r) => rig_reports::summary::summarise(&r).text(),
-        Err(e) => format!("{}: the report does not read back ({e})\n", report.scenario),
-    }
+    rig_reports::summary::summarise(report).text()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn latency_statistics() {
-        let l = Latency::of("virtual", vec![30.0, 10.0, 20.0]).unwrap();
-        assert_eq!(
-            (l.count, l.min_us, l.median_us, l.p99_us, l.max_us),
-            (3, 10.0, 20.0, 30.0, 30.0)
-        );
-        let many: Vec<f64> = (1..=200).map(f64::from).collect();
-        let l = Latency::of("virtual", many).unwrap();
-        assert_eq!((l.median_us, l.p99_us), (100.0, 198.0));
-        assert!(Latency::of("guest", vec![]).is_none());
-    }
 
     #[test]
     fn arrival_is_when_the_servo_comes_to_rest_within_tolerance() {
@@ -505,7 +369,7 @@ mod tests {
         let measured = |_| Measured {
             samples: &samples,
             initial: &initial,
-            stimuli_sent_us: &[300_000],
+            stimuli_sent_ns: &[300_000_000],
             frames: &[],
             bus: BusHealth::default(),
             latency: Default::default(),

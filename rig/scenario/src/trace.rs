@@ -4,7 +4,6 @@ use std::sync::{Arc, Mutex};
 
 use bus_hub::{NodeEvent, WireEvent, WireSink};
 use bus_protocol::Decoder;
-use serde::Serialize;
 
 /// Collects wire events for the run's trace (shared with the runner).
 #[derive(Clone, Default)]
@@ -38,48 +37,12 @@ impl WireSink for Recorder {
     }
 }
 
-/// One wire character in the trace file.
-#[derive(Debug, Clone, Serialize, serde::Deserialize)]
-pub struct TraceByte {
-    /// The line: `bus`, `ax12:<board>` (a board's AX-12 bus), `link:<board>` (its I/O link).
-    pub wire: String,
-    /// Node that drove it.
-    pub node: String,
-    /// Byte driven.
-    pub byte: u8,
-    /// Byte receivers saw (differs when collided).
-    pub line: u8,
-    /// Wire start, µs of run time.
-    pub start_us: f64,
-    /// Wire end, µs of run time.
-    pub end_us: f64,
-    /// Collided with another driver.
-    pub collided: bool,
-}
+/// One wire character of `trace.jsonl` (the run format's).
+pub type TraceByte = run_format::WireByte;
 
-/// One decoded frame (or decode error) in the trace file.
-#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
-pub struct TraceFrame {
-    /// Node that drove it.
-    pub node: String,
-    /// Wire start of its first byte, µs.
-    pub start_us: f64,
-    /// Wire end of its last byte, µs.
-    pub end_us: f64,
-    /// Source address, for decoded frames.
-    pub src: Option<u8>,
-    /// Destination address.
-    pub dst: Option<u8>,
-    /// The message as the protocol crate displays it, or the decode error.
-    pub text: String,
-    /// Whether this is a decode error (garbage, bad CRC, ...).
-    pub error: bool,
-    /// For a frame that answers a question: its latency on the wire, µs from the end of the
-    /// question's last stop bit to its own first start bit (set by the runner, which pairs
-    /// questions and answers once; the reports read it from `frames.jsonl`).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub latency_us: Option<f64>,
-}
+/// One decoded frame (or decode error) of `frames.jsonl` (the run format's). `latency_ns` is
+/// set by the runner, which pairs questions and answers once (`run_format::exchange`).
+pub type TraceFrame = run_format::Frame;
 
 /// Bytes and frames of a whole run.
 pub struct Trace {
@@ -102,12 +65,12 @@ pub fn bytes(events: &[WireEvent], names: &[String]) -> Vec<TraceByte> {
     events
         .iter()
         .map(|e| TraceByte {
-            wire: "bus".into(),
+            wire: run_format::wire::BUS.into(),
             node: node_name(names, e.node),
             byte: e.byte,
             line: e.line,
-            start_us: e.start_ns as f64 / 1e3,
-            end_us: e.end_ns as f64 / 1e3,
+            start_ns: e.start_ns,
+            end_ns: e.end_ns,
             collided: e.flags.collided(),
         })
         .collect()
@@ -145,7 +108,7 @@ pub fn decode(events: &[WireEvent], names: &[String], char_ns: u64) -> Trace {
         let first = decoder.idle();
         drain(first, decoder, sent, &node, &mut frames);
     }
-    frames.sort_by(|a, b| a.start_us.total_cmp(&b.start_us));
+    frames.sort_by_key(|f| f.start_ns);
     Trace { bytes, frames }
 }
 
@@ -171,28 +134,30 @@ fn frame_of(
     node: &str,
 ) -> TraceFrame {
     let at = |offset: u64| sent.get(offset as usize).or(sent.last());
-    let start_us = at(span.start).map_or(0.0, |e| e.start_ns as f64 / 1e3);
-    let end_us = at(span.end().saturating_sub(1)).map_or(0.0, |e| e.end_ns as f64 / 1e3);
+    let start_ns = at(span.start).map_or(0, |e| e.start_ns);
+    let end_ns = at(span.end().saturating_sub(1)).map_or(0, |e| e.end_ns);
     match result {
         Ok(frame) => TraceFrame {
+            wire: run_format::wire::BUS.into(),
             node: node.to_string(),
-            start_us,
-            end_us,
+            start_ns,
+            end_ns,
             src: Some(frame.src.raw()),
             dst: Some(frame.dst.raw()),
             text: frame.message.to_string(),
             error: false,
-            latency_us: None,
+            latency_ns: None,
         },
         Err(e) => TraceFrame {
+            wire: run_format::wire::BUS.into(),
             node: node.to_string(),
-            start_us,
-            end_us,
+            start_ns,
+            end_ns,
             src: None,
             dst: None,
             text: e.to_string(),
             error: true,
-            latency_us: None,
+            latency_ns: None,
         },
     }
 }
@@ -204,9 +169,9 @@ pub fn golden(frames: &[TraceFrame]) -> String {
     let lines: Vec<String> = frames
         .iter()
         .map(|f| {
-            let lat = f
-                .latency_us
-                .map_or(String::new(), |l| format!("  (+{l:.0} µs)"));
+            let lat = f.latency_ns.map_or(String::new(), |l| {
+                format!("  (+{:.0} µs)", run_format::clock::us(l))
+            });
             match (f.src, f.dst) {
                 (Some(s), Some(d)) => format!("{} {s:#04x}->{d:#04x} {}{lat}", f.node, f.text),
                 _ => format!("{} ERROR {}", f.node, f.text),

@@ -93,13 +93,13 @@
       if (mx1 - mx0 < 1.5) { continue; }
       var line = el("line", { "class": "mark", x1: mx0, x2: Math.max(mx1, mx0 + 1), y1: my, y2: my }, mg);
       el("title", {}, line).textContent = lanes[m[0]][1] + ": answer " + (m[2] - m[1]).toFixed(1) +
-        " µs after the question's end (wire, virtual clock)";
+        " µs after the question's end (wire, " + data.clock + ")";
       if (mx1 - mx0 > 6) {
         el("line", { "class": "mark", x1: mx0, x2: mx0, y1: my - 4, y2: my + 4 }, mg);
         el("line", { "class": "mark", x1: mx1, x2: mx1, y1: my - 4, y2: my + 4 }, mg);
       }
     }
-    rangeEl.textContent = (v0 / 1000).toFixed(3) + " – " + (v1 / 1000).toFixed(3) + " ms (virtual clock), " +
+    rangeEl.textContent = (v0 / 1000).toFixed(3) + " – " + (v1 / 1000).toFixed(3) + " ms (" + data.clock + "), " +
       frames.length + " frames";
     var fs = full1 - full0;
     win.style.left = ((v0 - full0) / fs * 100) + "%";

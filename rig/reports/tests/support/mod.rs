@@ -5,12 +5,24 @@
 //! 1's AX-12 bus and PWM messages on its I/O link, servo positions, logs with latency lines and
 //! a report with a failed expectation. Each wire's bytes are laid out back to back at the wire's
 //! baud rate, as the hub lays them.
+//!
+//! [`tool`] finds an external tool a test checks our outputs with (see [`tools`]).
 #![allow(dead_code)]
+
+pub mod tools;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use serde_json::json;
+
+/// Where `tool` is, for a test that needs it. Outside CI `build.rs` has the test `#[ignore]`d
+/// when the tool is missing, so this panics only under CI (or with `--include-ignored`), with
+/// the message naming the tool and how to install it: a missing tool never passes silently.
+#[track_caller]
+pub fn tool(tool: &tools::Tool) -> PathBuf {
+    tool.find().unwrap_or_else(|| panic!("{}", tool.missing))
+}
 
 /// One wire byte (as `trace.jsonl` holds it).
 #[derive(Debug, Clone)]
@@ -32,6 +44,11 @@ pub struct SampleRun {
     pub servos: Vec<(u64, u8, u16)>,
     pub logs: Vec<(String, Vec<String>)>,
     pub report: serde_json::Value,
+}
+
+/// `us` in whole ns, as the run format stores times.
+pub fn ns(us: f64) -> u64 {
+    (us * 1e3).round() as u64
 }
 
 /// µs per 8N1 character at `baud`.
@@ -74,7 +91,7 @@ impl SampleRun {
     ) -> f64 {
         let end = self.send(wire, node, at_us, bytes, 1_000_000);
         self.frames.push(json!({
-            "node": node, "start_us": at_us, "end_us": end, "src": src, "dst": dst,
+            "node": node, "start_ns": ns(at_us), "end_ns": ns(end), "src": src, "dst": dst,
             "text": text, "error": src.is_none(), "wire": wire,
         }));
         end
@@ -134,7 +151,8 @@ impl SampleRun {
                     &format!("Status ok uptime={cycle}"),
                 );
                 // As the runner pairs them: the answer carries its latency on the wire.
-                r.frames.last_mut().expect("the answer")["latency_us"] = json!(answer_at - q_end);
+                r.frames.last_mut().expect("the answer")["latency_ns"] =
+                    json!(ns(answer_at) - ns(q_end));
                 let guest_q = 1_000 * u64::from(cycle) + 300;
                 log.push(format!(
                     "{:>4}.{:06} INFO  latency q_end={guest_q} a_start={}",
@@ -187,8 +205,8 @@ impl SampleRun {
         // One garbage frame from the IA (a raw stimulus) and its decode error.
         let end = r.send("bus", "ia", t, &[0x00, 0xFF, 0x13], 1_000_000);
         r.frames.push(json!({
-            "node": "ia", "start_us": t, "end_us": end, "src": null, "dst": null,
-            "text": "garbage: 3 bytes before a sync", "error": true,
+            "node": "ia", "start_ns": ns(t), "end_ns": ns(end), "src": null, "dst": null,
+            "text": "garbage: 3 bytes before a sync", "error": true, "wire": "bus",
         }));
         // Servo positions on change: 12 and 17 move after the order (from 5.2 ms), 10 never.
         for (id, from, to) in [(12u8, 15_000u16, 12_546u16), (17, 200, 512)] {
@@ -202,6 +220,7 @@ impl SampleRun {
         r.servos.sort_unstable();
         r.logs = vec![("mf1".into(), mf1_log), ("mf3".into(), mf3_log)];
         r.report = json!({
+            "format_version": run_format::FORMAT_VERSION,
             "scenario": "sample-seed",
             "passed": false,
             "interrupted": false,
@@ -215,19 +234,19 @@ impl SampleRun {
                 {"name": "servo <x> & \"quotes\"", "passed": true, "measured": null, "limit": null},
             ],
             "latency": {
-                "mf1": {"clock": "virtual", "count": 6, "min_us": 18.0, "median_us": 19.0, "max_us": 22.0},
-                "mf3": {"clock": "virtual", "count": 6, "min_us": 20.0, "median_us": 21.0, "max_us": 22.0, "p99_us": 22.0},
+                "mf1": {"clock": "virtual", "count": 6, "min_ns": 18_000, "median_ns": 19_000, "p99_ns": 22_000, "max_ns": 22_000},
+                "mf3": {"clock": "virtual", "count": 6, "min_ns": 20_000, "median_ns": 21_000, "p99_ns": 22_000, "max_ns": 22_000},
             },
             "firmware_latency": {
-                "mf1": {"clock": "guest", "count": 6, "min_us": 17.0, "median_us": 18.0, "max_us": 21.0, "p99_us": 21.0},
-                "mf3": {"clock": "guest", "count": 6, "min_us": 19.0, "median_us": 20.0, "max_us": 21.0, "p99_us": 21.0},
+                "mf1": {"clock": "guest", "count": 6, "min_ns": 17_000, "median_ns": 18_000, "p99_ns": 21_000, "max_ns": 21_000},
+                "mf3": {"clock": "guest", "count": 6, "min_ns": 19_000, "median_ns": 20_000, "p99_ns": 21_000, "max_ns": 21_000},
             },
             "clock": {"clock": "virtual", "resolution_ns": 8, "quantum_ns": 10000, "delivery_error_max_ns": 120,
-                      "virtual_s": 0.012, "wall_s": 0.05, "real_time_factor": 0.24},
+                      "run_ns": 12_000_000, "wall_ns": 50_000_000, "real_time_factor": 0.24},
             "warnings": ["specs/sample.toml:20:11: servo 10: `initial = 12000`, but ..."],
             "bus": {"frames": 25, "decode_errors": 1, "collisions": 0, "timeouts": 0,
-                    "timeouts_by_address": {}, "polls": 12, "absent": [], "discovery_ms": 1.5},
-            "arrivals": [[{"id": 12, "destination": 12546, "after_ms": 5.2}, {"id": 17, "destination": 512, "after_ms": 5.61}]],
+                    "timeouts_by_address": {}, "polls": 12, "absent": [], "discovery_ns": 1_500_000},
+            "arrivals": [{"stimulus": 0, "servos": [{"id": 12, "destination": 12546, "after_ns": 5_200_000}, {"id": 17, "destination": 512, "after_ns": 5_610_000}]}],
             "drift_pct": {"mf1": -5.1},
             "lines": [{"name": "bus", "baud": 1_000_000}, {"name": "ax12:mf1", "baud": 1_000_000}, {"name": "link:mf1", "baud": LINK_BAUD}],
             "something_new": {"the": "readers ignore it"},
@@ -243,24 +262,15 @@ impl SampleRun {
         // The runner writes bytes in wire-end order.
         bytes.sort_by(|a, b| a.end_us.total_cmp(&b.end_us));
         for b in &bytes {
-            let mut row = json!({
-                "node": b.node, "byte": b.byte, "line": b.line, "start_us": b.start_us,
-                "end_us": b.end_us, "collided": b.collided,
+            let row = json!({
+                "wire": b.wire, "node": b.node, "byte": b.byte, "line": b.line,
+                "start_ns": ns(b.start_us), "end_ns": ns(b.end_us), "collided": b.collided,
             });
-            // Bus bytes as today's runner writes them: no `wire` field.
-            if b.wire != "bus" {
-                row["wire"] = json!(b.wire);
-            }
             writeln!(trace, "{row}").unwrap();
         }
         std::fs::write(dir.join("trace.jsonl"), trace).unwrap();
         let mut frames = self.frames.clone();
-        frames.sort_by(|a, b| {
-            a["start_us"]
-                .as_f64()
-                .unwrap()
-                .total_cmp(&b["start_us"].as_f64().unwrap())
-        });
+        frames.sort_by_key(|f| f["start_ns"].as_u64().unwrap());
         let frames: String = frames.iter().map(|f| format!("{f}\n")).collect();
         std::fs::write(dir.join("frames.jsonl"), frames).unwrap();
         let mut csv = String::from("t_us,id,position\n");

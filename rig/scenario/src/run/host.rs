@@ -93,9 +93,8 @@ pub fn run(
     let hub_error = |e: bus_hub::HubError| RunError::Hub(e.to_string());
     let started = Instant::now();
     let mut fig = ClockFigures {
-        clock: "host",
-        resolution_ns: 1,
-        ..ClockFigures::default()
+        resolution_ns: Some(1),
+        ..ClockFigures::on(run_format::Clock::Host)
     };
     let mut waiter = Waiter::new().map_err(hub_error)?;
     let mut watched: Vec<std::os::fd::RawFd> = Vec::new();
@@ -148,7 +147,7 @@ pub fn run(
             .wait_real(&c.clock, Some(next.max(now)), &cfg)
             .map_err(hub_error)?;
     };
-    fig.finish(c.clock.now_ns(), started);
+    fig.finish(c.clock.now_ns(), started.elapsed());
     Ok((end, fig))
 }
 
@@ -188,7 +187,7 @@ pub(super) fn note_departures(boards: &mut [HostBoard], world: &World) {
             for b in boards.iter_mut().filter(|b| b.fate.is_none()) {
                 if node.split('+').any(|n| n == b.name) {
                     b.fate = Some(Fate::Disconnected {
-                        at_ms: ev.at_ns as f64 / 1e6,
+                        at_ns: ev.at_ns,
                         line: wire.name.clone(),
                         reason: reason.clone(),
                     });
@@ -217,7 +216,7 @@ fn watch_qemu(b: &mut HostBoard, world: &World, now_ns: u64) {
     if b.fate.is_none() {
         if let Some(exit) = qemu.try_exit() {
             b.fate = Some(Fate::Died {
-                at_ms: now_ns as f64 / 1e6,
+                at_ns: now_ns,
                 status: format!("{exit:?}"),
             });
             tracing::warn!(board = %b.name, "QEMU exited during the run");

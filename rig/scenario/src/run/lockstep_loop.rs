@@ -18,35 +18,8 @@ use rig_qemu::{LockstepIo, LogLine, QemuBoard};
 use super::qemu_line::{lock, Queue};
 use super::world::World;
 
-/// How a board's run ended, when it did not end with the run.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-#[serde(tag = "kind", rename_all = "kebab-case")]
-pub enum Fate {
-    /// QEMU exited (killed, crashed, or the firmware exited).
-    Died {
-        /// Virtual time of its last barrier, ms.
-        at_ms: f64,
-        /// Its exit status.
-        status: String,
-    },
-    /// Its port went away (a bench board unplugged, its adapter gone): the hub noticed at
-    /// `at_ms` (host clock).
-    Disconnected {
-        /// Run time, ms.
-        at_ms: f64,
-        /// The line (`bus`, `ax12:<board>`).
-        line: String,
-        /// What the port said.
-        reason: String,
-    },
-    /// It stopped reaching the barrier (hung guest or host stall) for `waited_s` of wall time.
-    Stuck {
-        /// Virtual time of its last barrier, ms.
-        at_ms: f64,
-        /// Wall time waited, s.
-        waited_s: f64,
-    },
-}
+pub use run_format::report::{BoardClock, ClockFigures, Fate};
+use run_format::Clock;
 
 /// One QEMU board in the lockstep.
 pub struct Board {
@@ -66,87 +39,20 @@ pub struct Board {
     pub fate: Option<Fate>,
 }
 
-/// Figures of the coordination, for the report.
-#[derive(Debug, Clone, Default, serde::Serialize)]
-pub struct ClockFigures {
-    /// Always `virtual`.
-    pub clock: &'static str,
-    /// Guest time per instruction: the resolution of every byte's timestamp, ns.
-    pub resolution_ns: u64,
-    /// The exact step between two barriers (one character of the fastest line), ns.
-    pub quantum_ns: u64,
-    /// The longest step taken, ns (longer than the quantum where the lookahead allowed).
-    pub longest_step_ns: u64,
-    /// Barriers crossed.
-    pub barriers: u64,
-    /// Bytes injected into QEMU UARTs.
-    pub injected_bytes: u64,
-    /// Worst lateness of an injected byte: the board's time when it got the byte minus the
-    /// byte's wire end time, ns.
-    pub delivery_error_max_ns: u64,
-    /// Virtual time covered, s.
-    pub virtual_s: f64,
-    /// Wall time taken, s.
-    pub wall_s: f64,
-    /// virtual_s / wall_s.
-    pub real_time_factor: f64,
-    /// Barrier waits in which a board had to yield the CPU.
-    pub yields: u64,
-    /// Barrier waits in which a board slept (futex) while others ran a long step.
-    pub sleeps: u64,
-    /// `wfi` instructions executed by the boards (each lets QEMU's clock jump ahead of the
-    /// instruction clock; the QEMU board layer idles without it).
-    pub wfi: u64,
-    /// Bytes dropped on a full transmit ring (never expected).
-    pub tx_dropped: u64,
-    /// Bytes lost because a board's UART receive FIFO was full (it does not read that UART:
-    /// the power image does not listen to the bus yet).
-    pub rx_overruns: u64,
-    /// On the host clock: each board's own clock (its log's timestamps) against the host's
-    /// (when the rig read the lines), for the boards whose log it reads.
-    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
-    pub board_clocks: std::collections::BTreeMap<String, BoardClock>,
-}
-
-/// A board's own clock measured against the host's over a run: between its first and last
-/// timestamped log lines, the time its timestamps advanced and the host time between reading
-/// them (a few ms of reading delay at each end).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct BoardClock {
-    /// The board's time between the two lines, s.
-    pub board_s: f64,
-    /// The host's time between reading them, s.
-    pub host_s: f64,
-    /// (board − host) / host, percent: negative when the board's clock runs slow.
-    pub drift_pct: f64,
-}
-
-impl BoardClock {
-    /// From a board's log, if it has two timestamped firmware lines far enough apart (1 s).
-    pub fn of(logs: &[LogLine]) -> Option<Self> {
+/// A board's own clock against the host's, from its log, if it has two timestamped firmware
+/// lines far enough apart (1 s).
+pub fn board_clock(logs: &[LogLine]) -> Option<BoardClock> {
+    {
         let mut stamped = logs
             .iter()
             .filter(|l| l.source == rig_qemu::LineSource::Firmware && l.guest_us.is_some());
         let first = stamped.next()?;
         let drift = rig_qemu::Drift::between(first, stamped.next_back()?)?;
         (drift.host_us >= 1_000_000).then(|| BoardClock {
-            board_s: drift.guest_us as f64 / 1e6,
-            host_s: drift.host_us as f64 / 1e6,
+            board_ns: drift.guest_us * 1000,
+            host_ns: drift.host_us * 1000,
             drift_pct: drift.percent(),
         })
-    }
-}
-
-impl ClockFigures {
-    /// Sets the time covered (`run_ns` of the run's clock) and the wall time since `started`.
-    pub(super) fn finish(&mut self, run_ns: u64, started: Instant) {
-        self.virtual_s = run_ns as f64 / 1e9;
-        self.wall_s = started.elapsed().as_secs_f64();
-        self.real_time_factor = if self.wall_s > 0.0 {
-            self.virtual_s / self.wall_s
-        } else {
-            0.0
-        };
     }
 }
 
@@ -188,10 +94,10 @@ pub fn run(
 ) -> (End, ClockFigures) {
     let started = Instant::now();
     let mut fig = ClockFigures {
-        clock: "virtual",
-        resolution_ns: lockstep::NS_PER_INSN,
-        quantum_ns: c.quantum_ns,
-        ..ClockFigures::default()
+        resolution_ns: Some(lockstep::NS_PER_INSN),
+        quantum_ns: Some(c.quantum_ns),
+        delivery_error_max_ns: Some(0),
+        ..ClockFigures::on(Clock::Virtual)
     };
     let mut tx: Vec<TxEntry> = Vec::new();
     let mut syncs = vec![0u32; boards.len()];
@@ -223,8 +129,9 @@ pub fn run(
                 }
                 let bytes: Vec<u8> = rx.iter().map(|&(byte, _)| byte).collect();
                 for &(_, end_ns) in &rx {
-                    fig.delivery_error_max_ns =
-                        fig.delivery_error_max_ns.max(now.saturating_sub(end_ns));
+                    fig.delivery_error_max_ns = fig
+                        .delivery_error_max_ns
+                        .max(Some(now.saturating_sub(end_ns)));
                 }
                 fig.injected_bytes += bytes.len() as u64;
                 if let Err(e) = b.io.inject(uart, &bytes) {
@@ -281,17 +188,17 @@ pub fn run(
                 exit.is_none() && elapsed < c.stuck_after
             });
             if let Err(waited) = waited {
-                let at_ms = io.port.now_ns() as f64 / 1e6;
+                let at_ns = io.port.now_ns();
                 let fate = match exit {
                     Some(status) => Fate::Died {
-                        at_ms,
+                        at_ns,
                         status: format!("{status:?}"),
                     },
                     None => {
                         qemu.stop();
                         Fate::Stuck {
-                            at_ms,
-                            waited_s: waited.as_secs_f64(),
+                            at_ns,
+                            waited_ns: waited.as_nanos() as u64,
                         }
                     }
                 };
@@ -313,6 +220,6 @@ pub fn run(
         fig.sleeps += sleeps;
         let _ = b.io.drain_sockets();
     }
-    fig.finish(t, started);
+    fig.finish(t, started.elapsed());
     (end, fig)
 }

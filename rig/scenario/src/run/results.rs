@@ -1,12 +1,14 @@
 //! Phase 4: stop the boards, decode what crossed the lines, measure latency on the wire,
 //! check the expectations and write the run directory.
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::Path;
 use std::time::Duration;
 
 use bus_protocol::Address;
 use rig_qemu::LogLine;
+
+use run_format::exchange;
+use run_format::Clock;
 
 use super::lockstep_loop::{ClockFigures, Fate};
 use super::setup::Setup;
@@ -15,69 +17,17 @@ use crate::report::{self, BusHealth, LineInfo, Measured, Report};
 use crate::spec::{NodeSpec, Scenario};
 use crate::trace::{self, TraceByte, TraceFrame};
 
-/// Answer latency on the wire, for every frame that answers a question: from the end of the
-/// question's last stop bit to the start of the answer's first start bit. A question is a
-/// frame from the bus master (`master`) to one board; its answer is the first frame from that
-/// board that starts after it and before the master speaks again.
-pub fn wire_latency(frames: &[TraceFrame], master: &str) -> Vec<Option<f64>> {
-    let mut out = vec![None; frames.len()];
-    let mut open: Option<(u8, f64)> = None;
-    for (i, f) in frames.iter().enumerate() {
-        if f.node == master {
-            open = match (f.error, f.dst) {
-                (false, Some(d)) if d != Address::BROADCAST.raw() => Some((d, f.end_us)),
-                _ => None,
-            };
-            continue;
-        }
-        if let (Some((dst, q_end)), false, Some(src)) = (open, f.error, f.src) {
-            if src == dst && f.start_us >= q_end {
-                // Whole ns: the wire times are ns, the µs floats only carry them.
-                out[i] = Some(((f.start_us - q_end) * 1000.0).round() / 1000.0);
-                open = None;
-            }
-        }
-    }
-    out
-}
-
-/// Every question of the bus master (`master`) on the wire, paired as [`wire_latency`]
-/// pairs them: (its index in `frames`, its destination, whether it was answered).
-pub fn wire_questions(frames: &[TraceFrame], master: &str) -> Vec<(usize, u8, bool)> {
-    let mut out: Vec<(usize, u8, bool)> = Vec::new();
-    let mut open: Option<usize> = None;
-    for (i, f) in frames.iter().enumerate() {
-        if f.node == master {
-            open = match (f.error, f.dst) {
-                (false, Some(d)) if d != Address::BROADCAST.raw() => {
-                    out.push((i, d, false));
-                    Some(out.len() - 1)
-                }
-                _ => None,
-            };
-            continue;
-        }
-        if let (Some(k), false, Some(src)) = (open, f.error, f.src) {
-            let (q, dst, _) = out[k];
-            if src == dst && f.start_us >= frames[q].end_us {
-                out[k].2 = true;
-                open = None;
-            }
-        }
-    }
-    out
-}
-
 /// Bus health read off the wire, for a run whose master is a QEMU board (no emulated IA
 /// keeps a record): polls are the master's `Poll` frames; a timeout is an unanswered
 /// question to a board of the topology once that board has answered (before, it may still be
 /// booting: the master's discovery); a board that never answered is absent. Questions to
 /// addresses where the topology has no board (the master scanning) are neither.
 fn wire_health(frames: &[TraceFrame], master: &str, boards: &[u8]) -> BusHealth {
-    let questions = wire_questions(frames, master);
+    let questions = exchange::questions(frames, master);
     let mut seen = std::collections::BTreeSet::new();
     let mut timeouts: BTreeMap<u8, usize> = BTreeMap::new();
-    for &(_, dst, answered) in &questions {
+    for q in &questions {
+        let (dst, answered) = (q.dst, q.answer.is_some());
         if answered {
             seen.insert(dst);
         } else if boards.contains(&dst) && seen.contains(&dst) {
@@ -92,20 +42,20 @@ fn wire_health(frames: &[TraceFrame], master: &str, boards: &[u8]) -> BusHealth 
         timeouts_by_address: timeouts,
         polls: questions
             .iter()
-            .filter(|(i, _, _)| frames[*i].text.starts_with("Poll"))
+            .filter(|q| frames[q.index].text.starts_with("Poll"))
             .count(),
         absent: boards
             .iter()
             .copied()
             .filter(|b| !seen.contains(b))
             .collect(),
-        discovery_ms: None,
+        discovery_ns: None,
     }
 }
 
-/// Answer latencies (µs, guest clock) from a board's `latency q_end=<µs> a_start=<µs>` lines:
+/// Answer latencies (ns, guest clock) from a board's `latency q_end=<µs> a_start=<µs>` lines:
 /// the board's own figure, a cross-check (parsed as the reports parse a log file).
-pub fn firmware_latency(logs: &[LogLine]) -> Vec<f64> {
+pub fn firmware_latency(logs: &[LogLine]) -> Vec<u64> {
     let messages: Vec<String> = logs.iter().map(|l| l.message.clone()).collect();
     rig_reports::run_dir::guest_latencies(&messages)
 }
@@ -154,12 +104,12 @@ pub(super) fn finish(
     interrupted: bool,
 ) -> Result<Report, RunError> {
     let out = |name: &str| opts.out_dir.join(name);
-    if clock.clock == "host" {
+    if clock.clock() == Clock::Host {
         for b in &boards {
             if let Some(c) = b
                 .logs
                 .as_deref()
-                .and_then(super::lockstep_loop::BoardClock::of)
+                .and_then(super::lockstep_loop::board_clock)
             {
                 clock.board_clocks.insert(b.name.clone(), c);
             }
@@ -185,15 +135,14 @@ pub(super) fn finish(
             })
         })
         .unwrap_or_default();
-    let lat = wire_latency(&tr.frames, &master);
-    let mut latency: BTreeMap<String, Vec<f64>> = BTreeMap::new();
-    for (f, l) in tr.frames.iter_mut().zip(lat) {
-        f.latency_us = l;
-        if let Some(l) = l {
+    exchange::annotate(&mut tr.frames, &master);
+    let mut latency: BTreeMap<String, Vec<u64>> = BTreeMap::new();
+    for f in &tr.frames {
+        if let Some(l) = f.latency_ns {
             latency.entry(f.node.clone()).or_default().push(l);
         }
     }
-    let firmware: BTreeMap<String, Vec<f64>> = boards
+    let firmware: BTreeMap<String, Vec<u64>> = boards
         .iter()
         .filter_map(|b| Some((b.name.clone(), firmware_latency(b.logs.as_ref()?))))
         .collect();
@@ -210,8 +159,8 @@ pub(super) fn finish(
                     node: wire.names[e.node.0 as usize].clone(),
                     byte: e.byte,
                     line: e.line,
-                    start_us: e.start_ns as f64 / 1e3,
-                    end_us: e.end_ns as f64 / 1e3,
+                    start_ns: e.start_ns,
+                    end_ns: e.end_ns,
                     collided: e.flags.collided(),
                 },
             ));
@@ -237,7 +186,7 @@ pub(super) fn finish(
             }),
             polls: ia.polls.len(),
             absent: ia.absent.clone(),
-            discovery_ms: ia.t0_ns.map(|t| t as f64 / 1e6),
+            discovery_ns: ia.t0_ns,
         }
     } else {
         let boards: Vec<u8> = scenario
@@ -256,12 +205,7 @@ pub(super) fn finish(
     let initial: Vec<(u8, u16)> = scenario.servos.iter().map(|s| (s.id, s.initial)).collect();
     // With a chassis the IA sent a `SetPose` before the spec's stimuli (setup.rs).
     let skip = usize::from(scenario.chassis.is_some());
-    let stimuli_sent_us: Vec<u64> = ia
-        .stimuli_sent_ns
-        .iter()
-        .skip(skip)
-        .map(|t| t / 1000)
-        .collect();
+    let stimuli_sent_ns: Vec<u64> = ia.stimuli_sent_ns.iter().skip(skip).copied().collect();
     let lines = world
         .wires
         .iter()
@@ -280,7 +224,7 @@ pub(super) fn finish(
         Measured {
             samples: &world.samples,
             initial: &initial,
-            stimuli_sent_us: &stimuli_sent_us,
+            stimuli_sent_ns: &stimuli_sent_ns,
             frames: &tr.frames,
             bus: health,
             latency,
@@ -304,7 +248,7 @@ pub(super) fn finish(
                     .join(" | ")
                     .into(),
                 limit: "a `boot ...` line".into(),
-                unit: "",
+                unit: String::new(),
             });
             report.passed = false;
         }
@@ -320,13 +264,13 @@ pub(super) fn finish(
             &bus.names,
             board.map_or("", |b| b.name.as_str()),
             board.and_then(|b| b.logs.as_deref()).unwrap_or_default(),
-            &stimuli_sent_us,
+            &stimuli_sent_ns.iter().map(|t| t / 1000).collect::<Vec<_>>(),
             world.now_ns() / 1000,
         );
         report.passed &= m.assertions.iter().all(|a| a.passed);
         report.assertions.extend(m.assertions);
         motion_files = Some((m.truth_csv, m.odometry_csv, m.figures.svg.clone()));
-        report.motion = Some(m.figures);
+        report.motion = Some(motion_figures(&m.figures));
     }
     if interrupted {
         report.interrupted = true;
@@ -337,8 +281,8 @@ pub(super) fn finish(
         write_file(&out("odometry.csv"), odometry)?;
         write_file(&out("trajectory.svg"), svg)?;
     }
-    write_jsonl(&out("trace.jsonl"), &bytes)?;
-    write_jsonl(&out("frames.jsonl"), &tr.frames)?;
+    run_format::jsonl::write(&out(run_format::TRACE), &bytes).map_err(output)?;
+    run_format::jsonl::write(&out(run_format::FRAMES), &tr.frames).map_err(output)?;
     write_file(&out("golden.txt"), &trace::golden(&tr.frames))?;
     let mut csv = String::from("t_us,id,position\n");
     for s in &world.samples {
@@ -353,9 +297,54 @@ pub(super) fn finish(
     if !scenario.source.is_empty() {
         write_file(&out("scenario.toml"), &scenario.source)?;
     }
-    let json = serde_json::to_string_pretty(&report).expect("report serialises");
-    write_file(&out("report.json"), &json)?;
+    run_format::dir::write_report(&opts.out_dir, &report).map_err(output)?;
     Ok(report)
+}
+
+/// The judge's motion figures as `report.json` holds them (whole ns).
+fn motion_figures(f: &super::MotionFigures) -> run_format::motion::Motion {
+    let ns = |ms: f64| (ms * 1e6).round() as u64;
+    run_format::motion::Motion {
+        legs: f
+            .legs
+            .iter()
+            .map(|l| run_format::motion::Leg {
+                stimulus: l.stimulus,
+                target: l.target.clone(),
+                time_ns: l.time_ms.map(ns),
+                board_time_ns: l.board_time_ms.map(ns),
+                theoretical_ns: ns(l.theoretical_ms),
+                final_error: l.final_error,
+                overshoot_mm: l.overshoot_mm,
+                truth_vs_odometry_mm: l.truth_vs_odometry_mm,
+            })
+            .collect(),
+        wall_contact_ns: f.wall_contact_ms.map(ns),
+        blocked_reported_ns: f.blocked_reported_ms.map(ns),
+        encoder_stuck_ns: f.encoder_stuck_ms.map(ns),
+        states: f
+            .states
+            .iter()
+            .map(|s| run_format::motion::StateLine {
+                t_ns: s.t_us * 1000,
+                state: s.state.to_string(),
+                x_mm: s.x_mm,
+                y_mm: s.y_mm,
+                theta_mrad: s.theta_mrad,
+            })
+            .collect(),
+    }
+}
+
+/// A run-format file that could not be written.
+fn output(e: run_format::FormatError) -> RunError {
+    match e {
+        run_format::FormatError::Write { path, source } => RunError::Output { path, source },
+        other => RunError::Output {
+            path: other.path().to_path_buf(),
+            source: std::io::Error::other(other.to_string()),
+        },
+    }
 }
 
 fn write_file(path: &Path, text: &str) -> Result<(), RunError> {
@@ -365,82 +354,43 @@ fn write_file(path: &Path, text: &str) -> Result<(), RunError> {
     })
 }
 
-fn write_jsonl<T: serde::Serialize>(path: &Path, rows: &[T]) -> Result<(), RunError> {
-    let err = |source| RunError::Output {
-        path: path.to_path_buf(),
-        source,
-    };
-    let mut f = std::io::BufWriter::new(std::fs::File::create(path).map_err(err)?);
-    for row in rows {
-        serde_json::to_writer(&mut f, row).map_err(|e| err(e.into()))?;
-        f.write_all(b"\n").map_err(err)?;
-    }
-    f.flush().map_err(err)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn frame(node: &str, src: u8, dst: u8, start_us: f64, end_us: f64) -> TraceFrame {
+    fn frame(node: &str, src: u8, dst: u8, start_us: u64, end_us: u64) -> TraceFrame {
         TraceFrame {
+            wire: "bus".into(),
             node: node.into(),
-            start_us,
-            end_us,
+            start_ns: start_us * 1000,
+            end_ns: end_us * 1000,
             src: Some(src),
             dst: Some(dst),
             text: String::new(),
             error: false,
-            latency_us: None,
+            latency_ns: None,
         }
     }
 
     #[test]
-    fn latency_runs_from_the_question_end_to_the_answer_start() {
-        let frames = [
-            frame("ia", 0, 1, 0.0, 70.0),
-            frame("mf1", 1, 0, 89.0, 189.0),
-            // A broadcast gets no answer; a board speaking after it is not answering.
-            frame("ia", 0, 0xFF, 1000.0, 1100.0),
-            frame("mf1", 1, 0, 1200.0, 1300.0),
-            // A question nobody answers, then one answered by the wrong board.
-            frame("ia", 0, 3, 2000.0, 2070.0),
-            frame("ia", 0, 3, 3000.0, 3070.0),
-            frame("mf1", 1, 0, 3100.0, 3200.0),
-            frame("mf3", 3, 0, 3300.0, 3400.0),
-        ];
-        let lat = wire_latency(&frames, "ia");
-        assert_eq!(lat[1], Some(19.0));
-        assert_eq!(lat[3], None);
-        assert_eq!(lat[6], None);
-        assert_eq!(lat[7], Some(230.0));
-        assert_eq!(lat.iter().flatten().count(), 2);
-        // The same pairing, seen from the questions.
-        assert_eq!(
-            wire_questions(&frames, "ia"),
-            vec![(0, 1, true), (4, 3, false), (5, 3, true)]
-        );
-    }
-
-    #[test]
     fn with_a_qemu_master_health_is_read_off_the_wire() {
-        let poll = |dst: u8, t: f64| {
-            let mut f = frame("ia", 0, dst, t, t + 90.0);
+        let poll = |dst: u8, t: u64| {
+            let mut f = frame("ia", 0, dst, t, t + 90);
             f.text = "Poll budget=8".into();
             f
         };
         let frames = [
             // Board 1 not up yet: not a timeout. An empty address (7): not one either.
-            poll(1, 0.0),
-            poll(7, 1_200.0),
-            poll(1, 2_400.0),
-            frame("mf1", 1, 0, 2_510.0, 2_590.0),
-            poll(3, 2_700.0),
-            frame("mf3", 3, 0, 2_810.0, 2_890.0),
+            poll(1, 0),
+            poll(7, 1_200),
+            poll(1, 2_400),
+            frame("mf1", 1, 0, 2_510, 2_590),
+            poll(3, 2_700),
+            frame("mf3", 3, 0, 2_810, 2_890),
             // Board 1 up, then silent: a timeout.
-            poll(1, 12_400.0),
-            poll(3, 13_600.0),
-            frame("mf3", 3, 0, 13_710.0, 13_790.0),
+            poll(1, 12_400),
+            poll(3, 13_600),
+            frame("mf3", 3, 0, 13_710, 13_790),
         ];
         let h = wire_health(&frames, "ia", &[1, 3, 16]);
         assert_eq!(h.polls, 6);

@@ -1,0 +1,35 @@
+//! `frames.jsonl`: every frame decoded from the wire (or decode error), in wire order.
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+/// One decoded frame, or a decode error.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+pub struct Frame {
+    /// The line it was decoded on (`bus`).
+    pub wire: String,
+    /// Node that drove it.
+    pub node: String,
+    /// Wire start of its first byte, ns of run time.
+    pub start_ns: u64,
+    /// Wire end of its last byte, ns of run time.
+    pub end_ns: u64,
+    /// Source address (decoded frames).
+    pub src: Option<u8>,
+    /// Destination address (decoded frames).
+    pub dst: Option<u8>,
+    /// The message as the protocol crate displays it, or the decode error.
+    pub text: String,
+    /// A decode error (garbage, bad CRC, truncated, ...).
+    pub error: bool,
+    /// For an answer: its latency on the wire, ns from the end of the question's last stop bit
+    /// to its own first start bit (paired once, by [`crate::exchange`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub latency_ns: Option<u64>,
+}
+
+impl Frame {
+    /// A decoded frame (not an error).
+    pub fn is_frame(&self) -> bool {
+        !self.error
+    }
+}
