@@ -1,5 +1,6 @@
 //! Executing a scenario, phase by phase (as RTIC's `xtask/src/run/`):
-//! - [`boot`]: start each QEMU board under the lockstep plugin, parked at time 0;
+//! - [`boot`]: start each board of the lockstep ([`board::Board`]; a QEMU guest under the
+//!   lockstep plugin, [`qemu_board`]), parked at time 0;
 //! - [`setup`](self::setup): the world around them: the bus, each board's AX-12 bus and I/O
 //!   link (each a bus hub), the emulated IA, the plant, all on one virtual clock;
 //! - [`lockstep_loop`]: boards and world advance together until the scenario is over;
@@ -10,12 +11,14 @@
 //! On the bench ([`run_on_host`]) the boards' clocks cannot be stopped: the caller connects
 //! them ([`host::HostBoards`]), the same world is built around them on the host clock, and
 //! [`host`]'s loop replaces the lockstep one. The results phase is the same.
+pub mod board;
 mod boot;
 mod ending;
 pub mod host;
 mod link;
 pub mod lockstep_loop;
 mod motion;
+mod qemu_board;
 mod qemu_line;
 mod results;
 mod setup;
@@ -211,7 +214,12 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
     );
     let boards = boards
         .into_iter()
-        .map(|mut b| results::Finished::stop_qemu(b.name, b.address, &mut b.qemu, b.logs, b.fate))
+        .map(|s| results::Finished {
+            name: s.board.name().to_string(),
+            address: s.board.address(),
+            fate: s.fate,
+            logs: s.board.finish(),
+        })
         .collect();
     results::finish(
         scenario,
@@ -271,9 +279,12 @@ pub fn run_on_host(
     let boards = boards
         .into_iter()
         .map(|b| match b.qemu {
-            Some(mut qemu) => {
-                results::Finished::stop_qemu(b.name, b.address, &mut qemu, b.logs, b.fate)
-            }
+            Some(mut qemu) => results::Finished {
+                logs: Some(results::stop_qemu(&mut qemu, b.logs)),
+                name: b.name,
+                address: b.address,
+                fate: b.fate,
+            },
             None => results::Finished {
                 logs: b.log.map(|mut log| {
                     let mut logs = b.logs;

@@ -73,26 +73,13 @@ pub(super) struct Finished {
     pub fate: Option<Fate>,
 }
 
-impl Finished {
-    /// Stops `qemu` and keeps every log line it still had (after `logs`, those already read).
-    pub fn stop_qemu(
-        name: String,
-        address: u8,
-        qemu: &mut rig_qemu::QemuBoard,
-        mut logs: Vec<LogLine>,
-        fate: Option<Fate>,
-    ) -> Finished {
-        qemu.stop();
-        while let Ok(line) = qemu.logs().recv_timeout(Duration::from_millis(100)) {
-            logs.push(line);
-        }
-        Finished {
-            name,
-            address,
-            logs: Some(logs),
-            fate,
-        }
+/// Stops `qemu` and keeps every log line it still had (after `logs`, those already read).
+pub(super) fn stop_qemu(qemu: &mut rig_qemu::QemuBoard, mut logs: Vec<LogLine>) -> Vec<LogLine> {
+    qemu.stop();
+    while let Ok(line) = qemu.logs().recv_timeout(Duration::from_millis(100)) {
+        logs.push(line);
     }
+    logs
 }
 
 pub(super) fn finish(

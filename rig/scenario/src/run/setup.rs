@@ -7,9 +7,9 @@ use bus_protocol::instructions::MoveServos;
 use bus_protocol::{Address, Frame};
 use rig_qemu::Straps;
 
+use super::board::Seat;
 use super::host::HostBoards;
 use super::link::LinkPeer;
-use super::lockstep_loop::Board;
 use super::qemu_line::QemuLine;
 use super::world::{Wire, World};
 use super::{RunError, RunOptions};
@@ -39,7 +39,7 @@ pub(super) fn ia_state(record: &Mutex<IaRecord>) -> (Option<u64>, bool) {
     (r.t0_ns, r.finished)
 }
 
-fn wire(
+pub(super) fn wire(
     name: String,
     baud: u32,
     clock: &ManualClock,
@@ -64,7 +64,7 @@ fn wire(
 /// The boards the world is built around.
 pub(super) enum Boards<'a> {
     /// QEMU boards in lockstep: the world plays their bus, AX-12 and link UARTs.
-    Lockstep(&'a [Board]),
+    Lockstep(&'a [Seat]),
     /// Boards on host time: their bus nodes, and the AX-12 buses the rig serves.
     Host(&'a mut HostBoards),
 }
@@ -135,8 +135,12 @@ pub(super) fn setup(
             }
             NodeSpec::Qemu { name, .. } => {
                 if let Boards::Lockstep(boards) = &boards {
-                    let b = boards.iter().find(|b| &b.name == name).expect("booted");
-                    nodes.push(Box::new(QemuLine::new(name.clone(), b.lines[0].clone())));
+                    let b = boards
+                        .iter()
+                        .map(|s| &s.board)
+                        .find(|b| b.name() == name)
+                        .expect("booted");
+                    nodes.push(Box::new(QemuLine::new(name.clone(), b.lines()[0].clone())));
                 }
             }
         }
@@ -188,7 +192,7 @@ pub(super) fn setup(
     let (announcement, fabric) = publish(&mut world, scenario, bus);
 
     // Each board's AX-12 bus (its aux UART) and I/O link.
-    for b in boards.iter() {
+    for b in boards.iter().map(|s| &s.board) {
         let (straps, address) = scenario
             .nodes
             .iter()
@@ -198,7 +202,7 @@ pub(super) fn setup(
                     address,
                     jumpers,
                     ..
-                } if *name == b.name => Some((
+                } if name == b.name() => Some((
                     Straps {
                         address_switches: *address,
                         jumpers: *jumpers,
@@ -233,20 +237,20 @@ pub(super) fn setup(
             }
         }));
         world.wires.push(wire(
-            format!("ax12:{}", b.name),
+            format!("ax12:{}", b.name()),
             AUX_BAUD,
             &clock,
             vec![
-                Box::new(QemuLine::new(b.name.clone(), b.lines[1].clone())),
+                Box::new(QemuLine::new(b.name(), b.lines()[1].clone())),
                 Box::new(ResponderNode::new("ax12", servos)),
             ],
         )?);
         world.wires.push(wire(
-            format!("link:{}", b.name),
+            format!("link:{}", b.name()),
             AUX_BAUD,
             &clock,
             vec![
-                Box::new(QemuLine::new(b.name.clone(), b.lines[2].clone())),
+                Box::new(QemuLine::new(b.name(), b.lines()[2].clone())),
                 Box::new(ResponderNode::new("rig", peer)),
             ],
         )?);

@@ -1,0 +1,192 @@
+//! A QEMU board as a [`Board`] of the lockstep: its vCPU runs under the rig's plugin only as far
+//! as it is granted, so guest time (instructions × 8 ns) is the one virtual clock; its UART
+//! bytes come stamped with their instruction times and what is due to it is injected while it
+//! is parked.
+use std::sync::Arc;
+use std::time::Duration;
+
+use lockstep::TxEntry;
+use rig_qemu::{BoardConfig, Firmware, LockstepIo, LogLine, QemuBoard, QemuError, Straps, Timing};
+use run_format::report::{ClockFigures, Fate};
+
+use super::board::{Board, Lines};
+use super::qemu_line::lock;
+
+/// How long QEMU may take to load the plugin and reach its first barrier (wall time).
+pub const FIRST_BARRIER: Duration = Duration::from_secs(15);
+
+/// Sockets are drained of what QEMU echoes every this many turns.
+const DRAIN_EVERY: u64 = 128;
+
+/// One QEMU board in the lockstep.
+pub struct LockstepQemu {
+    name: String,
+    address: u8,
+    qemu: QemuBoard,
+    io: LockstepIo,
+    lines: Lines,
+    /// UARTs whose injected bytes the guest must take before it runs on (the next grant's).
+    sync_mask: u32,
+    /// Turns so far.
+    turn: u64,
+    /// Reused for the plugin's stamped bytes.
+    tx: Vec<TxEntry>,
+}
+
+/// Why a board did not come up.
+#[derive(Debug)]
+pub enum BootError {
+    /// QEMU could not start.
+    Qemu(QemuError),
+    /// QEMU did not reach its first barrier; what it printed.
+    NoBarrier(String),
+}
+
+impl LockstepQemu {
+    /// Boots `fw` at `straps` and waits for it to park at guest time 0. `sleep_after`: how
+    /// long a waiting board spins before it sleeps (see `lockstep::spin`).
+    pub fn boot(
+        name: &str,
+        straps: Straps,
+        fw: Arc<Firmware>,
+        sleep_after: Option<Duration>,
+    ) -> Result<LockstepQemu, BootError> {
+        let config = BoardConfig {
+            straps,
+            timing: Timing::Lockstep,
+            ..BoardConfig::new(name)
+        };
+        let mut qemu = QemuBoard::spawn(fw, &config).map_err(BootError::Qemu)?;
+        let io = LockstepIo::take(&mut qemu).expect("a Lockstep board has its barrier and UARTs");
+        io.port.set_sleep_after(sleep_after);
+        let parked = io
+            .port
+            .wait_parked(|elapsed| elapsed < FIRST_BARRIER && qemu.try_exit().is_none());
+        if parked.is_err() {
+            let mut log = Vec::new();
+            qemu.stop();
+            while let Ok(l) = qemu.logs().recv_timeout(Duration::from_millis(100)) {
+                log.push(l.message);
+            }
+            return Err(BootError::NoBarrier(log.join(" | ")));
+        }
+        Ok(LockstepQemu {
+            name: name.to_string(),
+            address: straps.address_switches,
+            qemu,
+            io,
+            lines: Default::default(),
+            sync_mask: 0,
+            turn: 0,
+            tx: Vec::new(),
+        })
+    }
+}
+
+impl Board for LockstepQemu {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn address(&self) -> u8 {
+        self.address
+    }
+
+    fn lines(&self) -> &Lines {
+        &self.lines
+    }
+
+    fn collect_tx(&mut self) {
+        self.tx.clear();
+        self.io.drain_tx(&mut self.tx);
+        for e in &self.tx {
+            lock(&self.lines[e.uart as usize % 3])
+                .tx
+                .push_back((e.t_ns, e.byte as u8));
+        }
+    }
+
+    fn deliver(&mut self, fig: &mut ClockFigures) {
+        let now = self.io.port.now_ns();
+        let mut failed = None;
+        for uart in 0..3 {
+            let rx = std::mem::take(&mut lock(&self.lines[uart]).rx);
+            if rx.is_empty() {
+                continue;
+            }
+            let bytes: Vec<u8> = rx.iter().map(|&(byte, _)| byte).collect();
+            for &(_, end_ns) in &rx {
+                fig.delivery_error_max_ns = fig
+                    .delivery_error_max_ns
+                    .max(Some(now.saturating_sub(end_ns)));
+            }
+            fig.injected_bytes += bytes.len() as u64;
+            if let Err(e) = self.io.inject(uart, &bytes) {
+                failed = Some(e.to_string());
+            }
+        }
+        if let Err(e) = self.io.flush() {
+            failed = Some(e.to_string());
+        }
+        match self.io.settle() {
+            Ok(mask) => self.sync_mask = mask,
+            Err(e) => failed = failed.or(Some(e.to_string())),
+        }
+        if self.turn.is_multiple_of(DRAIN_EVERY) {
+            if let Err(e) = self.io.drain_sockets() {
+                failed = failed.or(Some(e.to_string()));
+            }
+        }
+        self.turn += 1;
+        if let Some(why) = failed {
+            // The socket failed: QEMU is going. The barrier wait that follows tells why.
+            tracing::debug!(board = %self.name, "UART I/O failed: {why}");
+        }
+    }
+
+    fn grant(&mut self, t_ns: u64) {
+        self.io
+            .port
+            .grant(t_ns, std::mem::take(&mut self.sync_mask));
+    }
+
+    fn wait(&mut self, stuck_after: Duration) -> Result<(), Fate> {
+        let LockstepQemu { qemu, io, .. } = self;
+        let mut exit = None;
+        let waited = io.port.wait_parked(|elapsed| {
+            exit = qemu.try_exit();
+            exit.is_none() && elapsed < stuck_after
+        });
+        let Err(waited) = waited else {
+            return Ok(());
+        };
+        let at_ns = io.port.now_ns();
+        Err(match exit {
+            Some(status) => Fate::Died {
+                at_ns,
+                status: format!("{status:?}"),
+            },
+            None => {
+                qemu.stop();
+                Fate::Stuck {
+                    at_ns,
+                    waited_ns: waited.as_nanos() as u64,
+                }
+            }
+        })
+    }
+
+    fn count(&mut self, fig: &mut ClockFigures) {
+        fig.rx_overruns += self.io.overruns().iter().sum::<u64>();
+        let (dropped, wfi, yields, sleeps) = self.io.port.counters();
+        fig.tx_dropped += dropped;
+        fig.wfi += wfi;
+        fig.yields += yields;
+        fig.sleeps += sleeps;
+        let _ = self.io.drain_sockets();
+    }
+
+    fn finish(mut self: Box<Self>) -> Option<Vec<LogLine>> {
+        Some(super::results::stop_qemu(&mut self.qemu, Vec::new()))
+    }
+}
