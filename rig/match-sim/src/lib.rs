@@ -3,23 +3,39 @@
 //! Plays one robot's strategy through a whole 90 s match on the host, with the IA's own
 //! portable crates (`strategy`, `pathfinding`) ticked every 100 ms as on the board:
 //!
-//! - **our robot** is kinematic: `Goto` turns it in place (3 rad/s) toward the target, then
-//!   drives it straight with a trapezoidal profile (600 mm/s, 1000 mm/s²) to stop on the
-//!   target; `Stop` brakes it at 2000 mm/s². Physics steps 10 ms;
+//! - **our robot** is the robot's own motion control driving the rig's chassis plant (see
+//!   [`robot`]): the MF board's firmware logic (`board_logic::mf::MfBoard` and its
+//!   `motion::Controller`, `motion::Config::DEFAULT`: Goto, cascade PID, odometry, blocked
+//!   detection) runs every 2 ms on the encoder counts of `emulators::chassis::Chassis`
+//!   (`ChassisConfig::default()`: motors, wheels, encoder wheels, the table's borders), whose
+//!   motors take the duties it returns. The brain's `Goto` and `Stop` reach the board as bus
+//!   frames; the IA polls the board every 10 ms, and the brain is given the pose the board
+//!   reports (`PoseReport`: its odometry, every 100 ms while moving and on arrival or
+//!   blocking), never the ground truth. The strategy takes no motion state: it decides a
+//!   waypoint is reached from that reported pose (15 mm), and a stuck move by its own
+//!   timeout; the board's `MotionStatus` reports (arrived, blocked, idle) are logged and
+//!   counted;
 //! - **the opponent** is scripted: from its start zone it drives legs between points of the
-//!   table, each leg's end, speed and pause drawn from the seed (SplitMix64), ignoring us.
-//!   The brain sees its position every tick (a perfect beacon);
+//!   table, each leg's end, speed and pause drawn from the seed (SplitMix64), ignoring us
+//!   (and going through us: it is not part of the chassis's physics). The brain sees its
+//!   position every tick (a perfect beacon);
 //! - **outputs**, in the output directory: `actions.log` (every selection, step, order and
-//!   interruption, with match time) and `match.svg` (the table, its obstacles inflated and
-//!   not, the game elements, our track, the waypoints we were sent to, the opponent's track).
+//!   interruption, and the motion board's reports with the chassis's ground truth, with match
+//!   time) and `match.svg` (the table, its obstacles inflated and not, the game elements, our
+//!   track as the chassis drove it and as the board reported it, the waypoints we were sent
+//!   to, the opponent's track).
 //!
 //! Same seed, same files, byte for byte: nothing depends on host time or hash order.
+use bus_protocol::MotionState;
 use pathfinding::{table2015, Circle, Map, Planner50, Point, Resolution};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use strategy::{game2015, Colour, Config, Event, Order, Robot, Strategy, MATCH_MS};
 
+pub mod robot;
 mod svg;
+
+pub use robot::{OurRobot, RobotError, StateChange};
 
 /// Our robot's radius (the big robot), mm.
 pub const ROBOT_RADIUS: i32 = 150;
@@ -27,7 +43,9 @@ pub const ROBOT_RADIUS: i32 = 150;
 pub const OPPONENT_RADIUS: i32 = 150;
 /// Brain period, ms (the seed's 100 ms re-planning).
 pub const TICK_MS: u32 = 100;
-/// Physics step, ms.
+/// Outer step of the simulation, ms: the opponent moves, our robot's control periods
+/// (`motion::Config::DEFAULT.period_s`, 2 ms) run up to the step's end, and the IA polls the
+/// motion board (every 10 ms, the bus's poll cycle).
 pub const PHYSICS_MS: u32 = 10;
 
 /// What to simulate.
@@ -60,6 +78,9 @@ pub enum SimError {
     /// The map could not be built.
     #[error("the map cannot be built: {0}")]
     Map(#[from] pathfinding::MapError),
+    /// Our robot could not be built.
+    #[error("our robot cannot be built: {0}")]
+    Robot(#[from] RobotError),
 }
 
 /// What a match gave.
@@ -73,18 +94,38 @@ pub struct MatchResult {
     pub interruptions: usize,
     /// `Stop` orders sent.
     pub stops: usize,
-    /// Closest distance between the two robots' centres, mm.
+    /// The motion board's `MotionStatus Arrived` reports, in order.
+    pub arrivals: Vec<Arrival>,
+    /// `MotionStatus Blocked` reports from the motion board.
+    pub blocked: usize,
+    /// Closest distance between the two robots' centres (our chassis's ground truth), mm.
     pub closest_mm: i32,
     /// 100 ms ticks during which the robots overlapped (centres closer than the radii).
     pub contact_ticks: usize,
     /// The log written to `actions.log`.
     pub log: String,
-    /// Our robot's position at every tick.
+    /// Our robot's position at every tick, as the motion board last reported it (the pose
+    /// the brain was given).
     pub track: Vec<Point>,
+    /// Our robot's position at every tick, the chassis's ground truth (rounded to the mm).
+    pub truth_track: Vec<Point>,
     /// The opponent's position at every tick (empty without opponent).
     pub opponent_track: Vec<Point>,
     /// The files written.
     pub files: Vec<PathBuf>,
+}
+
+/// An arrival the motion board reported.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Arrival {
+    /// When the IA polled it, ms.
+    pub t_ms: u32,
+    /// The last `Goto` sent before it.
+    pub target: Point,
+    /// The pose the board reported with it (its odometry, mm).
+    pub told: Point,
+    /// The chassis's ground truth then (rounded to the mm).
+    pub truth: Point,
 }
 
 /// SplitMix64: a tiny, well-known, seedable generator (deterministic across platforms).
@@ -107,86 +148,6 @@ impl SplitMix64 {
     /// Uniform in `lo..hi` (`hi > lo`).
     pub fn range(&mut self, lo: u32, hi: u32) -> u32 {
         lo + (self.next_u64() % u64::from(hi - lo)) as u32
-    }
-}
-
-/// Our kinematic robot.
-#[derive(Debug, Clone)]
-struct Kinematic {
-    x: f64,
-    y: f64,
-    theta: f64,
-    v: f64,
-    target: Option<(f64, f64)>,
-    braking: bool,
-}
-
-const V_MAX: f64 = 600.0; // mm/s
-const ACCEL: f64 = 1000.0; // mm/s²
-const BRAKE: f64 = 2000.0; // mm/s²
-const OMEGA: f64 = 3.0; // rad/s
-
-impl Kinematic {
-    fn pose(&self) -> Point {
-        Point::new(self.x.round() as i32, self.y.round() as i32)
-    }
-
-    fn order(&mut self, o: &Order) {
-        match o {
-            Order::Goto(p) => {
-                self.target = Some((f64::from(p.x), f64::from(p.y)));
-                self.braking = false;
-            }
-            Order::Stop => {
-                self.target = None;
-                self.braking = true;
-            }
-            Order::Servos(_) => {}
-        }
-    }
-
-    fn step(&mut self, dt: f64) {
-        if self.braking || self.target.is_none() {
-            self.v = (self.v - BRAKE * dt).max(0.0);
-            self.x += self.v * dt * self.theta.cos();
-            self.y += self.v * dt * self.theta.sin();
-            if self.v == 0.0 {
-                self.braking = false;
-            }
-            return;
-        }
-        let Some((tx, ty)) = self.target else { return };
-        let (dx, dy) = (tx - self.x, ty - self.y);
-        let d = dx.hypot(dy);
-        if d < 1.0 {
-            self.x = tx;
-            self.y = ty;
-            self.v = 0.0;
-            self.target = None;
-            return;
-        }
-        let want = dy.atan2(dx);
-        let mut err = want - self.theta;
-        while err > std::f64::consts::PI {
-            err -= 2.0 * std::f64::consts::PI;
-        }
-        while err < -std::f64::consts::PI {
-            err += 2.0 * std::f64::consts::PI;
-        }
-        if err.abs() > 0.05 && self.v < 1.0 {
-            // Rotate in place.
-            let turn = err.clamp(-OMEGA * dt, OMEGA * dt);
-            self.theta += turn;
-            self.v = 0.0;
-            return;
-        }
-        self.theta = want;
-        // Trapezoid: accelerate, cruise, brake to stop on the target.
-        let stop_v = (2.0 * ACCEL * d).sqrt();
-        self.v = (self.v + ACCEL * dt).min(V_MAX).min(stop_v);
-        let step = (self.v * dt).min(d);
-        self.x += step * self.theta.cos();
-        self.y += step * self.theta.sin();
     }
 }
 
@@ -261,6 +222,11 @@ impl Opponent {
     }
 }
 
+/// Match time as the log prints it: `ss.mmm s`.
+fn stamp(ms: u32) -> String {
+    format!("{:>2}.{:03} s", ms / 1000, ms % 1000)
+}
+
 fn write(path: &Path, text: &str) -> Result<(), SimError> {
     std::fs::write(path, text).map_err(|source| SimError::Output {
         path: path.to_path_buf(),
@@ -280,18 +246,12 @@ pub fn run(config: &SimConfig) -> Result<MatchResult, SimError> {
     let mut brain = Strategy::new(&game2015::ACTIONS, Config::new(Robot::Big, colour))?;
     let impossible = brain.check_start_points(&map);
     let start = colour.apply(game2015::START);
-    let mut robot = Kinematic {
-        x: f64::from(start.x),
-        y: f64::from(start.y),
-        theta: if colour == Colour::Yellow {
-            0.0
-        } else {
-            std::f64::consts::PI
-        },
-        v: 0.0,
-        target: None,
-        braking: false,
+    let heading = if colour == Colour::Yellow {
+        0.0
+    } else {
+        std::f64::consts::PI
     };
+    let mut robot = OurRobot::new(start, heading)?;
     let mut opp = Opponent::new(config.seed, colour);
 
     let mut log = String::new();
@@ -307,17 +267,22 @@ pub fn run(config: &SimConfig) -> Result<MatchResult, SimError> {
         );
     }
     let mut track = Vec::new();
+    let mut truth_track = Vec::new();
     let mut opp_track = Vec::new();
     let mut waypoints = Vec::new();
+    let mut last_goto = start;
     let mut result = MatchResult {
         score: 0,
         done: Vec::new(),
         interruptions: 0,
         stops: 0,
+        arrivals: Vec::new(),
+        blocked: 0,
         closest_mm: i32::MAX,
         contact_ticks: 0,
         log: String::new(),
         track: Vec::new(),
+        truth_track: Vec::new(),
         opponent_track: Vec::new(),
         files: Vec::new(),
     };
@@ -327,20 +292,23 @@ pub fn run(config: &SimConfig) -> Result<MatchResult, SimError> {
     while now <= MATCH_MS {
         if now == next_tick {
             next_tick += TICK_MS;
-            let pose = robot.pose();
+            // What the IA was told, and where the chassis really is.
+            let pose = robot.told_point();
+            let truth = robot.truth_point();
             let o = opp.pose();
             track.push(pose);
+            truth_track.push(truth);
             if config.opponent {
                 opp_track.push(o);
                 let _ = map.set_opponents(&[Circle::new(o, OPPONENT_RADIUS)]);
-                let d = pose.dist(o) as i32;
+                let d = truth.dist(o) as i32;
                 result.closest_mm = result.closest_mm.min(d);
                 if d < ROBOT_RADIUS + OPPONENT_RADIUS {
                     result.contact_ticks += 1;
                 }
             }
             let out = brain.tick(now, pose, &map, &mut planner);
-            let stamp = format!("{:>2}.{:03} s", now / 1000, now % 1000);
+            let stamp = stamp(now);
             for e in &out.events {
                 let name = |i: u8| brain.actions()[usize::from(i)].def.name;
                 let line = match *e {
@@ -383,6 +351,7 @@ pub fn run(config: &SimConfig) -> Result<MatchResult, SimError> {
                 let line = match order {
                     Order::Goto(p) => {
                         waypoints.push(*p);
+                        last_goto = *p;
                         format!("goto ({}, {}) from ({}, {})", p.x, p.y, pose.x, pose.y)
                     }
                     Order::Stop => {
@@ -394,11 +363,42 @@ pub fn run(config: &SimConfig) -> Result<MatchResult, SimError> {
                     }
                     Order::Servos(m) => format!("servos {m}"),
                 };
-                robot.order(order);
                 let _ = writeln!(log, "{stamp}   {line}");
+                if let Err(answer) = robot.order(order) {
+                    let _ = writeln!(log, "{stamp}   refused by the motion board: {answer}");
+                }
             }
         }
-        robot.step(dt);
+        robot.run_until(u64::from(now + PHYSICS_MS) * 1000);
+        for c in robot.take_changes() {
+            let what = match c.state {
+                MotionState::Arrived => {
+                    result.arrivals.push(Arrival {
+                        t_ms: (c.t_us / 1000) as u32,
+                        target: last_goto,
+                        told: c.told_point(),
+                        truth: c.truth_point(),
+                    });
+                    "arrived"
+                }
+                MotionState::Blocked => {
+                    result.blocked += 1;
+                    "blocked"
+                }
+                MotionState::Idle => "idle",
+                // Follows every order: implied by the order's line.
+                MotionState::Moving => continue,
+            };
+            let _ = writeln!(
+                log,
+                "{}   motion board {what} at ({}, {}) · chassis at ({}, {})",
+                stamp((c.t_us / 1000) as u32),
+                c.told.x_mm,
+                c.told.y_mm,
+                c.truth_point().x,
+                c.truth_point().y
+            );
+        }
         if config.opponent {
             opp.step(now, dt, colour);
         }
@@ -407,11 +407,13 @@ pub fn run(config: &SimConfig) -> Result<MatchResult, SimError> {
     result.score = brain.score();
     let _ = writeln!(
         log,
-        "# score {} · actions done {} · interruptions {} · stops {} · closest approach {} mm · contact ticks {}",
+        "# score {} · actions done {} · interruptions {} · stops {} · arrivals {} · blocked {} · closest approach {} mm · contact ticks {}",
         result.score,
         result.done.len(),
         result.interruptions,
         result.stops,
+        result.arrivals.len(),
+        result.blocked,
         if result.closest_mm == i32::MAX { -1 } else { result.closest_mm },
         result.contact_ticks
     );
@@ -420,10 +422,21 @@ pub fn run(config: &SimConfig) -> Result<MatchResult, SimError> {
     let svg_path = config.out_dir.join("match.svg");
     write(
         &svg_path,
-        &svg::render(&map, colour, &track, &opp_track, &waypoints, &brain),
+        &svg::render(
+            &map,
+            colour,
+            &svg::Tracks {
+                told: &track,
+                truth: &truth_track,
+                opponent: &opp_track,
+                waypoints: &waypoints,
+            },
+            &brain,
+        ),
     )?;
     result.log = log;
     result.track = track;
+    result.truth_track = truth_track;
     result.opponent_track = opp_track;
     result.files = vec![log_path, svg_path];
     Ok(result)

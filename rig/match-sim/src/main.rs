@@ -11,8 +11,9 @@ enum ColourArg {
     Green,
 }
 
-/// Plays the IA's strategy through a whole match against a kinematic robot and a scripted
-/// opponent; writes actions.log and match.svg into the output directory.
+/// Plays the IA's strategy through a whole match, our robot being the MF board's motion
+/// control driving the rig's chassis model, against a scripted opponent; writes actions.log
+/// and match.svg into the output directory.
 #[derive(Debug, Parser)]
 #[command(name = "match-sim", version)]
 struct Args {

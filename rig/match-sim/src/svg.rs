@@ -32,15 +32,21 @@ fn polyline(out: &mut String, pts: &[Point], style: &str) {
     out.push_str("\"/>\n");
 }
 
+/// The match's tracks, one point per tick.
+pub struct Tracks<'a> {
+    /// Our robot as the motion board reported it (what the brain was given).
+    pub told: &'a [Point],
+    /// Our robot's ground truth (the chassis).
+    pub truth: &'a [Point],
+    /// The opponent.
+    pub opponent: &'a [Point],
+    /// The waypoints we were sent to.
+    pub waypoints: &'a [Point],
+}
+
 /// Renders the match.
-pub fn render(
-    map: &Map,
-    colour: Colour,
-    track: &[Point],
-    opp_track: &[Point],
-    waypoints: &[Point],
-    brain: &Strategy,
-) -> String {
+pub fn render(map: &Map, colour: Colour, tracks: &Tracks<'_>, brain: &Strategy) -> String {
+    let (truth, opp_track, waypoints) = (tracks.truth, tracks.opponent, tracks.waypoints);
     let mut s = String::new();
     s.push_str(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"-60 -60 3120 2120\" width=\"1200\" height=\"848\">\n\
@@ -126,13 +132,18 @@ pub fn render(
     );
     polyline(
         &mut s,
-        track,
+        truth,
         "fill=\"none\" stroke=\"#ffffff\" stroke-width=\"12\"",
+    );
+    polyline(
+        &mut s,
+        tracks.told,
+        "fill=\"none\" stroke=\"#000000\" stroke-width=\"4\" stroke-dasharray=\"16 12\"",
     );
     for w in waypoints {
         let _ = writeln!(s, "<circle cx=\"{}\" cy=\"{}\" r=\"18\" fill=\"none\" stroke=\"#00ffff\" stroke-width=\"6\"/>", w.x, w.y);
     }
-    if let Some(p) = track.last() {
+    if let Some(p) = truth.last() {
         let _ = writeln!(s, "<circle cx=\"{}\" cy=\"{}\" r=\"{rr}\" fill=\"#ffffff\" fill-opacity=\"0.3\" stroke=\"#fff\" stroke-width=\"6\"/>", p.x, p.y);
     }
     if let Some(p) = opp_track.last() {
@@ -141,7 +152,7 @@ pub fn render(
     s.push_str("</g>\n");
     let _ = writeln!(
         s,
-        "<text x=\"0\" y=\"-15\" font-family=\"sans-serif\" font-size=\"40\" fill=\"#fff\">score {} · white: our track, cyan: waypoints sent, orange: opponent, magenta: action points, dashed: obstacles inflated by {rr} mm</text>",
+        "<text x=\"0\" y=\"-15\" font-family=\"sans-serif\" font-size=\"40\" fill=\"#fff\">score {} · white: our chassis, black: reported pose, cyan: waypoints, orange: opponent, magenta: action points, dashed: obstacles inflated by {rr} mm</text>",
         brain.score()
     );
     s.push_str("</svg>\n");
