@@ -69,22 +69,20 @@ pub struct Order {
     pub arrived_ms: Vec<Option<f64>>,
 }
 
-/// Parses the protocol crate's `MoveServos 1000ms [12→12546 τ0, 17→512 τ200]`.
-pub fn parse_move_servos(text: &str) -> Option<(f64, Vec<(u8, u16)>)> {
-    let rest = &text[text.find("MoveServos ")? + "MoveServos ".len()..];
-    let (time, rest) = rest.split_once("ms")?;
-    let time_ms: f64 = time.trim().parse().ok()?;
-    let list = rest.trim().strip_prefix('[')?.split(']').next()?;
-    let moves = list
-        .split(',')
-        .filter(|e| !e.trim().is_empty())
-        .map(|e| {
-            let (id, rest) = e.trim().split_once('→')?;
-            let dest = rest.split_whitespace().next()?;
-            Some((id.trim().parse().ok()?, dest.parse().ok()?))
-        })
-        .collect::<Option<Vec<_>>>()?;
-    Some((time_ms, moves))
+/// A `MoveServos` frame's move time (ms) and `(servo id, destination)` per servo, decoded from
+/// the frame's bytes by the protocol crate; `None` for any other frame.
+pub fn move_servos(frame: &Frame) -> Option<(f64, Vec<(u8, u16)>)> {
+    let decoded = bus_protocol::Frame::decode(&frame.bytes).ok()?;
+    match decoded.message {
+        bus_protocol::Message::MoveServos(m) => Some((
+            f64::from(m.time_ms),
+            m.servos
+                .iter()
+                .map(|s| (s.id.raw(), s.destination))
+                .collect(),
+        )),
+        _ => None,
+    }
 }
 
 /// The orders of the run, with the report's arrivals matched to them (an arrivals group
@@ -94,7 +92,7 @@ pub fn orders(frames: &[Frame], arrivals: &[OrderArrivals]) -> Vec<Order> {
         .iter()
         .filter(|f| !f.error)
         .filter_map(|f| {
-            let (time_ms, moves) = parse_move_servos(&f.text)?;
+            let (time_ms, moves) = move_servos(f)?;
             Some(Order {
                 t_us: us(f.start_ns),
                 time_ms,
@@ -968,13 +966,34 @@ mod tests {
     use super::*;
 
     #[test]
-    fn move_servos_text_parses() {
+    fn a_move_servos_frame_is_decoded_from_its_bytes() {
+        use bus_protocol::{instructions::MoveServos, Address};
+        let order = MoveServos::new(1000, &[(12, 12546, 0), (17, 512, 200), (38, 125, 300)]);
+        let bytes = bus_protocol::Frame::new(Address::IA, Address::BROADCAST, order.unwrap())
+            .to_bytes()
+            .unwrap()
+            .to_vec();
+        let frame = |bytes: Vec<u8>| Frame {
+            wire: "bus".into(),
+            node: "ia".into(),
+            start_ns: 0,
+            end_ns: 1,
+            src: Some(0),
+            dst: Some(0xFF),
+            // What a person reads; never parsed.
+            text: "MoveServos 5ms [x→1 τ0]".into(),
+            error: false,
+            bytes,
+            latency_ns: None,
+        };
         assert_eq!(
-            parse_move_servos("MoveServos 1000ms [12→12546 τ0, 17→512 τ200, 38→125 τ300]"),
+            move_servos(&frame(bytes.clone())),
             Some((1000.0, vec![(12, 12546), (17, 512), (38, 125)]))
         );
-        assert_eq!(parse_move_servos("GetStatus"), None);
-        assert_eq!(parse_move_servos("MoveServos 5ms [x→1 τ0]"), None);
+        let mut bad_crc = bytes;
+        *bad_crc.last_mut().unwrap() ^= 1;
+        assert_eq!(move_servos(&frame(bad_crc)), None);
+        assert_eq!(move_servos(&frame(Vec::new())), None);
     }
 
     #[test]

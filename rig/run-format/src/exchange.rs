@@ -109,6 +109,7 @@ mod tests {
             dst: Some(dst),
             text: String::new(),
             error: false,
+            bytes: Vec::new(),
             latency_ns: None,
         }
     }

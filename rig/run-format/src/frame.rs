@@ -21,6 +21,11 @@ pub struct Frame {
     pub text: String,
     /// A decode error (garbage, bad CRC, truncated, ...).
     pub error: bool,
+    /// The bytes the receivers saw, from its first to its last: what a reader decodes with the
+    /// protocol crate (`bus_protocol::Frame::decode`) to get the message as data; `text` is
+    /// only for people.
+    #[serde(default)]
+    pub bytes: Vec<u8>,
     /// For an answer: its latency on the wire, ns from the end of the question's last stop bit
     /// to its own first start bit (paired once, by [`crate::exchange`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -424,6 +424,7 @@ mod tests {
             dst: Some(dst),
             text: text.into(),
             error: false,
+            bytes: Vec::new(),
             latency_ns: None,
         }
     }

@@ -136,6 +136,9 @@ fn frame_of(
     let at = |offset: u64| sent.get(offset as usize).or(sent.last());
     let start_ns = at(span.start).map_or(0, |e| e.start_ns);
     let end_ns = at(span.end().saturating_sub(1)).map_or(0, |e| e.end_ns);
+    let bytes: Vec<u8> = sent
+        .get(span.start as usize..span.end() as usize)
+        .map_or_else(Vec::new, |s| s.iter().map(|e| e.line).collect());
     match result {
         Ok(frame) => TraceFrame {
             wire: run_format::wire::BUS.into(),
@@ -146,6 +149,7 @@ fn frame_of(
             dst: Some(frame.dst.raw()),
             text: frame.message.to_string(),
             error: false,
+            bytes,
             latency_ns: None,
         },
         Err(e) => TraceFrame {
@@ -157,6 +161,7 @@ fn frame_of(
             dst: None,
             text: e.to_string(),
             error: true,
+            bytes,
             latency_ns: None,
         },
     }

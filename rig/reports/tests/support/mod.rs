@@ -59,6 +59,17 @@ pub fn char_us(baud: u32) -> f64 {
 /// Baud rate of the sample's I/O link.
 pub const LINK_BAUD: u32 = 115_200;
 
+/// A `MoveServos` broadcast from the IA, encoded by the protocol crate (the reports decode the
+/// order from a frame's bytes).
+pub fn move_servos(time_ms: u16, servos: &[(u8, u16, u16)]) -> Vec<u8> {
+    use bus_protocol::{instructions::MoveServos, Address, Frame};
+    let order = MoveServos::new(time_ms, servos).expect("valid servo ids");
+    Frame::new(Address::IA, Address::BROADCAST, order)
+        .to_bytes()
+        .expect("fits a frame")
+        .to_vec()
+}
+
 impl SampleRun {
     /// Puts `bytes` from `node` on `wire` back to back from `at_us`; returns the end, µs.
     pub fn send(&mut self, wire: &str, node: &str, at_us: f64, bytes: &[u8], baud: u32) -> f64 {
@@ -92,7 +103,7 @@ impl SampleRun {
         let end = self.send(wire, node, at_us, bytes, 1_000_000);
         self.frames.push(json!({
             "node": node, "start_ns": ns(at_us), "end_ns": ns(end), "src": src, "dst": dst,
-            "text": text, "error": src.is_none(), "wire": wire,
+            "text": text, "error": src.is_none(), "wire": wire, "bytes": bytes,
         }));
         end
     }
@@ -168,10 +179,7 @@ impl SampleRun {
                     "bus",
                     "ia",
                     t,
-                    &[
-                        0xA5, 0x51, 0x00, 0xFF, 0x10, 0x0B, 0xE8, 0x03, 0x02, 0x0C, 0x02, 0x31,
-                        0x00, 0x11, 0x00, 0x02, 0x9E, 0x44,
-                    ],
+                    &move_servos(5, &[(12, 12546, 0), (17, 512, 200)]),
                     Some(0),
                     Some(0xFF),
                     "MoveServos 5ms [12→12546 τ0, 17→512 τ200]",
