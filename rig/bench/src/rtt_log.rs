@@ -180,6 +180,7 @@ impl RttBoardLog {
                         message: format!("the RTT log stopped here: {why}"),
                         module: None,
                         source: LineSource::Rig,
+                        fields: Vec::new(),
                     });
                 }
             }

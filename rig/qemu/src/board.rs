@@ -570,6 +570,7 @@ pub(crate) fn pump_stderr(stderr: ChildStderr, started: Instant, out: Sender<Log
             message: line.to_string(),
             module: None,
             source: LineSource::Qemu,
+            fields: Vec::new(),
         });
         if sent.is_err() {
             break;

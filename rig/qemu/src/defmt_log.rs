@@ -81,6 +81,61 @@ pub struct LogLine {
     pub module: Option<String>,
     /// Where the line came from.
     pub source: LineSource,
+    /// The statement's named values, as data: each parameter of the defmt format string that
+    /// follows a `key=` (`latency q_end={=u64} a_start={=u64}` gives `q_end` and `a_start`),
+    /// with its value as defmt displays it. Read them with [`LogLine::field`], never by
+    /// parsing `message`. Empty for lines that are not defmt frames.
+    pub fields: Vec<(String, String)>,
+}
+
+impl LogLine {
+    /// The value of the named parameter `key` ([`LogLine::fields`]).
+    pub fn field(&self, key: &str) -> Option<&str> {
+        self.fields
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    }
+
+    /// [`LogLine::field`] as an integer.
+    pub fn field_u64(&self, key: &str) -> Option<u64> {
+        self.field(key)?.parse().ok()
+    }
+
+    /// [`LogLine::field`] as a number.
+    pub fn field_f64(&self, key: &str) -> Option<f64> {
+        self.field(key)?.parse().ok()
+    }
+
+    /// The statement's first word (`latency`, `motion`, `boot`): what kind of line it is.
+    pub fn tag(&self) -> &str {
+        self.message.split_whitespace().next().unwrap_or("")
+    }
+}
+
+/// The named parameters of `frame` (see [`LogLine::fields`]): the format string's fragments,
+/// each parameter keyed by the `key=` that ends the literal before it.
+fn fields_of(frame: &defmt_decoder::Frame<'_>) -> Vec<(String, String)> {
+    let mut out = Vec::new();
+    let mut key: Option<String> = None;
+    for (fragment, shown) in frame.fragments().into_iter().zip(frame.display_fragments()) {
+        match fragment {
+            defmt_parser::Fragment::Literal(lit) => {
+                key = lit
+                    .rsplit(char::is_whitespace)
+                    .next()
+                    .and_then(|w| w.strip_suffix('='))
+                    .filter(|k| !k.is_empty())
+                    .map(str::to_string);
+            }
+            defmt_parser::Fragment::Parameter(_) => {
+                if let Some(k) = key.take() {
+                    out.push((k, shown));
+                }
+            }
+        }
+    }
+    out
 }
 
 impl std::fmt::Display for LogLine {
@@ -276,6 +331,7 @@ impl Splitter {
                 .get(&frame.index())
                 .map(|l| l.module.clone()),
             source: LineSource::Firmware,
+            fields: fields_of(frame),
         }
     }
 }
@@ -288,6 +344,7 @@ fn other(host_us: u64, source: LineSource, message: &str) -> LogLine {
         message: message.to_string(),
         module: None,
         source,
+        fields: Vec::new(),
     }
 }
 
@@ -345,6 +402,7 @@ mod tests {
             message: String::new(),
             module: None,
             source: LineSource::Firmware,
+            fields: Vec::new(),
         };
         let d = Drift::between(&at(1_000, 2_000_000), &at(4_001_000, 5_990_000)).unwrap();
         assert_eq!(d.guest_us, 3_990_000);

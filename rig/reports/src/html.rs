@@ -814,7 +814,7 @@ fn latency_section(h: &mut String, run: &RunDir, exchanges: &[Exchange]) {
             nodes.push(x.node.clone());
         }
     }
-    for (node, log) in &run.logs {
+    for (node, log) in &run.log_entries {
         if !nodes.contains(node) && !guest_latencies(log).is_empty() {
             nodes.push(node.clone());
         }
@@ -844,7 +844,7 @@ fn latency_section(h: &mut String, run: &RunDir, exchanges: &[Exchange]) {
     let mut per_node = Vec::new();
     for node in &nodes {
         let own = run
-            .logs
+            .log_entries
             .get(node)
             .map(|l| guest_latencies(l))
             .unwrap_or_default();

@@ -54,8 +54,10 @@ pub struct RunDir {
     pub truncated: Vec<(&'static str, usize)>,
     /// `servos.csv`, if present.
     pub servos: Option<Vec<ServoSample>>,
-    /// `logs/<node>.log` per node (lines), sorted by node.
+    /// `logs/<node>.log` per node (lines, for people), sorted by node.
     pub logs: BTreeMap<String, Vec<String>>,
+    /// `logs/<node>.jsonl` per node (the same logs as data: figures come from here).
+    pub log_entries: BTreeMap<String, Vec<LogEntry>>,
 }
 
 impl RunDir {
@@ -86,6 +88,7 @@ impl RunDir {
             truncated,
             servos: optional(read_servos(dir))?,
             logs: read_logs(dir)?,
+            log_entries: read_log_entries(dir)?,
         })
     }
 }
@@ -225,22 +228,31 @@ pub fn read_logs(dir: &Path) -> Result<BTreeMap<String, Vec<String>>, Error> {
     Ok(out)
 }
 
-/// Answer latencies (ns, the firmware's guest clock) from a board's log lines
-/// `... latency q_end=<µs> a_start=<µs>`.
-pub fn guest_latencies(log: &[String]) -> Vec<u64> {
-    log.iter()
-        .filter_map(|l| {
-            let rest = &l[l.find("latency ")? + "latency ".len()..];
-            let mut q_end = None;
-            let mut a_start = None;
-            for field in rest.split_whitespace() {
-                if let Some(v) = field.strip_prefix("q_end=") {
-                    q_end = v.parse::<u64>().ok();
-                } else if let Some(v) = field.strip_prefix("a_start=") {
-                    a_start = v.parse::<u64>().ok();
-                }
-            }
-            Some(a_start?.checked_sub(q_end?)? * 1000)
-        })
-        .collect()
+pub use run_format::log::{guest_latencies, Entry as LogEntry};
+
+/// Reads `dir/logs/*.jsonl` (each board's log as data), by node name (the file stem); no
+/// `logs/` is none. A file cut mid-line (a killed run) reads up to its last whole line.
+pub fn read_log_entries(dir: &Path) -> Result<BTreeMap<String, Vec<LogEntry>>, Error> {
+    let logs = dir.join("logs");
+    let entries = match std::fs::read_dir(&logs) {
+        Ok(e) => e,
+        Err(e) if e.kind() == ErrorKind::NotFound => return Ok(BTreeMap::new()),
+        Err(source) => return Err(Error::Read { path: logs, source }),
+    };
+    let mut out = BTreeMap::new();
+    for entry in entries {
+        let entry = entry.map_err(|source| Error::Read {
+            path: logs.clone(),
+            source,
+        })?;
+        let path = entry.path();
+        if path.extension().is_some_and(|e| e == "jsonl") {
+            let node = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            out.insert(node, run_format::jsonl::read(&path)?.rows);
+        }
+    }
+    Ok(out)
 }

@@ -2,7 +2,7 @@
 //!
 //! Every writer of a run directory (the scenario runner, `rig record`, `rig replay`, the bench)
 //! and every reader (`rig-reports`, replay, the suites) uses these types, so `report.json`,
-//! `trace.jsonl` and `frames.jsonl` have one shape, versioned by [`FORMAT_VERSION`] and
+//! `trace.jsonl`, `frames.jsonl` and `logs/<node>.jsonl` have one shape, versioned by [`FORMAT_VERSION`] and
 //! described by the JSON Schemas in `specs/run-format/` (generated from these types:
 //! `just schemas`).
 //!
@@ -19,6 +19,7 @@ pub mod error;
 pub mod exchange;
 pub mod frame;
 pub mod jsonl;
+pub mod log;
 pub mod motion;
 pub mod report;
 pub mod schema;

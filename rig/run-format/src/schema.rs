@@ -11,6 +11,7 @@ pub fn all() -> Vec<(&'static str, Schema)> {
         ("report.schema.json", schema_for!(crate::Report)),
         ("trace.schema.json", schema_for!(crate::WireByte)),
         ("frames.schema.json", schema_for!(crate::Frame)),
+        ("log.schema.json", schema_for!(crate::log::Entry)),
     ]
 }
 

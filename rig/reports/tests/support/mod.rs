@@ -43,6 +43,8 @@ pub struct SampleRun {
     pub frames: Vec<serde_json::Value>,
     pub servos: Vec<(u64, u8, u16)>,
     pub logs: Vec<(String, Vec<String>)>,
+    /// `logs/<node>.jsonl`: the same logs as data (the lines with named values).
+    pub log_entries: Vec<(String, Vec<serde_json::Value>)>,
     pub report: serde_json::Value,
 }
 
@@ -120,8 +122,14 @@ impl SampleRun {
         let mut mf1_log =
             vec!["   0.000000 INFO  mf board 1 up (servos 10-15 PWM, 16-19 AX-12)".to_string()];
         let mut mf3_log = vec!["   0.000000 INFO  mf board 3 up".to_string()];
+        let (mut mf1_entries, mut mf3_entries) = (Vec::new(), Vec::new());
         for cycle in 0..cycles {
             for (addr, node, log) in [(1u8, "mf1", &mut mf1_log), (3, "mf3", &mut mf3_log)] {
+                let entries = if addr == 1 {
+                    &mut mf1_entries
+                } else {
+                    &mut mf3_entries
+                };
                 let q_end = r.frame(
                     "bus",
                     "ia",
@@ -165,12 +173,17 @@ impl SampleRun {
                 r.frames.last_mut().expect("the answer")["latency_ns"] =
                     json!(ns(answer_at) - ns(q_end));
                 let guest_q = 1_000 * u64::from(cycle) + 300;
+                let guest_a = guest_q + 17 + u64::from(addr) + u64::from(cycle % 3);
                 log.push(format!(
-                    "{:>4}.{:06} INFO  latency q_end={guest_q} a_start={}",
+                    "{:>4}.{:06} INFO  latency q_end={guest_q} a_start={guest_a}",
                     guest_q / 1_000_000,
                     guest_q % 1_000_000,
-                    guest_q + 17 + u64::from(addr) + u64::from(cycle % 3)
                 ));
+                entries.push(json!({
+                    "host_ns": guest_q * 1000, "guest_ns": guest_q * 1000, "level": "INFO",
+                    "source": "firmware", "message": format!("latency q_end={guest_q} a_start={guest_a}"),
+                    "fields": {"q_end": guest_q.to_string(), "a_start": guest_a.to_string()},
+                }));
                 t += 500.0;
             }
             if cycle == 2 {
@@ -227,6 +240,7 @@ impl SampleRun {
         r.servos.push((0, 10, 15_000));
         r.servos.sort_unstable();
         r.logs = vec![("mf1".into(), mf1_log), ("mf3".into(), mf3_log)];
+        r.log_entries = vec![("mf1".into(), mf1_entries), ("mf3".into(), mf3_entries)];
         r.report = json!({
             "format_version": run_format::FORMAT_VERSION,
             "scenario": "sample-seed",
@@ -289,6 +303,10 @@ impl SampleRun {
         for (node, lines) in &self.logs {
             let text: String = lines.iter().map(|l| format!("{l}\n")).collect();
             std::fs::write(dir.join(format!("logs/{node}.log")), text).unwrap();
+        }
+        for (node, entries) in &self.log_entries {
+            let text: String = entries.iter().map(|e| format!("{e}\n")).collect();
+            std::fs::write(dir.join(format!("logs/{node}.jsonl")), text).unwrap();
         }
         std::fs::write(
             dir.join("report.json"),

@@ -85,31 +85,21 @@ pub struct MotionFigures {
     pub svg: String,
 }
 
-/// Parses `motion state=<s> x_mm=<f> y_mm=<f> theta_mrad=<f>`.
+/// A `motion state=<s> x_mm=<f> y_mm=<f> theta_mrad=<f>` line of the board's, from its
+/// fields (the defmt statement's named values), not its text.
 pub fn state_line(line: &LogLine) -> Option<StateLine> {
-    let rest = line.message.strip_prefix("motion ")?;
-    let mut state = None;
-    let (mut x, mut y, mut th) = (None, None, None);
-    for kv in rest.split_whitespace() {
-        let (k, v) = kv.split_once('=')?;
-        match k {
-            "state" => {
-                state = ["idle", "moving", "arrived", "blocked"]
-                    .into_iter()
-                    .find(|s| *s == v)
-            }
-            "x_mm" => x = v.parse().ok(),
-            "y_mm" => y = v.parse().ok(),
-            "theta_mrad" => th = v.parse().ok(),
-            _ => {}
-        }
+    if line.tag() != "motion" {
+        return None;
     }
+    let state = ["idle", "moving", "arrived", "blocked"]
+        .into_iter()
+        .find(|s| line.field("state") == Some(s))?;
     Some(StateLine {
         t_us: line.guest_us?,
-        state: state?,
-        x_mm: x?,
-        y_mm: y?,
-        theta_mrad: th?,
+        state,
+        x_mm: line.field_f64("x_mm")?,
+        y_mm: line.field_f64("y_mm")?,
+        theta_mrad: line.field_f64("theta_mrad")?,
     })
 }
 

@@ -102,10 +102,30 @@ fn cross_check(wire: &BusHealth, ia: &crate::ia::IaRecord) -> Vec<String> {
 }
 
 /// Answer latencies (ns, guest clock) from a board's `latency q_end=<µs> a_start=<µs>` lines:
-/// the board's own figure, a cross-check (parsed as the reports parse a log file).
+/// the board's own figure, a cross-check (taken from the lines' fields, as the reports take
+/// them from `logs/<node>.jsonl`).
 pub fn firmware_latency(logs: &[LogLine]) -> Vec<u64> {
-    let messages: Vec<String> = logs.iter().map(|l| l.message.clone()).collect();
-    rig_reports::run_dir::guest_latencies(&messages)
+    let entries: Vec<run_format::log::Entry> = logs.iter().map(log_entry).collect();
+    run_format::log::guest_latencies(&entries)
+}
+
+/// A log line as `logs/<node>.jsonl` holds it.
+pub fn log_entry(line: &LogLine) -> run_format::log::Entry {
+    use rig_qemu::LineSource;
+    run_format::log::Entry {
+        host_ns: line.host_us * 1000,
+        guest_ns: line.guest_us.map(|us| us * 1000),
+        level: line.level.map(|l| l.as_str().to_string()),
+        source: match line.source {
+            LineSource::Firmware => "firmware",
+            LineSource::Qemu => "qemu",
+            LineSource::Malformed => "malformed",
+            LineSource::Rig => "rig",
+        }
+        .to_string(),
+        message: line.message.clone(),
+        fields: line.fields.iter().cloned().collect(),
+    }
 }
 
 /// A board once the run is over, whichever backend ran it.
@@ -274,7 +294,7 @@ pub(super) fn finish(
     report.warnings.extend(health_warnings);
     for b in &boards {
         let Some(logs) = &b.logs else { continue };
-        let booted = logs.iter().any(|l| l.message.starts_with("boot "));
+        let booted = logs.iter().any(|l| l.tag() == "boot");
         if !booted {
             report.assertions.push(report::Assertion {
                 name: format!("{}: booted (logged its boot line)", b.name),
@@ -331,6 +351,9 @@ pub(super) fn finish(
         let Some(logs) = &b.logs else { continue };
         let text: String = logs.iter().map(|l| format!("{l}\n")).collect();
         write_file(&out(&format!("logs/{}.log", b.name)), &text)?;
+        let entries: Vec<run_format::log::Entry> = logs.iter().map(log_entry).collect();
+        run_format::jsonl::write(&out(&format!("logs/{}.jsonl", b.name)), &entries)
+            .map_err(output)?;
     }
     if !scenario.source.is_empty() {
         write_file(&out("scenario.toml"), &scenario.source)?;
