@@ -123,47 +123,20 @@ struct Raw {
     bus: BenchBus,
 }
 
-/// Why a bench file is refused.
-#[derive(Debug, thiserror::Error)]
-pub enum BenchFileError {
-    /// It cannot be read.
-    #[error("cannot read bench file {path}: {source}")]
-    Unreadable {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        source: std::io::Error,
-    },
-    /// Syntax, an unknown key, a wrong type, or a rule broken (see the message).
-    #[error("{path}:{line}:{column}: {message}")]
-    Invalid {
-        /// The file.
-        path: PathBuf,
-        /// 1-based line.
-        line: usize,
-        /// 1-based column.
-        column: usize,
-        /// What is wrong, and the fix.
-        message: String,
-    },
-}
+/// Why a bench file is refused: the rig's one file error (`file:line:column: ...`; syntax, an
+/// unknown key or a wrong type is `Invalid`, a broken rule `Inconsistent`).
+pub type BenchFileError = rig_scenario::FileError;
 
 impl BenchFile {
     /// Reads and checks `path`.
     pub fn load(path: &Path) -> Result<BenchFile, BenchFileError> {
-        let text = std::fs::read_to_string(path).map_err(|source| BenchFileError::Unreadable {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = BenchFileError::read("bench file", path)?;
         BenchFile::parse(&text, path)
     }
 
     /// Parses bench-file text; `path` names it in errors.
     pub fn parse(text: &str, path: &Path) -> Result<BenchFile, BenchFileError> {
-        let raw: Raw = toml::from_str(text).map_err(|e| {
-            let at = e.span().map_or(0, |s| s.start);
-            invalid(path, text, at, e.message().trim().to_string())
-        })?;
+        let raw: Raw = BenchFileError::toml(text, path)?;
         if raw.bus.answer_timeout_ms == 0 {
             let at = text.find("answer_timeout_ms").unwrap_or(0);
             return Err(invalid(
@@ -342,18 +315,7 @@ impl BenchFile {
 }
 
 fn invalid(path: &Path, text: &str, at: usize, message: String) -> BenchFileError {
-    let before = &text[..at.min(text.len())];
-    let line = before.matches('\n').count() + 1;
-    let column = before
-        .rfind('\n')
-        .map_or(before.len(), |nl| before.len() - nl - 1)
-        + 1;
-    BenchFileError::Invalid {
-        path: path.to_path_buf(),
-        line,
-        column,
-        message,
-    }
+    BenchFileError::inconsistent(path, text, at, message)
 }
 
 #[cfg(test)]

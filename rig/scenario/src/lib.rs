@@ -4,6 +4,7 @@
 //! virtual clock, wires them with emulated boards onto the bus, the AX-12 buses and the I/O
 //! links, runs the plant, records the trace and checks the expectations into a `report.json`.
 pub mod chassis_plant;
+pub mod file_error;
 pub mod ia;
 pub mod motion_spec;
 pub mod plant;
@@ -13,6 +14,7 @@ pub mod run;
 pub mod spec;
 pub mod trace;
 
+pub use file_error::FileError;
 pub use report::Report;
 pub use run::{run, ClockFigures, Fate, Observer, RunError, RunOptions, RunProgress};
 pub use spec::{Scenario, SpecError};

@@ -4,7 +4,7 @@
 //! with its bus address), its plant (which servos exist), its stimuli (orders the emulated IA
 //! sends, at given times) and its expectations (servo positions and arrival times, bus health,
 //! latency budgets). See `specs/README.md` for the format.
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::Deserialize;
 
@@ -381,45 +381,8 @@ fn default_position_tolerance() -> u16 {
     5
 }
 
-/// Why a spec file cannot be used. Messages name the file, the line and what was expected.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum SpecError {
-    /// The file cannot be read.
-    #[error("cannot read scenario {path}: {source}")]
-    Unreadable {
-        /// The file.
-        path: PathBuf,
-        /// The I/O error.
-        source: std::io::Error,
-    },
-    /// TOML syntax or shape error.
-    #[error("{path}:{line}:{column}: {message}")]
-    Invalid {
-        /// The file.
-        path: PathBuf,
-        /// 1-based line.
-        line: usize,
-        /// 1-based column.
-        column: usize,
-        /// What was wrong and what was expected.
-        message: String,
-    },
-    /// Well-formed but breaking a rule of scenarios or of the bus protocol (a servo on a board
-    /// that is not in the topology, a `MoveServos` of more than 23 servos, ...): found when the
-    /// spec is loaded, before anything boots.
-    #[error("{path}:{line}:{column}: {message}")]
-    Inconsistent {
-        /// The file.
-        path: PathBuf,
-        /// 1-based line of the offending entry.
-        line: usize,
-        /// 1-based column.
-        column: usize,
-        /// What is wrong, and the rule it breaks.
-        message: String,
-    },
-}
+/// Why a spec file cannot be used: the rig's one file error (`file:line:column: ...`).
+pub type SpecError = crate::file_error::FileError;
 
 impl Scenario {
     /// The servos some stimulus moves (global IDs, in order, repeats kept).
@@ -433,39 +396,19 @@ impl Scenario {
 
     /// Reads and checks a scenario file.
     pub fn load(path: &Path) -> Result<Scenario, SpecError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SpecError::Unreadable {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = SpecError::read("scenario", path)?;
         Scenario::parse(&text, path)
     }
 
     /// Parses scenario text; `path` names it in errors.
     pub fn parse(text: &str, path: &Path) -> Result<Scenario, SpecError> {
-        let scenario: Scenario = toml::from_str(text).map_err(|e| {
-            let (line, column) = e
-                .span()
-                .map(|span| line_col(text, span.start))
-                .unwrap_or((1, 1));
-            SpecError::Invalid {
-                path: path.to_path_buf(),
-                line,
-                column,
-                message: e.message().trim().to_string(),
-            }
-        })?;
+        let scenario: Scenario = SpecError::toml(text, path)?;
         // The text parsed into `Scenario`, so it parses into the lenient span view too; if it
         // somehow did not, errors point at the file's start.
         let spans: Spans = toml::from_str(text).unwrap_or_default();
-        scenario.check(&spans).map_err(|(at, message)| {
-            let (line, column) = line_col(text, at);
-            SpecError::Inconsistent {
-                path: path.to_path_buf(),
-                line,
-                column,
-                message,
-            }
-        })?;
+        scenario
+            .check(&spans)
+            .map_err(|(at, message)| SpecError::inconsistent(path, text, at, message))?;
         let mut scenario = scenario;
         scenario.source = text.to_string();
         scenario.warnings = scenario
@@ -951,16 +894,7 @@ impl Spans {
     }
 }
 
-/// 1-based line and column of byte offset `at` in `text` (for `file:line:column` errors).
-pub fn line_col(text: &str, at: usize) -> (usize, usize) {
-    let before = &text[..at.min(text.len())];
-    let line = before.matches('\n').count() + 1;
-    let column = before
-        .rfind('\n')
-        .map_or(before.len(), |nl| before.len() - nl - 1)
-        + 1;
-    (line, column)
-}
+pub use crate::file_error::line_col;
 
 #[cfg(test)]
 mod tests {
