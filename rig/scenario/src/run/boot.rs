@@ -6,8 +6,9 @@ use std::sync::Arc;
 use rig_qemu::{Firmware, Straps};
 
 use super::board::Seat;
+use super::error::RunError;
+use super::options::RunOptions;
 use super::qemu_board::{BootError, LockstepQemu, FIRST_BARRIER};
-use super::{RunError, RunOptions};
 use crate::spec::{NodeSpec, Scenario};
 
 /// The ELF a spec node's `firmware` names: a path as given, or an image name (`mf`) in `dir`.

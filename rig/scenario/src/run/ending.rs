@@ -1,7 +1,8 @@
 //! When a scenario is over, and how far it got, whichever loop (lockstep or host) runs it.
 use std::sync::Arc;
 
-use super::{setup, RunOptions, RunProgress};
+use super::options::{RunOptions, RunProgress};
+use super::setup;
 use crate::spec::Scenario;
 
 /// How long the run goes on after the IA's last exchange (or the scenario's end), ns.

@@ -12,9 +12,9 @@ use bus_hub::{BusNode, Clock, HubConfig, MonotonicClock, Waiter};
 use io_link::FromBoard;
 use rig_qemu::{LogLine, QemuBoard};
 
+use super::error::RunError;
 use super::lockstep_loop::{ClockFigures, End, Fate};
 use super::world::World;
-use super::RunError;
 
 /// Boards connected by the caller, for [`super::run_on_host`]. The run's clock starts with
 /// the run, however long connecting took: its nodes get it then

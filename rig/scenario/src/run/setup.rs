@@ -8,11 +8,12 @@ use bus_protocol::{Address, Frame};
 use rig_qemu::Straps;
 
 use super::board::Seat;
+use super::error::RunError;
 use super::host::HostBoards;
 use super::link::LinkPeer;
+use super::options::RunOptions;
 use super::qemu_line::QemuLine;
 use super::world::{Wire, World};
-use super::{RunError, RunOptions};
 use crate::chassis_plant::ChassisPlant;
 use crate::ia::{EmulatedIa, IaRecord};
 use crate::plant::Plant;
