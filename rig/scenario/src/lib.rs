@@ -6,6 +6,7 @@
 pub mod chassis_plant;
 pub mod file_error;
 pub mod ia;
+pub mod judge;
 pub mod motion_spec;
 pub mod plant;
 pub mod replay;

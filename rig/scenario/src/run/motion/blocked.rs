@@ -2,8 +2,8 @@
 //! `within_ms` of what blocked it ([`super::contact::blocking_cause_ms`]), and not before.
 use bus_protocol::{Message, MotionState};
 
+use super::common::{assertion, round};
 use super::frames::BoardFrame;
-use super::{assertion, round};
 use crate::report::Assertion;
 
 /// The board's first `MotionStatus Blocked` on the wire (run ms).

@@ -5,9 +5,10 @@
 //! against odometry.
 use bus_protocol::Message;
 
+use super::common::{assertion, round, wrap, REST_MM, REST_RAD};
+use super::figures::{Leg, StateLine};
 use super::frames::BoardFrame;
 use super::limits::Schedule;
-use super::{assertion, round, wrap, Leg, StateLine, REST_MM, REST_RAD};
 use crate::chassis_plant::TruthSample;
 use crate::motion_spec::MotionOrder;
 use crate::report::Assertion;

@@ -2,7 +2,7 @@
 //! wire, after the order was sent.
 use bus_protocol::{Message, NackCode};
 
-use super::assertion;
+use super::common::assertion;
 use super::frames::BoardFrame;
 use crate::report::Assertion;
 

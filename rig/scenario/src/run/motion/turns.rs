@@ -1,7 +1,7 @@
 //! The `turns-in-place` expectation: after a `goto` whose target is behind the robot, the
 //! chassis (ground truth) travels at most `max_mm` until its heading is within the spec's
 //! turn-in-place threshold (`[chassis.limits] turn_in_place_mrad`) of the target's bearing.
-use super::{assertion, round, wrap};
+use super::common::{assertion, round, wrap};
 use crate::chassis_plant::TruthSample;
 use crate::report::Assertion;
 

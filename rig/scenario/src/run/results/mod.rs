@@ -208,7 +208,7 @@ fn unbooted(name: &str, logs: &[LogLine]) -> Option<report::Assertion> {
 }
 
 /// The judge's motion figures as `report.json` holds them (whole ns).
-fn motion_figures(f: &super::MotionFigures) -> run_format::motion::Motion {
+fn motion_figures(f: &super::motion::MotionFigures) -> run_format::motion::Motion {
     let ns = |ms: f64| (ms * 1e6).round() as u64;
     run_format::motion::Motion {
         legs: f

@@ -1,0 +1,71 @@
+//! `polled`: a board keeps answering the bus master, with no gap over a limit until the end.
+use run_format::report::Assertion;
+
+use super::Measured;
+
+/// The longest gap between `node`'s answers (and from its last to the run's end).
+pub fn judge(m: &Measured<'_>, node: &str, max_gap_ms: f64) -> Assertion {
+    let starts: Vec<u64> = m
+        .frames
+        .iter()
+        .filter(|f| f.node == node && f.latency_ns.is_some())
+        .map(|f| f.start_ns)
+        .collect();
+    let end_ns = m.clock.run_ns;
+    let gap_ms = starts.first().map(|_| {
+        let gap = starts
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .chain(starts.last().map(|&l| end_ns.saturating_sub(l)))
+            .max()
+            .unwrap_or(0);
+        run_format::clock::ms(gap)
+    });
+    Assertion {
+        name: format!(
+            "{node}: answers the bus master with no gap over {max_gap_ms} ms until the end ({} answers)",
+            starts.len()
+        ),
+        passed: gap_ms.is_some_and(|g| g <= max_gap_ms),
+        measured: gap_ms.map_or(serde_json::Value::Null, |g| g.into()),
+        limit: max_gap_ms.into(),
+        unit: "ms".into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::trace::TraceFrame;
+
+    fn answer(node: &str, start_ms: u64) -> TraceFrame {
+        TraceFrame {
+            wire: "bus".into(),
+            node: node.into(),
+            start_ns: start_ms * 1_000_000,
+            end_ns: start_ms * 1_000_000 + 50_000,
+            src: Some(1),
+            dst: Some(0),
+            text: String::new(),
+            error: false,
+            bytes: Vec::new(),
+            latency_ns: Some(20_000),
+        }
+    }
+
+    #[test]
+    fn a_board_that_falls_silent_before_the_end_fails() {
+        let frames = [answer("mf1", 0), answer("mf1", 10), answer("mf1", 20)];
+        let mut m = Measured::nothing();
+        m.frames = &frames;
+        m.clock.run_ns = 25_000_000;
+        let a = judge(&m, "mf1", 10.0);
+        assert!(a.passed, "{a:?}");
+        // Silent from 20 ms to the end at 60 ms.
+        m.clock.run_ns = 60_000_000;
+        let a = judge(&m, "mf1", 10.0);
+        assert!(!a.passed);
+        assert_eq!(a.measured, 40.0);
+        assert!(!judge(&m, "mf3", 10.0).passed, "never answered");
+    }
+}
