@@ -199,33 +199,14 @@ pub fn read_servos(dir: &Path) -> Result<Vec<ServoSample>, Error> {
 
 /// Reads `dir/logs/*.log`, by node name (the file stem); no `logs/` is no logs.
 pub fn read_logs(dir: &Path) -> Result<BTreeMap<String, Vec<String>>, Error> {
-    let logs = dir.join("logs");
-    let entries = match std::fs::read_dir(&logs) {
-        Ok(e) => e,
-        Err(e) if e.kind() == ErrorKind::NotFound => return Ok(BTreeMap::new()),
-        Err(source) => return Err(Error::Read { path: logs, source }),
-    };
-    let mut out = BTreeMap::new();
-    for entry in entries {
-        let entry = entry.map_err(|source| Error::Read {
-            path: logs.clone(),
+    each_log(dir, "log", |path| {
+        let bytes = std::fs::read(path).map_err(|source| Error::Read {
+            path: path.to_path_buf(),
             source,
         })?;
-        let path = entry.path();
-        if path.extension().is_some_and(|e| e == "log") {
-            let node = path
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let bytes = std::fs::read(&path).map_err(|source| Error::Read {
-                path: path.clone(),
-                source,
-            })?;
-            let text = String::from_utf8_lossy(&bytes);
-            out.insert(node, text.lines().map(str::to_string).collect());
-        }
-    }
-    Ok(out)
+        let text = String::from_utf8_lossy(&bytes);
+        Ok(text.lines().map(str::to_string).collect())
+    })
 }
 
 pub use run_format::log::{guest_latencies, Entry as LogEntry};
@@ -233,6 +214,15 @@ pub use run_format::log::{guest_latencies, Entry as LogEntry};
 /// Reads `dir/logs/*.jsonl` (each board's log as data), by node name (the file stem); no
 /// `logs/` is none. A file cut mid-line (a killed run) reads up to its last whole line.
 pub fn read_log_entries(dir: &Path) -> Result<BTreeMap<String, Vec<LogEntry>>, Error> {
+    each_log(dir, "jsonl", |path| Ok(run_format::jsonl::read(path)?.rows))
+}
+
+/// `read` of every `dir/logs/*.<ext>`, by node name (the file stem); no `logs/` is none.
+fn each_log<T>(
+    dir: &Path,
+    ext: &str,
+    read: impl Fn(&Path) -> Result<T, Error>,
+) -> Result<BTreeMap<String, T>, Error> {
     let logs = dir.join("logs");
     let entries = match std::fs::read_dir(&logs) {
         Ok(e) => e,
@@ -246,12 +236,12 @@ pub fn read_log_entries(dir: &Path) -> Result<BTreeMap<String, Vec<LogEntry>>, E
             source,
         })?;
         let path = entry.path();
-        if path.extension().is_some_and(|e| e == "jsonl") {
+        if path.extension().is_some_and(|e| e == ext) {
             let node = path
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_default();
-            out.insert(node, run_format::jsonl::read(&path)?.rows);
+            out.insert(node, read(&path)?);
         }
     }
     Ok(out)

@@ -100,18 +100,7 @@ mod tests {
     use super::*;
 
     pub(crate) fn frame(node: &str, src: u8, dst: u8, start_ns: u64, end_ns: u64) -> Frame {
-        Frame {
-            wire: "bus".into(),
-            node: node.into(),
-            start_ns,
-            end_ns,
-            src: Some(src),
-            dst: Some(dst),
-            text: String::new(),
-            error: false,
-            bytes: Vec::new(),
-            latency_ns: None,
-        }
+        Frame::on_bus(node, src, dst, start_ns, end_ns)
     }
 
     #[test]

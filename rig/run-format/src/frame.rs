@@ -33,6 +33,23 @@ pub struct Frame {
 }
 
 impl Frame {
+    /// A frame decoded on the bus from `src` to `dst` over `[start_ns, end_ns]`, with no text,
+    /// no bytes and no latency yet (tests and tools fill in what they need).
+    pub fn on_bus(node: &str, src: u8, dst: u8, start_ns: u64, end_ns: u64) -> Frame {
+        Frame {
+            wire: crate::wire::BUS.into(),
+            node: node.into(),
+            start_ns,
+            end_ns,
+            src: Some(src),
+            dst: Some(dst),
+            text: String::new(),
+            error: false,
+            bytes: Vec::new(),
+            latency_ns: None,
+        }
+    }
+
     /// A decoded frame (not an error).
     pub fn is_frame(&self) -> bool {
         !self.error

@@ -39,17 +39,10 @@ mod tests {
     use crate::trace::TraceFrame;
 
     fn answer(node: &str, start_ms: u64) -> TraceFrame {
+        let start_ns = start_ms * 1_000_000;
         TraceFrame {
-            wire: "bus".into(),
-            node: node.into(),
-            start_ns: start_ms * 1_000_000,
-            end_ns: start_ms * 1_000_000 + 50_000,
-            src: Some(1),
-            dst: Some(0),
-            text: String::new(),
-            error: false,
-            bytes: Vec::new(),
             latency_ns: Some(20_000),
+            ..TraceFrame::on_bus(node, 1, 0, start_ns, start_ns + 50_000)
         }
     }
 

@@ -141,18 +141,7 @@ mod tests {
     use super::*;
 
     fn frame(node: &str, src: u8, dst: u8, start_us: u64, end_us: u64) -> TraceFrame {
-        TraceFrame {
-            wire: "bus".into(),
-            node: node.into(),
-            start_ns: start_us * 1000,
-            end_ns: end_us * 1000,
-            src: Some(src),
-            dst: Some(dst),
-            text: String::new(),
-            error: false,
-            bytes: Vec::new(),
-            latency_ns: None,
-        }
+        TraceFrame::on_bus(node, src, dst, start_us * 1000, end_us * 1000)
     }
 
     #[test]
