@@ -5,65 +5,11 @@
 //! latencies and how many poll cycles fit are the host's and are not compared.
 use std::path::Path;
 
-use hil_suites::{firmware_dir, repo_root, spec};
+use hil_suites::{firmware_dir, frames_only, repo_root, snapshot_body, spec};
 use rig_bench::bench_file::BenchFile;
 use rig_bench::connect::connect;
 use rig_scenario::run::host::HostBoards;
 use rig_scenario::{Report, RunOptions, Scenario};
-
-/// A golden trace's frames, without what the host clock changes: each answer's `(+N µs)`
-/// and how often a block of lines repeats. The golden file's repeat markers are expanded,
-/// then every run of a repeated block (up to 16 lines) is kept once.
-fn frames_only(golden: &str) -> Vec<String> {
-    let mut lines: Vec<String> = Vec::new();
-    for l in golden.lines().filter(|l| !l.trim().is_empty()) {
-        // `  (the 4 lines above: 30 times in all)` / `  (the line above: 3 times in all)`
-        if let Some(rest) = l.trim().strip_prefix("(the ") {
-            let n = if rest.starts_with("line above") {
-                1
-            } else {
-                rest.split(' ')
-                    .next()
-                    .and_then(|n| n.parse().ok())
-                    .expect("a block size")
-            };
-            let times: usize = rest
-                .rsplit_once(": ")
-                .and_then(|(_, t)| t.split(' ').next())
-                .and_then(|t| t.parse().ok())
-                .expect("a repeat count");
-            let block = lines[lines.len() - n..].to_vec();
-            for _ in 1..times {
-                lines.extend(block.iter().cloned());
-            }
-            continue;
-        }
-        lines.push(l.split("  (+").next().unwrap_or(l).to_string());
-    }
-    let mut out: Vec<String> = Vec::new();
-    let mut i = 0;
-    while i < lines.len() {
-        let mut step = 1;
-        for block in 1..=16 {
-            let mut reps = 1;
-            while i + (reps + 1) * block <= lines.len()
-                && lines[i..i + block] == lines[i + reps * block..i + (reps + 1) * block]
-            {
-                reps += 1;
-            }
-            if reps > 1 {
-                out.extend(lines[i..i + block].iter().cloned());
-                step = reps * block;
-                break;
-            }
-        }
-        if step == 1 {
-            out.push(lines[i].clone());
-        }
-        i += step;
-    }
-    out
-}
 
 /// The seed scenario as the bench file `just bench-rehearsal` uses adapts it, and its boards
 /// connected (booted in QEMU behind pseudo-terminals).
@@ -86,15 +32,6 @@ fn rehearsal() -> (Scenario, HostBoards) {
 fn run(scenario: &Scenario, boards: HostBoards, out: &Path) -> Report {
     rig_scenario::run::run_on_host(scenario, &RunOptions::new(out, firmware_dir()), boards)
         .unwrap_or_else(|e| panic!("{e}"))
-}
-
-/// The body of an insta snapshot (after its front matter).
-fn snapshot_body(path: &Path) -> String {
-    let text = std::fs::read_to_string(path).expect("the golden trace");
-    text.splitn(3, "---\n")
-        .nth(2)
-        .expect("front matter")
-        .to_string()
 }
 
 #[test]

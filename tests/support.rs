@@ -1,6 +1,6 @@
 //! Shared helpers of the integration suites: where the firmware images are, and what the
 //! firmware workspace says its version is.
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -154,4 +154,67 @@ pub fn burn_cpus(n: usize) -> impl Drop {
         })
         .collect();
     Burner(stop, threads)
+}
+
+/// A golden trace's frames, without what the host clock changes: each answer's `(+N µs)`
+/// and how often a block of lines repeats. The golden file's repeat markers are expanded,
+/// then every run of a repeated block (up to 16 lines) is kept once.
+pub fn frames_only(golden: &str) -> Vec<String> {
+    let mut lines: Vec<String> = Vec::new();
+    for l in golden.lines().filter(|l| !l.trim().is_empty()) {
+        // `  (the 4 lines above: 30 times in all)` / `  (the line above: 3 times in all)`
+        if let Some(rest) = l.trim().strip_prefix("(the ") {
+            let n = if rest.starts_with("line above") {
+                1
+            } else {
+                rest.split(' ')
+                    .next()
+                    .and_then(|n| n.parse().ok())
+                    .expect("a block size")
+            };
+            let times: usize = rest
+                .rsplit_once(": ")
+                .and_then(|(_, t)| t.split(' ').next())
+                .and_then(|t| t.parse().ok())
+                .expect("a repeat count");
+            let block = lines[lines.len() - n..].to_vec();
+            for _ in 1..times {
+                lines.extend(block.iter().cloned());
+            }
+            continue;
+        }
+        lines.push(l.split("  (+").next().unwrap_or(l).to_string());
+    }
+    let mut out: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < lines.len() {
+        let mut step = 1;
+        for block in 1..=16 {
+            let mut reps = 1;
+            while i + (reps + 1) * block <= lines.len()
+                && lines[i..i + block] == lines[i + reps * block..i + (reps + 1) * block]
+            {
+                reps += 1;
+            }
+            if reps > 1 {
+                out.extend(lines[i..i + block].iter().cloned());
+                step = reps * block;
+                break;
+            }
+        }
+        if step == 1 {
+            out.push(lines[i].clone());
+        }
+        i += step;
+    }
+    out
+}
+
+/// The body of an insta snapshot (after its front matter).
+pub fn snapshot_body(path: &Path) -> String {
+    let text = std::fs::read_to_string(path).expect("the golden trace");
+    text.splitn(3, "---\n")
+        .nth(2)
+        .expect("front matter")
+        .to_string()
 }

@@ -100,6 +100,24 @@ pub enum NodeSpec {
         #[serde(default)]
         jumpers: u8,
     },
+    /// A native board: the board's own logic (`board-logic`'s state machine, the code its
+    /// image runs) built for the host and run on the rig's virtual clock, no QEMU: what a team
+    /// uses to try many runs fast (QEMU is what tests the images). It sees the same lines as a
+    /// QEMU board (the bus, its AX-12 bus, its I/O link) and answers `answer_delay_us` after
+    /// each question's end: the processing time its image takes on the chip, declared, since
+    /// a native board has no instruction count to take it from.
+    Native {
+        /// Node name.
+        name: String,
+        /// Which board's logic: `mf` (a multi-function board), the only one so far.
+        board: String,
+        /// Bus address (MF: its address switches, 1..=15).
+        address: u8,
+        /// How long after the end of a question addressed to it the board starts its answer
+        /// (µs). Required (the spec is refused without it): there is no default a run could
+        /// silently depend on.
+        answer_delay_us: Option<u64>,
+    },
     /// The emulated IA board: the firmware's bus master (`board_logic::master`) with the
     /// scenario's stimuli.
     EmulatedIa {
@@ -147,11 +165,31 @@ fn default_answer_timeout() -> u64 {
     u64::from(bus_protocol::timing::ANSWER_WINDOW_US) / 1000
 }
 
+/// The boards whose logic can run natively ([`NodeSpec::Native`]'s `board`).
+pub const NATIVE_BOARDS: [&str; 1] = ["mf"];
+
 impl NodeSpec {
     /// The node's name.
     pub fn name(&self) -> &str {
         match self {
-            NodeSpec::Qemu { name, .. } | NodeSpec::EmulatedIa { name, .. } => name,
+            NodeSpec::Qemu { name, .. }
+            | NodeSpec::Native { name, .. }
+            | NodeSpec::EmulatedIa { name, .. } => name,
+        }
+    }
+
+    /// A board of the lockstep (QEMU or native), with the straps it reads: (name, address,
+    /// jumpers); `None` for the emulated IA.
+    pub fn board(&self) -> Option<(&str, u8, u8)> {
+        match self {
+            NodeSpec::Qemu {
+                name,
+                address,
+                jumpers,
+                ..
+            } => Some((name, *address, *jumpers)),
+            NodeSpec::Native { name, address, .. } => Some((name, *address, 0)),
+            NodeSpec::EmulatedIa { .. } => None,
         }
     }
 }
@@ -422,14 +460,11 @@ impl Scenario {
         Ok(scenario)
     }
 
-    /// The bus addresses of the QEMU boards.
+    /// The bus addresses of the boards (QEMU and native).
     fn qemu_addresses(&self) -> Vec<u8> {
         self.nodes
             .iter()
-            .filter_map(|n| match n {
-                NodeSpec::Qemu { address, .. } => Some(*address),
-                NodeSpec::EmulatedIa { .. } => None,
-            })
+            .filter_map(|n| n.board().map(|(_, address, _)| address))
             .collect()
     }
 
@@ -588,6 +623,7 @@ impl Scenario {
             .filter(|n| match n {
                 NodeSpec::EmulatedIa { .. } => true,
                 NodeSpec::Qemu { address, .. } => *address == bus_protocol::Address::IA.raw(),
+                NodeSpec::Native { .. } => false,
             })
             .count();
         if masters > 1 {
@@ -597,6 +633,29 @@ impl Scenario {
             ));
         }
         for (i, node) in self.nodes.iter().enumerate() {
+            if let NodeSpec::Native {
+                name,
+                board,
+                address,
+                answer_delay_us,
+            } = node
+            {
+                let problem = if !NATIVE_BOARDS.contains(&board.as_str()) {
+                    Some(format!(
+                        "node {name}: board = \"{board}\": the rig runs natively {}",
+                        NATIVE_BOARDS.map(|b| format!("`{b}`")).join(", ")
+                    ))
+                } else if bus_protocol::Address::multi_function(*address).is_err() {
+                    Some(format!("node {name}: address = {address}: a native mf board's address is its address switches, 1 to 15"))
+                } else if answer_delay_us.is_none() {
+                    Some(format!("node {name}: a native board needs `answer_delay_us`, how long after a question's end it starts its answer (µs): what its image takes on the chip (the seed's MF image: about 20)"))
+                } else {
+                    None
+                };
+                if let Some(message) = problem {
+                    return Err((spans.node_name(i), message));
+                }
+            }
             if let NodeSpec::EmulatedIa { poll_budget, .. } = node {
                 if !(1..=bus_protocol::timing::MAX_POLL_BUDGET).contains(poll_budget) {
                     return Err((

@@ -311,3 +311,45 @@ fn a_pwm_initial_the_firmware_does_not_assume_is_warned_about() {
     let s = Scenario::parse(&ax, Path::new("specs/ax.toml")).unwrap();
     assert!(s.warnings.is_empty(), "{:?}", s.warnings);
 }
+
+/// A native board: its answer delay is required (no default a run could silently depend on),
+/// its `board` is one the rig can run natively, its address is an MF's; each error names the
+/// field, at its line.
+#[test]
+fn a_native_board_names_what_it_lacks_or_gets_wrong() {
+    let node = |body: &str| format!("\n[[node]]\nkind = \"native\"\nname = \"mf3\"\n{body}");
+    let good = node("board = \"mf\"\naddress = 3\nanswer_delay_us = 20\n");
+    Scenario::parse(&format!("{HEAD}{good}"), Path::new("specs/good.toml"))
+        .expect("a native board next to a QEMU one");
+
+    let at = |tail: &str| format!("specs/bad.toml:{}:", line_of(tail, "name = \"mf3\""));
+    let tail = node("board = \"mf\"\naddress = 3\n");
+    let e = err(&tail);
+    assert!(e.starts_with(&at(&tail)), "{e}");
+    assert!(
+        e.contains("node mf3: a native board needs `answer_delay_us`"),
+        "{e}"
+    );
+
+    let tail = node("board = \"power\"\naddress = 3\nanswer_delay_us = 20\n");
+    let e = err(&tail);
+    assert!(e.starts_with(&at(&tail)), "{e}");
+    assert!(
+        e.contains("board = \"power\": the rig runs natively `mf`"),
+        "{e}"
+    );
+
+    let tail = node("board = \"mf\"\naddress = 16\nanswer_delay_us = 20\n");
+    let e = err(&tail);
+    assert!(e.starts_with(&at(&tail)), "{e}");
+    assert!(
+        e.contains("address = 16: a native mf board's address"),
+        "{e}"
+    );
+
+    let e = err("\n[[node]]\nkind = \"simulated\"\nname = \"mf3\"\n");
+    assert!(
+        e.contains("unknown variant `simulated`, expected one of `qemu`, `native`, `emulated-ia`"),
+        "{e}"
+    );
+}

@@ -1,5 +1,6 @@
 //! Phase 1: the boards of the lockstep, each parked at time 0: a QEMU guest under the lockstep
-//! plugin for every QEMU node of the spec ([`super::qemu_board`]).
+//! plugin for every QEMU node of the spec ([`super::qemu_board`]), the board's own logic for
+//! every native node ([`super::native_board`]).
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -7,6 +8,7 @@ use rig_qemu::{Firmware, Straps};
 
 use super::board::Seat;
 use super::error::RunError;
+use super::native_board::NativeMf;
 use super::options::RunOptions;
 use super::qemu_board::{BootError, LockstepQemu, FIRST_BARRIER};
 use crate::spec::{NodeSpec, Scenario};
@@ -71,6 +73,28 @@ pub(super) fn boot(scenario: &Scenario, opts: &RunOptions) -> Result<Vec<Seat>, 
             },
         })?;
         seats.push(Seat::new(Box::new(board)));
+    }
+    for node in &scenario.nodes {
+        // The spec checked `board` (mf) and that the delay is there.
+        if let NodeSpec::Native {
+            name,
+            address,
+            answer_delay_us: Some(answer_delay_us),
+            ..
+        } = node
+        {
+            say(
+                opts,
+                format!("starting {name} (native mf) at address {address}"),
+            );
+            seats.push(Seat::new(Box::new(NativeMf::new(
+                name,
+                *address,
+                answer_delay_us * 1000,
+                scenario.bus.baud,
+                super::setup::AUX_BAUD,
+            ))));
+        }
     }
     Ok(seats)
 }

@@ -45,6 +45,13 @@ pub enum RunError {
         /// The node.
         node: String,
     },
+    /// A native board in a bench run: its time is the rig's virtual clock, which a bench
+    /// (on the host clock) does not have.
+    #[error("node {node} is a native board, which runs on the rig's virtual clock only: a bench run is on the host clock (run it with `rig run` without --bench, or make it a QEMU or real board)")]
+    NativeOnTheBench {
+        /// The node.
+        node: String,
+    },
     /// The bus hub failed.
     #[error("bus hub: {0}")]
     Hub(String),

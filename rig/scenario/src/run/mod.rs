@@ -19,6 +19,7 @@ pub mod host;
 mod link;
 pub mod lockstep_loop;
 mod motion;
+mod native_board;
 mod options;
 mod qemu_board;
 mod qemu_line;
@@ -102,10 +103,16 @@ pub fn run_on_host(
 ) -> Result<Report, RunError> {
     make_out_dir(opts)?;
     for node in &scenario.nodes {
-        if let NodeSpec::Qemu { name, .. } = node {
-            if !host.boards.iter().any(|b| &b.name == name) {
-                return Err(RunError::NotConnected { node: name.clone() });
+        match node {
+            NodeSpec::Qemu { name, .. } => {
+                if !host.boards.iter().any(|b| &b.name == name) {
+                    return Err(RunError::NotConnected { node: name.clone() });
+                }
             }
+            NodeSpec::Native { name, .. } => {
+                return Err(RunError::NativeOnTheBench { node: name.clone() })
+            }
+            NodeSpec::EmulatedIa { .. } => {}
         }
     }
     let mut boards = std::mem::take(&mut host.boards);

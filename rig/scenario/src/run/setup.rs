@@ -20,7 +20,7 @@ use crate::plant::Plant;
 use crate::spec::{NodeSpec, Scenario};
 
 /// Baud rate of the AX-12 buses and the I/O links.
-const AUX_BAUD: u32 = 1_000_000;
+pub(super) const AUX_BAUD: u32 = 1_000_000;
 
 /// The world and what the runner keeps of its set-up.
 pub(super) struct Setup {
@@ -134,7 +134,7 @@ pub(super) fn setup(
                 }));
                 nodes.push(Box::new(ResponderNode::new(name.clone(), ia)));
             }
-            NodeSpec::Qemu { name, .. } => {
+            NodeSpec::Qemu { name, .. } | NodeSpec::Native { name, .. } => {
                 if let Boards::Lockstep(boards) = &boards {
                     let b = boards
                         .iter()
@@ -197,18 +197,13 @@ pub(super) fn setup(
         let (straps, address) = scenario
             .nodes
             .iter()
-            .find_map(|n| match n {
-                NodeSpec::Qemu {
-                    name,
-                    address,
-                    jumpers,
-                    ..
-                } if name == b.name() => Some((
+            .find_map(|n| match n.board() {
+                Some((name, address, jumpers)) if name == b.name() => Some((
                     Straps {
-                        address_switches: *address,
-                        jumpers: *jumpers,
+                        address_switches: address,
+                        jumpers,
                     },
-                    *address,
+                    address,
                 )),
                 _ => None,
             })
@@ -294,7 +289,7 @@ fn publish(
     (announcement, fabric)
 }
 
-/// The address of the spec's QEMU node `name` (0 if there is none: the caller checked).
+/// The address of the spec's board `name` (0 if there is none: the caller checked).
 fn node_address(scenario: &Scenario, name: &str) -> u8 {
     scenario
         .nodes

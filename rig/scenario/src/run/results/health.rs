@@ -20,7 +20,7 @@ pub(super) fn of_run(
     check_ia: bool,
 ) -> (BusHealth, Vec<String>) {
     // The boards the master is expected to talk to: the emulated IA's poll list, else every
-    // other QEMU board of the spec.
+    // other board of the spec.
     let (boards_polled, window_ns) = scenario
         .nodes
         .iter()
@@ -33,8 +33,8 @@ pub(super) fn of_run(
             _ => None,
         })
         .unwrap_or_else(|| {
-            let qemu = scenario.nodes.iter().filter_map(|n| match n {
-                NodeSpec::Qemu { name, address, .. } if name != master => Some(*address),
+            let qemu = scenario.nodes.iter().filter_map(|n| match n.board() {
+                Some((name, address, _)) if name != master => Some(address),
                 _ => None,
             });
             (qemu.collect(), None)
