@@ -108,3 +108,37 @@ fn a_qemu_board_and_a_native_board_share_one_bus() {
         .expect("the latency expectation");
     assert!(!budget.passed && budget.measured == 600.0, "{budget:?}");
 }
+
+/// The Goto square on a native MF board, judged from the wire (a native board keeps no log):
+/// every leg holds, and each leg's time is the QEMU image's to the millisecond (the same
+/// control code on the same virtual clock and chassis; they differ by the answer timing, and
+/// by the odometry's precision the judge reads: whole mm on the wire, full in the image's log).
+#[test]
+fn the_goto_square_on_a_native_board_drives_as_the_qemu_image() {
+    let tmp = tempfile::tempdir().unwrap();
+    let native = run(
+        &spec("goto-square-native"),
+        &tmp.path().join("native"),
+        |_| {},
+    );
+    assert!(native.passed, "{}", explain(&native));
+    let qemu = run(&spec("goto-square"), &tmp.path().join("qemu"), |_| {});
+    assert!(qemu.passed, "{}", explain(&qemu));
+    let times = |r: &Report| -> Vec<u64> {
+        r.motion
+            .as_ref()
+            .expect("motion figures")
+            .legs
+            .iter()
+            .map(|l| l.time_ns.expect("arrived"))
+            .collect()
+    };
+    let (n, q) = (times(&native), times(&qemu));
+    assert_eq!(n.len(), 4);
+    for (k, (n, q)) in n.iter().zip(&q).enumerate() {
+        assert!(
+            n.abs_diff(*q) <= 1_000_000,
+            "leg {k}: native {n} ns, QEMU {q} ns"
+        );
+    }
+}

@@ -58,7 +58,12 @@ pub fn judge(
 ) -> MotionResults {
     let spec = scenario.chassis.as_ref().expect("judged with a chassis");
     let frames = frames::board_frames(events, names, board_name);
-    let states: Vec<StateLine> = logs.iter().filter_map(state_line).collect();
+    // The board's full-precision state lines from its log; a board whose log the rig cannot
+    // read (a native board) is judged on what the wire says.
+    let mut states: Vec<StateLine> = logs.iter().filter_map(state_line).collect();
+    if logs.is_empty() {
+        states = figures::states_on_the_wire(&frames);
+    }
     let required = spec.limits();
     // The limits in force: the spec's, then each limits order the IA put on the wire to the
     // board and the board acknowledged.
