@@ -19,29 +19,8 @@ pub struct StateLine {
     pub theta_mrad: f64,
 }
 
-/// One judged leg.
-#[derive(Debug, Clone, Serialize)]
-pub struct Leg {
-    /// Index of the stimulus.
-    pub stimulus: usize,
-    /// The target: (x, y) mm, or the heading (mrad) for a rotation.
-    pub target: String,
-    /// Time from the order on the wire until the chassis came to rest (ground truth: from then
-    /// to the end of the leg it stays within [`REST_MM`](super::common::REST_MM) and
-    /// [`REST_RAD`](super::common::REST_RAD) of where it ends),
-    /// ms; only for a leg the board reported arrived.
-    pub time_ms: Option<f64>,
-    /// The same as the board's log says it (its `motion state=arrived` line): a cross-check.
-    pub board_time_ms: Option<f64>,
-    /// The trapezoid's theoretical time, ms.
-    pub theoretical_ms: f64,
-    /// Odometry to target at arrival (mm; mrad for a rotation).
-    pub final_error: Option<f64>,
-    /// Ground truth past the target along the leg (mm).
-    pub overshoot_mm: Option<f64>,
-    /// Ground truth against odometry at arrival (mm).
-    pub truth_vs_odometry_mm: Option<f64>,
-}
+/// One judged leg: the run format's (whole ns), made by the legs judge, read by `report.json`.
+pub use run_format::motion::Leg;
 
 /// The motion figures of a run (in `report.json`).
 #[derive(Debug, Clone, Default, Serialize)]

@@ -127,11 +127,11 @@ pub fn legs(run: &Run) -> Vec<JudgedLeg> {
                 (_, Some((x, y))) => format!("({x:.1}, {y:.1}) mm"),
                 _ => String::new(),
             },
-            time_ms: arrival
+            time_ns: arrival
                 .and_then(|_| rest_since(run.truth, sent, until))
-                .map(|t| t.saturating_sub(sent) as f64 / 1e3),
-            board_time_ms: arrival.map(|a| a.t_us.saturating_sub(sent) as f64 / 1e3),
-            theoretical_ms: limits.leg_s(turn, distance) * 1e3,
+                .map(|t| t.saturating_sub(sent) * 1000),
+            board_time_ns: arrival.map(|a| a.t_us.saturating_sub(sent) * 1000),
+            theoretical_ns: (limits.leg_s(turn, distance) * 1e9).round() as u64,
             final_error: None,
             overshoot_mm: None,
             truth_vs_odometry_mm: None,
@@ -182,21 +182,22 @@ pub fn judge(legs: &[Leg], tol: &Tolerances) -> Vec<Assertion> {
     for leg in legs {
         let s = leg.stimulus;
         let rotation = leg.target.starts_with("heading");
-        let Some(t) = leg.time_ms else {
+        let theoretical_ms = run_format::clock::ms(leg.theoretical_ns);
+        let Some(t) = leg.time_ns.map(run_format::clock::ms) else {
             out.push(assertion(
                 format!("stimulus {s}: arrives at {}", leg.target),
                 false,
                 "never arrived".into(),
-                leg.theoretical_ms * (1.0 + tol.time_pct / 100.0),
+                theoretical_ms * (1.0 + tol.time_pct / 100.0),
                 "ms",
             ));
             continue;
         };
-        let off = (t / leg.theoretical_ms - 1.0) * 100.0;
+        let off = (t / theoretical_ms - 1.0) * 100.0;
         out.push(assertion(
             format!(
                 "stimulus {s}: time to {} ({t:.0} ms) against the profile's {:.0} ms at the limits in force",
-                leg.target, leg.theoretical_ms
+                leg.target, theoretical_ms
             ),
             off.abs() <= tol.time_pct,
             round(off, 100.0).into(),
@@ -321,9 +322,9 @@ mod tests {
         assert_eq!(judged.len(), 1);
         let leg = &judged[0].leg;
         assert_eq!(judged[0].point, Some((1000.0, 0.0)));
-        assert!((leg.theoretical_ms - 2500.0).abs() < 1e-6, "{leg:?}");
-        assert_eq!(leg.time_ms, Some(2600.0));
-        assert_eq!(leg.board_time_ms, Some(2650.0));
+        assert_eq!(leg.theoretical_ns, 2_500_000_000, "{leg:?}");
+        assert_eq!(leg.time_ns, Some(2_600_000_000));
+        assert_eq!(leg.board_time_ns, Some(2_650_000_000));
         assert!((leg.final_error.unwrap() - 0.2f64.hypot(0.1)).abs() < 1e-9);
         assert_eq!(leg.overshoot_mm, Some(0.0));
         // 2.6 s against 2.5 s: 4 % late, within 10 %, not within 3 %.
@@ -422,9 +423,12 @@ mod tests {
         assert_eq!(judged.len(), 1, "a limits order is no leg");
         let leg = &judged[0].leg;
         // π/2 at 1 rad/s, 10 rad/s²: 1.571 + 0.1 s.
-        assert!((leg.theoretical_ms - 1671.0).abs() < 1.0, "{leg:?}");
+        assert!(
+            leg.theoretical_ns.abs_diff(1_671_000_000) < 1_000_000,
+            "{leg:?}"
+        );
         assert_eq!(judged[0].point, None);
-        assert_eq!(leg.time_ms, None, "never arrived");
+        assert_eq!(leg.time_ns, None, "never arrived");
         let a = judge(
             std::slice::from_ref(leg),
             &Tolerances {

@@ -211,20 +211,7 @@ fn unbooted(name: &str, logs: &[LogLine]) -> Option<report::Assertion> {
 fn motion_figures(f: &super::motion::MotionFigures) -> run_format::motion::Motion {
     let ns = |ms: f64| (ms * 1e6).round() as u64;
     run_format::motion::Motion {
-        legs: f
-            .legs
-            .iter()
-            .map(|l| run_format::motion::Leg {
-                stimulus: l.stimulus,
-                target: l.target.clone(),
-                time_ns: l.time_ms.map(ns),
-                board_time_ns: l.board_time_ms.map(ns),
-                theoretical_ns: ns(l.theoretical_ms),
-                final_error: l.final_error,
-                overshoot_mm: l.overshoot_mm,
-                truth_vs_odometry_mm: l.truth_vs_odometry_mm,
-            })
-            .collect(),
+        legs: f.legs.clone(),
         wall_contact_ns: f.wall_contact_ms.map(ns),
         blocked_reported_ns: f.blocked_reported_ms.map(ns),
         encoder_stuck_ns: f.encoder_stuck_ms.map(ns),
