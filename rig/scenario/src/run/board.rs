@@ -45,6 +45,17 @@ pub trait Board {
     fn finish(self: Box<Self>) -> Option<Vec<LogLine>>;
 }
 
+/// Counts bytes handed to a board parked at `now_ns` (their wire ends in `rx`) into
+/// `figures`: how many, and how late the latest one came.
+pub fn note_delivery(figures: &mut ClockFigures, now_ns: u64, rx: &[(u8, u64)]) {
+    for &(_, end_ns) in rx {
+        figures.delivery_error_max_ns = figures
+            .delivery_error_max_ns
+            .max(Some(now_ns.saturating_sub(end_ns)));
+    }
+    figures.injected_bytes += rx.len() as u64;
+}
+
 /// A board and what became of it.
 pub struct Seat {
     /// The board.

@@ -22,7 +22,7 @@ use io_link::{BoardKind, FromBoard, ToBoard, PWM_CHANNELS};
 use rig_qemu::LogLine;
 use run_format::report::{ClockFigures, Fate};
 
-use super::board::{Board, Lines};
+use super::board::{note_delivery, Board, Lines};
 use super::qemu_line::lock;
 
 /// The image's tick: its idle loop runs at least this often (ns).
@@ -228,11 +228,8 @@ impl Board for NativeMf {
     fn deliver(&mut self, figures: &mut ClockFigures) {
         let now = self.now_ns;
         let bus = std::mem::take(&mut lock(&self.lines[0]).rx);
+        note_delivery(figures, now, &bus);
         for (byte, end_ns) in bus {
-            figures.delivery_error_max_ns = figures
-                .delivery_error_max_ns
-                .max(Some(now.saturating_sub(end_ns)));
-            figures.injected_bytes += 1;
             let out = self.board.on_bus_byte(byte, end_ns / 1000);
             if let Some(answer) = out.answer {
                 self.bus_tx
@@ -241,10 +238,10 @@ impl Board for NativeMf {
         }
         let ax12 = std::mem::take(&mut lock(&self.lines[1]).rx);
         let servos_answered = !ax12.is_empty();
-        figures.injected_bytes += ax12.len() as u64;
+        note_delivery(figures, now, &ax12);
         self.ax12_rx.extend(ax12.into_iter().map(|(b, _)| b));
         let link = std::mem::take(&mut lock(&self.lines[2]).rx);
-        figures.injected_bytes += link.len() as u64;
+        note_delivery(figures, now, &link);
         for (byte, _) in link {
             match self.link_rx.push(byte) {
                 Some(Ok(ToBoard::Encoders { left, right })) => self.encoders = Some((left, right)),

@@ -9,7 +9,7 @@ use lockstep::TxEntry;
 use rig_qemu::{BoardConfig, Firmware, LockstepIo, LogLine, QemuBoard, QemuError, Straps, Timing};
 use run_format::report::{ClockFigures, Fate};
 
-use super::board::{Board, Lines};
+use super::board::{note_delivery, Board, Lines};
 use super::qemu_line::lock;
 
 /// How long QEMU may take to load the plugin and reach its first barrier (wall time).
@@ -115,12 +115,7 @@ impl Board for LockstepQemu {
                 continue;
             }
             let bytes: Vec<u8> = rx.iter().map(|&(byte, _)| byte).collect();
-            for &(_, end_ns) in &rx {
-                fig.delivery_error_max_ns = fig
-                    .delivery_error_max_ns
-                    .max(Some(now.saturating_sub(end_ns)));
-            }
-            fig.injected_bytes += bytes.len() as u64;
+            note_delivery(fig, now, &rx);
             if let Err(e) = self.io.inject(uart, &bytes) {
                 failed = Some(e.to_string());
             }

@@ -204,32 +204,33 @@ pub fn judge(legs: &[Leg], tol: &Tolerances) -> Vec<Assertion> {
             tol.time_pct,
             "%",
         ));
-        if let Some(e) = leg.final_error.filter(|_| !rotation) {
-            out.push(assertion(
-                format!("stimulus {s}: odometry to target at arrival"),
-                e < tol.final_mm,
-                round(e, 1000.0).into(),
+        let figures = [
+            (
+                leg.final_error.filter(|_| !rotation),
+                "odometry to target at arrival",
                 tol.final_mm,
-                "mm",
-            ));
-        }
-        if let Some(o) = leg.overshoot_mm {
-            out.push(assertion(
-                format!("stimulus {s}: overshoot (ground truth)"),
-                o < tol.overshoot_mm,
-                round(o, 1000.0).into(),
+            ),
+            (
+                leg.overshoot_mm,
+                "overshoot (ground truth)",
                 tol.overshoot_mm,
-                "mm",
-            ));
-        }
-        if let Some(d) = leg.truth_vs_odometry_mm {
-            out.push(assertion(
-                format!("stimulus {s}: ground truth against odometry at arrival"),
-                d < tol.truth_vs_odometry_mm,
-                round(d, 1000.0).into(),
+            ),
+            (
+                leg.truth_vs_odometry_mm,
+                "ground truth against odometry at arrival",
                 tol.truth_vs_odometry_mm,
-                "mm",
-            ));
+            ),
+        ];
+        for (value, what, limit) in figures {
+            if let Some(v) = value {
+                out.push(assertion(
+                    format!("stimulus {s}: {what}"),
+                    v < limit,
+                    round(v, 1000.0).into(),
+                    limit,
+                    "mm",
+                ));
+            }
         }
     }
     out
@@ -240,15 +241,8 @@ mod tests {
     use super::*;
     use crate::motion_spec::{GotoSpec, RotateSpec, SpeedLimitsSpec};
     use crate::run::motion::frames::Order;
-    use crate::run::motion::limits::Limits;
+    use crate::run::motion::limits::tests::REQ;
     use bus_protocol::{Ack, Instruction, Nack, NackCode, SetSpeedLimits};
-
-    const REQ: Limits = Limits {
-        speed_mm_s: 500.0,
-        accel_mm_s2: 1000.0,
-        rot_speed_rad_s: 3.0,
-        rot_accel_rad_s2: 10.0,
-    };
 
     fn sample(t_us: u64, x_mm: f64, y_mm: f64, theta_rad: f64) -> TruthSample {
         TruthSample {

@@ -113,11 +113,12 @@ impl Schedule {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use bus_protocol::{Ack, Goto, Instruction, Nack, NackCode, SetAccelLimits, SetSpeedLimits};
 
-    const REQ: Limits = Limits {
+    /// Issue 9's robot, as the judges' tests use it.
+    pub(crate) const REQ: Limits = Limits {
         speed_mm_s: 500.0,
         accel_mm_s2: 1000.0,
         rot_speed_rad_s: 3.0,
