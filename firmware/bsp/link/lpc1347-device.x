@@ -1,5 +1,5 @@
 /* lpc1347: every interrupt handler defaults to DefaultHandler unless the app defines it. */
-PROVIDE(PIN_INT0 = DefaultHandler);
+PROVIDE(INPUTS = DefaultHandler);
 PROVIDE(PIN_INT1 = DefaultHandler);
 PROVIDE(PIN_INT2 = DefaultHandler);
 PROVIDE(PIN_INT3 = DefaultHandler);

@@ -3,7 +3,9 @@
 //!
 //! - [`pac`]: the device crate for RTIC's `#[app(device = bsp::pac)]`. Its UART interrupts
 //!   are named by role, the same on every chip: `BUS_UART` (RS485), `AUX_UART` (AX-12 bus or
-//!   XBee) and, under QEMU, `LINK_UART` (the I/O link), so one app binds one name everywhere;
+//!   XBee) and `INPUTS` (the power board's input pins: under QEMU the I/O link's UART, which
+//!   carries them; on the LPC1347 the e-stop's pin interrupt), so one app binds one name
+//!   everywhere;
 //! - [`init`]: clocks, the time base and the UARTs, returning a [`Board`];
 //! - [`Board::read_straps`]: the board's address switches and jumpers;
 //! - [`time::now_us`]: microseconds since reset (defmt timestamps, latency events);
@@ -11,6 +13,8 @@
 //!   polling loop under QEMU, where `wfi` would make guest time jump);
 //! - `Board::drive_io` (QEMU, LPC1769): the MF board's encoder counters and motor duties,
 //!   behind the [`drive`] traits;
+//! - `Board::power_io` (QEMU, LPC1347): the power board's e-stop, battery ADC, MOSFET and
+//!   alarm, behind the [`power`] traits;
 //! - [`exit`]: end the run (semihosting under QEMU, a breakpoint on real boards);
 //! - [`board_id!`]: the image's chip and board, in flash under `RIG_BOARD_ID`, which the rig
 //!   checks before it flashes an image;
@@ -57,6 +61,11 @@ pub use io_link::{BoardKind, FromBoard, Straps, PWM_CHANNELS};
 pub mod drive;
 #[cfg(any(feature = "qemu", feature = "lpc1769"))]
 pub use drive::{Encoders, Motors};
+
+#[cfg(any(feature = "qemu", feature = "lpc1347"))]
+pub mod power;
+#[cfg(any(feature = "qemu", feature = "lpc1347"))]
+pub use power::{PowerInput, PowerInputs, PowerSwitch};
 
 mod split;
 pub use split::{split, UartRx, UartTx};

@@ -20,6 +20,10 @@ pub struct HubConfig {
     pub spin_ns: u64,
     /// Real-time mode: the longest the hub sleeps without looking at its stop flag. Default 5 ms.
     pub idle_wait_ns: u64,
+    /// A point-to-point UART (its own TX and RX wires) rather than the half-duplex bus: two
+    /// senders never collide. For a link with two nodes, each the other's receiver (a QEMU
+    /// board's I/O link). Default `false`.
+    pub full_duplex: bool,
 }
 
 impl HubConfig {
@@ -30,6 +34,15 @@ impl HubConfig {
             format: FrameFormat::N81,
             spin_ns: 20_000,
             idle_wait_ns: 5_000_000,
+            full_duplex: false,
+        }
+    }
+
+    /// A point-to-point full-duplex UART at `baud` (see [`HubConfig::full_duplex`]).
+    pub fn full_duplex(baud: u32) -> Self {
+        Self {
+            full_duplex: true,
+            ..Self::new(baud)
         }
     }
 }
@@ -407,7 +420,7 @@ impl Hub {
             end_ns: end,
             flags: WireFlags::NONE,
         };
-        for other in self.on_wire.iter_mut() {
+        for other in self.on_wire.iter_mut().filter(|_| !self.cfg.full_duplex) {
             if other.node != node && other.start_ns < end && start < other.end_ns {
                 other.mask &= byte;
                 other.flags.insert(WireFlags::COLLIDED);

@@ -192,6 +192,28 @@ fn collision_corrupts_both_and_is_counted() {
 }
 
 #[test]
+fn a_full_duplex_link_carries_both_directions_at_once() {
+    let clock = ManualClock::new();
+    let mut hub =
+        Hub::with_clock(HubConfig::full_duplex(1_000_000), Box::new(clock.clone())).unwrap();
+    let a = FakeNode::new("a").send_at(0, &[0xF0]);
+    let b = FakeNode::new("b").send_at(5_000, &[0x3C]);
+    let (pa, pb) = (a.handle(), b.handle());
+    hub.add_node(Box::new(a));
+    hub.add_node(Box::new(b));
+    let mut sink = RecordingSink::default();
+    run_steps(&mut hub, &clock, 40_000, 1_000, &mut sink);
+    assert!(
+        sink.wire.iter().all(|e| !e.flags.collided()),
+        "{:?}",
+        sink.wire
+    );
+    assert_eq!(pb.received_bytes(), vec![0xF0]);
+    assert_eq!(pa.received_bytes(), vec![0x3C]);
+    assert_eq!(hub.stats().collisions, 0);
+}
+
+#[test]
 fn back_to_back_characters_of_two_nodes_do_not_collide() {
     let (mut hub, clock) = manual_hub(1_000_000);
     hub.add_node(Box::new(FakeNode::new("a").send_at(0, &[0x11])));

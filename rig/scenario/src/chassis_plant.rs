@@ -34,6 +34,8 @@ pub struct ChassisPlant {
     stuck_right: Option<i32>,
     /// Scenario time zero (µs), once the emulated IA's discovery is over.
     t0_us: Option<u64>,
+    /// The duties last set (fractions of the supply).
+    duty: (f64, f64),
 }
 
 /// Ground-truth sampling period (µs).
@@ -57,6 +59,7 @@ impl ChassisPlant {
             stuck_at_us: spec.stuck_encoder_at_ms.map(|ms| ms * 1000),
             stuck_right: None,
             t0_us: None,
+            duty: (0.0, 0.0),
         }
     }
 
@@ -95,8 +98,24 @@ impl ChassisPlant {
     pub fn on_motors(&mut self, left: i16, right: i16, now_us: u64) {
         self.step(now_us);
         let scale = f64::from(io_link::DUTY_FULL_SCALE);
-        self.model
-            .set_duty(f64::from(left) / scale, f64::from(right) / scale);
+        self.duty = (f64::from(left) / scale, f64::from(right) / scale);
+        self.model.set_duty(self.duty.0, self.duty.1);
+    }
+
+    /// The motors' supply is `volts` from `now_us` on (the power board's MOSFET and the
+    /// pack's voltage; 0 when the MOSFET is open: the model then shorts the windings, a stop
+    /// a little quicker than the freewheel of a real open MOSFET). Without a power board the
+    /// supply stays the chassis model's `battery_v`.
+    pub fn set_supply_v(&mut self, volts: f64, now_us: u64) {
+        self.step(now_us);
+        self.model.set_battery_voltage(volts);
+    }
+
+    /// The current the two H-bridges draw from the supply (A): each motor's current times
+    /// its duty, as an average over the PWM period.
+    pub fn supply_current_a(&self) -> f64 {
+        let (l, r) = self.model.currents();
+        (l * self.duty.0.clamp(-1.0, 1.0)).abs() + (r * self.duty.1.clamp(-1.0, 1.0)).abs()
     }
 
     /// The encoder counters at `now_us` (the stuck one, once stuck, frozen).

@@ -9,6 +9,8 @@ pub mod ia;
 pub mod judge;
 pub mod motion_spec;
 pub mod plant;
+pub mod power_plant;
+pub mod power_spec;
 pub mod replay;
 pub mod report;
 pub mod run;

@@ -51,6 +51,13 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
             Expectation::Latency { node, max_us } => {
                 assertions.push(judge::latency::judge(&m, node, *max_us));
             }
+            Expectation::Estop {
+                max_us,
+                reported_within_ms,
+            } => assertions.extend(judge::power::estop(&m, *max_us, *reported_within_ms)),
+            Expectation::Battery { tolerance_mv } => {
+                assertions.push(judge::power::battery(&m, *tolerance_mv));
+            }
         }
     }
     let stats = |clock, all: std::collections::BTreeMap<String, Vec<u64>>| {

@@ -12,6 +12,7 @@ use crate::motion_spec::{
     order_problem, ChassisSpec, GotoSpec, MotionOrder, RotateSpec, SpeedLimitsSpec, StopSpec,
     StraightSpec,
 };
+use crate::power_spec::PowerSpec;
 
 /// A whole scenario file.
 #[derive(Debug, Clone, Deserialize)]
@@ -42,6 +43,8 @@ pub struct Scenario {
     pub expectations: Vec<Expectation>,
     /// The robot's chassis, driven by one MF board (motion scenarios).
     pub chassis: Option<ChassisSpec>,
+    /// The battery and emergency stop around the power board.
+    pub power: Option<PowerSpec>,
     /// What cannot hold as written, though the spec is valid (`file:line:column: ...`): found
     /// when the file is read, printed before anything boots and kept in `report.json`.
     #[serde(skip)]
@@ -109,9 +112,9 @@ pub enum NodeSpec {
     Native {
         /// Node name.
         name: String,
-        /// Which board's logic: `mf` (a multi-function board), the only one so far.
+        /// Which board's logic: `mf` (a multi-function board) or `power` (the power board).
         board: String,
-        /// Bus address (MF: its address switches, 1..=15).
+        /// Bus address (MF: its address switches, 1..=15; power: 16, fixed).
         address: u8,
         /// How long after the end of a question addressed to it the board starts its answer
         /// (µs). Required (the spec is refused without it): there is no default a run could
@@ -166,7 +169,7 @@ fn default_answer_timeout() -> u64 {
 }
 
 /// The boards whose logic can run natively ([`NodeSpec::Native`]'s `board`).
-pub const NATIVE_BOARDS: [&str; 1] = ["mf"];
+pub const NATIVE_BOARDS: [&str; 2] = ["mf", "power"];
 
 impl NodeSpec {
     /// The node's name.
@@ -245,6 +248,16 @@ pub struct Stimulus {
     pub stop: Option<StopSpec>,
     /// `SetSpeedLimits`.
     pub set_speed_limits: Option<SpeedLimitsSpec>,
+    /// `SetPower` to the power board.
+    pub set_power: Option<SetPowerSpec>,
+}
+
+/// A `SetPower` order: `set_power = { on = true }`.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SetPowerSpec {
+    /// Turn the MOSFET on (`true`) or off.
+    pub on: bool,
 }
 
 impl Stimulus {
@@ -268,6 +281,7 @@ impl Stimulus {
             self.move_straight.is_some(),
             self.stop.is_some(),
             self.set_speed_limits.is_some(),
+            self.set_power.is_some(),
         ]
         .iter()
         .filter(|&&k| k)
@@ -394,6 +408,36 @@ pub enum Expectation {
         /// Index of the stimulus (0-based).
         stimulus: usize,
     },
+    /// The emergency stop (`[power] estop`): each press turns the power board's MOSFET off
+    /// within `max_us` of the button (pin to pin, as the rig sees the board's I/O link), the
+    /// bus master hears of it (a `BatteryReport` with the e-stop pressed, on the wire) within
+    /// `reported_within_ms`, the MOSFET stays off until the button is released, and, with a
+    /// chassis, the wheels stop.
+    Estop {
+        /// Button to MOSFET off, µs.
+        #[serde(default = "default_estop_us")]
+        max_us: f64,
+        /// Button to the report on the wire, ms.
+        #[serde(default = "default_estop_report_ms")]
+        reported_within_ms: f64,
+    },
+    /// Every `BatteryReport` on the wire gives the pack's voltage (the plant's, at the last
+    /// ADC reading before it) within `tolerance_mv`.
+    Battery {
+        /// Largest difference, mV.
+        #[serde(default = "default_battery_mv")]
+        tolerance_mv: f64,
+    },
+}
+
+fn default_estop_us() -> f64 {
+    1000.0
+}
+fn default_estop_report_ms() -> f64 {
+    20.0
+}
+fn default_battery_mv() -> f64 {
+    50.0
 }
 
 fn default_final_mm() -> f64 {
@@ -525,14 +569,28 @@ impl Scenario {
                 return Err((spans.chassis_field(field), message));
             }
         }
+        if let Some(p) = &self.power {
+            if let Some((field, message)) = p.problem(&qemu) {
+                return Err((spans.power_field(field), message));
+            }
+        }
         for (i, stim) in self.stimuli.iter().enumerate() {
             if stim.kinds() != 1 {
                 return Err((
                     spans.stimulus(i),
                     format!(
-                        "stimulus {i}: give exactly one of `move_servos`, `raw`, `goto`, `rotate_to`, `move_straight`, `stop` or `set_speed_limits`"
+                        "stimulus {i}: give exactly one of `move_servos`, `raw`, `goto`, `rotate_to`, `move_straight`, `stop`, `set_speed_limits` or `set_power`"
                     ),
                 ));
+            }
+            if stim.set_power.is_some() {
+                if self.power.is_none() {
+                    return Err((
+                        spans.stimulus(i),
+                        format!("stimulus {i}: set_power goes to the power board, and this scenario has no [power] table"),
+                    ));
+                }
+                continue;
             }
             if let Some(order) = stim.motion() {
                 if let Some((field, message)) = order_problem(&order, self.chassis.as_ref()) {
@@ -645,8 +703,14 @@ impl Scenario {
                         "node {name}: board = \"{board}\": the rig runs natively {}",
                         NATIVE_BOARDS.map(|b| format!("`{b}`")).join(", ")
                     ))
-                } else if bus_protocol::Address::multi_function(*address).is_err() {
+                } else if board == "mf" && bus_protocol::Address::multi_function(*address).is_err()
+                {
                     Some(format!("node {name}: address = {address}: a native mf board's address is its address switches, 1 to 15"))
+                } else if board == "power" && *address != bus_protocol::Address::POWER.raw() {
+                    Some(format!(
+                        "node {name}: address = {address}: the power board's address is fixed, {}",
+                        bus_protocol::Address::POWER.raw()
+                    ))
                 } else if answer_delay_us.is_none() {
                     Some(format!("node {name}: a native board needs `answer_delay_us`, how long after a question's end it starts its answer (µs): what its image takes on the chip (the seed's MF image: about 20)"))
                 } else {
@@ -779,6 +843,14 @@ impl Scenario {
                         format!("expectation {i}: stimulus {stimulus} is not a motion order"),
                     ));
                 }
+                Expectation::Estop { .. } | Expectation::Battery { .. }
+                    if self.power.is_none() =>
+                {
+                    return Err((
+                        spans.expect_node(i),
+                        format!("expectation {i}: the power board is checked against a [power] table, and this scenario has none"),
+                    ))
+                }
                 Expectation::Latency { node, .. } | Expectation::Polled { node, .. }
                     if !names.contains(node.as_str()) =>
                 {
@@ -810,6 +882,16 @@ struct Spans {
     #[serde(default, rename = "expect")]
     expectations: Vec<toml::Spanned<EntrySpans>>,
     chassis: Option<toml::Spanned<FieldSpans>>,
+    power: Option<toml::Spanned<PowerSpans>>,
+}
+
+/// The fields power errors point at.
+#[derive(Debug, Default, Deserialize)]
+struct PowerSpans {
+    board: At,
+    battery_mv: At,
+    divider_bottom_ohm: At,
+    estop: At,
 }
 
 /// The fields motion errors point at (of `[chassis]` or of a motion order's table).
@@ -904,6 +986,19 @@ impl Spans {
     fn expect(&self, i: usize) -> usize {
         start_of(self.expectations.get(i)).unwrap_or(0)
     }
+    /// Field `field` of the `[power]` table (else the table).
+    fn power_field(&self, field: &str) -> usize {
+        let Some(p) = &self.power else { return 0 };
+        let f = p.get_ref();
+        let at = match field {
+            "board" => &f.board,
+            "battery_mv" => &f.battery_mv,
+            "divider_bottom_ohm" => &f.divider_bottom_ohm,
+            _ => &f.estop,
+        };
+        start_of(at.as_ref()).unwrap_or(p.span().start)
+    }
+
     /// Field `field` of the `[chassis]` table (else the table).
     fn chassis_field(&self, field: &str) -> usize {
         let Some(c) = &self.chassis else { return 0 };

@@ -331,11 +331,19 @@ fn a_native_board_names_what_it_lacks_or_gets_wrong() {
         "{e}"
     );
 
+    let tail = node("board = \"ia\"\naddress = 3\nanswer_delay_us = 20\n");
+    let e = err(&tail);
+    assert!(e.starts_with(&at(&tail)), "{e}");
+    assert!(
+        e.contains("board = \"ia\": the rig runs natively `mf`, `power`"),
+        "{e}"
+    );
+
     let tail = node("board = \"power\"\naddress = 3\nanswer_delay_us = 20\n");
     let e = err(&tail);
     assert!(e.starts_with(&at(&tail)), "{e}");
     assert!(
-        e.contains("board = \"power\": the rig runs natively `mf`"),
+        e.contains("address = 3: the power board's address is fixed, 16"),
         "{e}"
     );
 
@@ -352,4 +360,40 @@ fn a_native_board_names_what_it_lacks_or_gets_wrong() {
         e.contains("unknown variant `simulated`, expected one of `qemu`, `native`, `emulated-ia`"),
         "{e}"
     );
+}
+
+#[test]
+fn the_power_table_and_its_orders_name_what_is_wrong() {
+    let power_node =
+        "\n[[node]]\nkind = \"qemu\"\nname = \"power\"\nfirmware = \"power\"\naddress = 16\n";
+    let good = format!("{power_node}\n[power]\nestop = [{{ at_ms = 10, pressed = true }}]\n\n[[expect]]\nkind = \"estop\"\n");
+    Scenario::parse(&format!("{HEAD}{good}"), Path::new("specs/good.toml")).expect("a power board");
+
+    // No power board for the table.
+    let tail = "\n[power]\nbattery_mv = 16800\n";
+    let e = err(tail);
+    assert!(
+        e.starts_with(&format!("specs/bad.toml:{}:", line_of(tail, "[power]"))),
+        "{e}"
+    );
+    assert!(e.contains("there is no board at address 16"), "{e}");
+
+    // Volts where millivolts are meant, pointed at the field.
+    let tail = format!("{power_node}\n[power]\nbattery_mv = 17\n");
+    let e = err(&tail);
+    assert!(
+        e.starts_with(&format!("specs/bad.toml:{}:", line_of(&tail, "battery_mv"))),
+        "{e}"
+    );
+    assert!(e.contains("battery_mv = 17"), "{e}");
+
+    // E-stop changes out of order.
+    let tail = format!("{power_node}\n[power]\nestop = [{{ at_ms = 10, pressed = true }}, {{ at_ms = 5, pressed = false }}]\n");
+    assert!(err(&tail).contains("list them in time order"));
+
+    // An order and an expectation for the power board, without a [power] table.
+    let e = err("\n[[stimulus]]\nat_ms = 1\nset_power = { on = true }\n");
+    assert!(e.contains("set_power goes to the power board"), "{e}");
+    let e = err("\n[[expect]]\nkind = \"estop\"\n");
+    assert!(e.contains("this scenario has no"), "{e}");
 }

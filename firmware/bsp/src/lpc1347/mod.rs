@@ -4,7 +4,11 @@
 //! PIO0_19 TXD) drives the RS485 transceiver, DE on PIO0_17 (RTS) by the USART's hardware
 //! RS485 direction control. The power board has no auxiliary port; `aux` is absent.
 //!
-//! Logs go over RTT (defmt-rtt) to the debug probe.
+//! Logs go over RTT (defmt-rtt) to the debug probe. The power pins: `power.rs`.
+mod power;
+
+pub use power::{PowerOutputPins, PowerPins};
+
 use crate::uart16550::{Divisor, Uart16550};
 use core::ptr::{read_volatile, write_volatile};
 use io_link::{BoardKind, Straps};
@@ -13,7 +17,7 @@ use io_link::{BoardKind, Straps};
 /// USART named by role: `BUS_UART`.
 pub mod pac {
     device_table!(prio_bits: 3, vectors: [
-        PIN_INT0, PIN_INT1, PIN_INT2, PIN_INT3, PIN_INT4, PIN_INT5, PIN_INT6, PIN_INT7, GINT0,
+        INPUTS, PIN_INT1, PIN_INT2, PIN_INT3, PIN_INT4, PIN_INT5, PIN_INT6, PIN_INT7, GINT0,
         GINT1, _, _, _, _, RIT, _, SSP1, I2C, CT16B0, CT16B1, CT32B0, CT32B1, SSP0, BUS_UART,
         USB_IRQ, USB_FIQ, ADC, WWDT, BOD, FLASH, _, _, USB_WAKEUP,
     ]);
@@ -46,7 +50,8 @@ const USART_BASE: usize = 0x4000_8000;
 const RS485CTRL: usize = USART_BASE + 0x4C;
 
 fn write(addr: usize, value: u32) {
-    // SAFETY: only called with the LPC1347 system-control, IOCON and USART registers above.
+    // SAFETY: only called with the LPC1347 system-control, IOCON and USART registers above
+    // and the GPIO, pin-interrupt and ADC registers of `power.rs`.
     unsafe { write_volatile(addr as *mut u32, value) }
 }
 

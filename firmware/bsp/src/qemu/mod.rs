@@ -11,8 +11,10 @@
 mod drive;
 mod log;
 mod pl011;
+mod power;
 
 pub use drive::{EncoderInputs, MotorOutputs};
+pub use power::{PowerLinkInputs, PowerLinkSwitch};
 
 use io_link::{BoardKind, FromBoard, Straps, ToBoard};
 
@@ -24,7 +26,7 @@ pub mod pac {
         PWM_GENERATOR_0, PWM_GENERATOR_1, PWM_GENERATOR_2, QEI0, ADC0_SEQUENCE_0, ADC0_SEQUENCE_1,
         ADC0_SEQUENCE_2, ADC0_SEQUENCE_3, WATCHDOG_TIMER_0, TIMER_0A, TIMER_0B, TIMER_1A,
         TIMER_1B, TIMER_2A, TIMER_2B, ANALOG_COMPARATOR_0, ANALOG_COMPARATOR_1, _, SYSTEM_CONTROL,
-        FLASH_MEMORY_CONTROL, GPIOF, GPIOG, _, LINK_UART, _, TIMER_3A, TIMER_3B, I2C1, QEI1, _, _,
+        FLASH_MEMORY_CONTROL, GPIOF, GPIOG, _, INPUTS, _, TIMER_3A, TIMER_3B, I2C1, QEI1, _, _,
         _, ETHERNET, HIBERNATION,
     ]);
 }
@@ -132,6 +134,20 @@ impl Board {
         // and its transmitter is written from one context (see above).
         let (rx, tx) = unsafe { (self.link.alias(), self.link.alias()) };
         (EncoderInputs::new(rx), MotorOutputs::new(tx))
+    }
+
+    /// The power board's pins (after `read_straps`), over the I/O link: the inputs on its
+    /// receive side, whose interrupt (`INPUTS`) this enables, the outputs on its transmit
+    /// side; and the bus UART.
+    pub fn power_io(self) -> (Uart, PowerLinkInputs, PowerLinkSwitch) {
+        // SAFETY: after `read_straps` the link's receiver is only read by the inputs and its
+        // transmitter only written by the switch.
+        let rx = unsafe { self.link.alias() };
+        (
+            self.bus,
+            PowerLinkInputs::new(rx),
+            PowerLinkSwitch::new(self.link),
+        )
     }
 
     /// Splits the board (after `read_straps`) into bus UART, aux UART and PWM outputs.

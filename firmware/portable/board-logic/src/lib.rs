@@ -101,6 +101,20 @@
 //! plus the packet) and four AX-12s are written within a few ms of each other (the budget is
 //! 20 ms).
 //!
+//! ## Power board ([`power`])
+//!
+//! [`power::PowerBoard`]: the battery through its divider and calibration (one place:
+//! [`power::BatteryConfig`]), the low-battery alarm with hysteresis, the emergency stop (a press
+//! opens the MOSFET in the same call and latches until the IA asks again) and the bus slave at
+//! `0x10` (`BatteryReport` at changes and every 100 ms, `SetPower` refused `Busy` while the
+//! e-stop is pressed). Rules in the module.
+//!
+//! ## Bus slave ([`slave`])
+//!
+//! What every slave board shares: the receiver ([`slave::SlaveRx`]: decode, count what is
+//! broken, keep the IA's frames for this board), the report queue a `Poll` empties
+//! ([`slave::ReportQueue`]) and its answer. The MF and power boards each hold one.
+//!
 //! ## Bus master ([`master`])
 //!
 //! [`master::Master`] is the IA board's side of the bus, shared by the IA firmware and the
@@ -153,6 +167,8 @@ extern crate std;
 
 pub mod master;
 pub mod mf;
+pub mod power;
+pub mod slave;
 
 #[cfg(test)]
 mod motion_tests;

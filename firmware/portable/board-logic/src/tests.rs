@@ -485,8 +485,8 @@ fn poll_nothing_to_send_and_addressing() {
     ] {
         assert!(feed(&mut board, &frame, T0 + 2000).is_empty());
     }
-    assert_eq!(board.stats().polls_answered, 2);
-    assert_eq!(board.stats().frames_ignored, 3);
+    assert_eq!(board.stats().bus.polls_answered, 2);
+    assert_eq!(board.stats().bus.frames_ignored, 3);
 }
 
 #[test]
@@ -652,7 +652,7 @@ fn poll_budget_and_queue_order() {
         );
     }
     assert_eq!(board.queued_reports(), REPORT_QUEUE);
-    assert_eq!(board.stats().reports_dropped, 3);
+    assert_eq!(board.stats().bus.reports_dropped, 3);
     let a = poll_board(&mut board, 8, T0 + 3000);
     assert_eq!(a.len(), 8);
 }
@@ -664,17 +664,17 @@ fn broken_frames_are_discarded_silently() {
     let last = q.len() - 1;
     q[last] ^= 1;
     assert!(feed(&mut board, &q, T0).is_empty());
-    assert_eq!(board.stats().bad_crc, 1);
+    assert_eq!(board.stats().bus.bad_crc, 1);
     let q = poll_frame(mf(1), 8);
     assert!(feed(&mut board, &q[..q.len() - 2], T0).is_empty());
     assert!(board.on_bus_idle(T0 + 100).answer.is_none());
-    assert_eq!(board.stats().truncated, 1);
+    assert_eq!(board.stats().bus.truncated, 1);
     // Garbage then a good poll: the decoder resynchronises and the poll is answered.
     let mut bytes = std::vec![0xA5, 0x00, 0x13, 0xFF];
     bytes.extend(poll_frame(mf(1), 8));
     let outs = feed(&mut board, &bytes, T0 + 1000);
     assert_eq!(outs.iter().filter(|o| o.answer.is_some()).count(), 1);
-    assert_eq!(board.stats().frames_bad(), 2);
+    assert_eq!(board.stats().bus.frames_bad(), 2);
 }
 
 proptest! {
@@ -744,7 +744,7 @@ fn idle_check_truncates_only_after_the_configured_silence() {
         answered |= board.on_bus_byte(b, T0 + 1_995).answer.is_some();
     }
     assert!(answered, "the poll split by a 2 ms gap is still answered");
-    assert_eq!(board.stats().truncated, 0);
+    assert_eq!(board.stats().bus.truncated, 0);
 
     // The same split with a longer gap: the head is discarded, the tail alone is garbage.
     let t1 = T0 + 10_000;
@@ -758,7 +758,7 @@ fn idle_check_truncates_only_after_the_configured_silence() {
         answered |= board.on_bus_byte(b, t1 + 3_000).answer.is_some();
     }
     assert!(!answered);
-    assert_eq!(board.stats().truncated, 1);
+    assert_eq!(board.stats().bus.truncated, 1);
     // And the bus recovers: the next whole poll is answered.
     assert_eq!(
         poll_board(&mut board, 1, t1 + 20_000),

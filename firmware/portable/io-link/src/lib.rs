@@ -84,7 +84,23 @@ pub enum ToBoard {
     /// a `wfi` would make QEMU jump guest time past the instruction count) the board idles by
     /// polling.
     IdleWithWfi,
+    /// The power board's battery ADC pin (the battery through the board's divider), as its
+    /// 12-bit ADC reads it: pushed by the rig every [`BATTERY_PERIOD_US`] to a power board,
+    /// after the `Straps`; the board converts it (`board_logic::power::BatteryConfig`).
+    BatteryAdc {
+        /// ADC counts, `0..=4095`.
+        counts: u16,
+    },
+    /// The power board's emergency-stop input: sent once after the `Straps` and at each
+    /// change of the button.
+    Estop {
+        /// The button is pressed (the loop is open).
+        pressed: bool,
+    },
 }
+
+/// Period of the rig's [`ToBoard::BatteryAdc`] pushes (µs of guest time).
+pub const BATTERY_PERIOD_US: u64 = 10_000;
 
 /// Period of the rig's [`ToBoard::Encoders`] pushes (µs of guest time).
 pub const ENCODER_PERIOD_US: u64 = 1_000;
@@ -116,6 +132,14 @@ pub enum FromBoard {
         left: i16,
         /// Right motor duty.
         right: i16,
+    },
+    /// The power board's outputs changed (and once after its boot line): the 30 A MOSFET that
+    /// feeds the motors, and the low-battery alarm.
+    Power {
+        /// The MOSFET conducts: the motors have their supply.
+        mosfet_on: bool,
+        /// The low-battery alarm (buzzer, LED) is on.
+        low_battery: bool,
     },
 }
 
@@ -269,6 +293,18 @@ mod tests {
         let n = encode(&msg, &mut buf).unwrap().len();
         // 10 bits a character at 1 Mbaud.
         assert!(n as u64 * 10 < ENCODER_LEAD_US, "{n} bytes");
+    }
+
+    proptest! {
+        #[test]
+        fn power_messages_round_trip(counts: u16, pressed: bool, mosfet_on: bool, low: bool) {
+            let msg = ToBoard::BatteryAdc { counts };
+            prop_assert_eq!(round_trip(&msg), msg);
+            let msg = ToBoard::Estop { pressed };
+            prop_assert_eq!(round_trip(&msg), msg);
+            let msg = FromBoard::Power { mosfet_on, low_battery: low };
+            prop_assert_eq!(round_trip(&msg), msg);
+        }
     }
 
     #[test]

@@ -124,7 +124,6 @@ mod tests {
     use super::*;
     use crate::report::{check, Report};
     use crate::spec::Expectation;
-    use run_format::report::BusHealth;
 
     #[test]
     fn arrival_is_when_the_servo_comes_to_rest_within_tolerance() {
@@ -199,13 +198,7 @@ mod tests {
             samples: &samples,
             initial: &initial,
             stimuli_sent_ns: &[300_000_000],
-            frames: &[],
-            bus: BusHealth::default(),
-            latency: Default::default(),
-            firmware_latency: Default::default(),
-            clock: Default::default(),
-            lines: Vec::new(),
-            faults: Default::default(),
+            ..Measured::nothing()
         };
         spec.expectations.retain(|e| {
             matches!(

@@ -2,6 +2,7 @@
 //! ([`Measured`]), is a unit of its own with its own tests: [`arrival`] (servos reach their
 //! destinations in the order's time), [`still`] (the servos no order moves stay put), [`bus`]
 //! (no decode errors, collisions or timeouts), [`polled`] (a board keeps answering),
+//! [`power`] (the e-stop cuts the MOSFET in time, the reported voltage is the pack's),
 //! [`latency`] (the answer latency budget, on the wire). The motion expectations are judged
 //! against the chassis's ground truth (`run/motion/`). `report::check` calls them in the spec's
 //! order.
@@ -9,6 +10,8 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
+use crate::chassis_plant::TruthSample;
+use crate::power_plant::PowerRecord;
 use crate::trace::TraceFrame;
 use run_format::report::{BusHealth, ClockFigures, Fate, Line};
 
@@ -16,6 +19,7 @@ pub mod arrival;
 pub mod bus;
 pub mod latency;
 pub mod polled;
+pub mod power;
 pub mod still;
 
 /// One sampled servo position of the plant.
@@ -51,6 +55,10 @@ pub struct Measured<'a> {
     pub lines: Vec<Line>,
     /// Boards that left early.
     pub faults: BTreeMap<String, Fate>,
+    /// What the power plant saw (`[power]` scenarios).
+    pub power: Option<PowerRecord>,
+    /// The chassis's ground truth (motion scenarios).
+    pub truth: &'a [TruthSample],
 }
 
 #[cfg(test)]
@@ -68,6 +76,8 @@ impl Measured<'_> {
             clock: ClockFigures::default(),
             lines: Vec::new(),
             faults: BTreeMap::new(),
+            power: None,
+            truth: &[],
         }
     }
 }

@@ -1,6 +1,6 @@
 //! Phase 1: the boards of the lockstep, each parked at time 0: a QEMU guest under the lockstep
 //! plugin for every QEMU node of the spec ([`super::qemu_board`]), the board's own logic for
-//! every native node ([`super::native_board`]).
+//! every native node ([`super::native`]).
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -8,7 +8,8 @@ use rig_qemu::{Firmware, Straps};
 
 use super::board::Seat;
 use super::error::RunError;
-use super::native_board::NativeMf;
+use super::native::mf::NativeMf;
+use super::native::power::NativePower;
 use super::options::RunOptions;
 use super::qemu_board::{BootError, LockstepQemu, FIRST_BARRIER};
 use crate::spec::{NodeSpec, Scenario};
@@ -75,25 +76,27 @@ pub(super) fn boot(scenario: &Scenario, opts: &RunOptions) -> Result<Vec<Seat>, 
         seats.push(Seat::new(Box::new(board)));
     }
     for node in &scenario.nodes {
-        // The spec checked `board` (mf) and that the delay is there.
+        // The spec checked `board` (mf or power), its address and that the delay is there.
         if let NodeSpec::Native {
             name,
+            board,
             address,
             answer_delay_us: Some(answer_delay_us),
-            ..
         } = node
         {
             say(
                 opts,
-                format!("starting {name} (native mf) at address {address}"),
+                format!("starting {name} (native {board}) at address {address}"),
             );
-            seats.push(Seat::new(Box::new(NativeMf::new(
-                name,
-                *address,
+            let (delay, bus, aux) = (
                 answer_delay_us * 1000,
                 scenario.bus.baud,
                 super::setup::AUX_BAUD,
-            ))));
+            );
+            seats.push(Seat::new(match board.as_str() {
+                "power" => Box::new(NativePower::new(name, delay, bus, aux)),
+                _ => Box::new(NativeMf::new(name, *address, delay, bus, aux)),
+            }));
         }
     }
     Ok(seats)

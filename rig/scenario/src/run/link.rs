@@ -1,7 +1,8 @@
 //! The rig's end of a QEMU board's I/O link (`specs/io-link.md`): it answers the board's
 //! `Hello` with its straps, passes PWM outputs to the plant and, for the board that drives
 //! the chassis, its `Motors` to the model and the model's `Encoders` back every
-//! `ENCODER_PERIOD_US`, in virtual time.
+//! `ENCODER_PERIOD_US`, in virtual time; for the power board, the e-stop button's changes, the
+//! battery's ADC reading every `BATTERY_PERIOD_US`, and its MOSFET back to the plant.
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
@@ -10,6 +11,7 @@ use io_link::{FromBoard, Straps, ToBoard};
 
 use crate::chassis_plant::ChassisPlant;
 use crate::plant::Plant;
+use crate::power_plant::PowerPlant;
 
 /// The rig's side of one board's link.
 pub struct LinkPeer {
@@ -25,6 +27,10 @@ pub struct LinkPeer {
     chassis: Option<Arc<Mutex<ChassisPlant>>>,
     /// When the next `Encoders` is due (ns), once the straps are sent.
     next_push_ns: Option<u64>,
+    /// The battery and e-stop this board (the power board) reads, if any.
+    power: Option<Arc<Mutex<PowerPlant>>>,
+    /// When the next `BatteryAdc` is due (ns), once the straps are sent.
+    next_battery_ns: Option<u64>,
 }
 
 impl LinkPeer {
@@ -44,6 +50,35 @@ impl LinkPeer {
             hello: Arc::default(),
             chassis,
             next_push_ns: None,
+            power: None,
+            next_battery_ns: None,
+        }
+    }
+
+    /// The link of the power board, which reads `power`'s battery and e-stop.
+    pub fn with_power(mut self, power: Arc<Mutex<PowerPlant>>) -> Self {
+        self.power = Some(power);
+        self
+    }
+
+    fn send(&mut self, msg: &ToBoard) {
+        let mut buf = [0u8; io_link::MAX_FRAME];
+        let frame = io_link::encode(msg, &mut buf).expect("a ToBoard message fits MAX_FRAME");
+        self.out.extend_from_slice(frame);
+    }
+
+    /// The power board's inputs due by `now_ns`: the e-stop's changes, then the battery.
+    fn power_inputs(&mut self, now_ns: u64) {
+        let Some(p) = self.power.clone() else { return };
+        let mut p = lock(&p);
+        for pressed in p.take_estop_changes(now_ns) {
+            self.send(&ToBoard::Estop { pressed });
+        }
+        if self.next_battery_ns.is_some_and(|due| now_ns >= due) {
+            let counts = p.battery_counts(now_ns);
+            self.send(&ToBoard::BatteryAdc { counts });
+            let period = io_link::BATTERY_PERIOD_US * 1000;
+            self.next_battery_ns = Some((now_ns / period + 1) * period);
         }
     }
 
@@ -61,12 +96,16 @@ impl Responder for LinkPeer {
             Some(Ok(FromBoard::Hello { kind })) => {
                 tracing::debug!(?kind, straps = ?self.straps, "board said hello: sending straps");
                 self.hello.store(true, Ordering::Relaxed);
-                let mut buf = [0u8; io_link::MAX_FRAME];
-                let frame = io_link::encode(&ToBoard::Straps(self.straps), &mut buf)
-                    .expect("a Straps message fits MAX_FRAME");
-                self.out.extend_from_slice(frame);
+                self.send(&ToBoard::Straps(self.straps));
                 if self.chassis.is_some() {
                     self.next_push_ns = Some(Self::push_after(now_ns));
+                }
+                if let Some(p) = self.power.clone() {
+                    // The button's level as it is, then the first reading at once.
+                    let pressed = lock(&p).pressed();
+                    self.send(&ToBoard::Estop { pressed });
+                    self.next_battery_ns = Some(now_ns);
+                    self.power_inputs(now_ns);
                 }
             }
             Some(Ok(FromBoard::Motors { left, right })) => match &self.chassis {
@@ -80,6 +119,16 @@ impl Responder for LinkPeer {
                 let mut plant = self.plant.lock().unwrap_or_else(|e| e.into_inner());
                 plant.on_pwm(self.address, &pulses, now_ns / 1000);
             }
+            Some(Ok(FromBoard::Power {
+                mosfet_on,
+                low_battery,
+            })) => match &self.power {
+                Some(p) => lock(p).on_outputs(mosfet_on, low_battery, now_ns),
+                None => tracing::warn!(
+                    "board {} drives a power MOSFET, but the scenario has no [power] for it",
+                    self.address
+                ),
+            },
             Some(Err(e)) => tracing::warn!("I/O link of board {}: {e}", self.address),
             None => {}
         }
@@ -89,12 +138,12 @@ impl Responder for LinkPeer {
         if let (Some(due), Some(c)) = (self.next_push_ns, &self.chassis) {
             if now_ns >= due {
                 let (left, right) = lock(c).encoders(now_ns / 1000);
-                let mut buf = [0u8; io_link::MAX_FRAME];
-                let frame = io_link::encode(&ToBoard::Encoders { left, right }, &mut buf)
-                    .expect("an Encoders message fits MAX_FRAME");
-                self.out.extend_from_slice(frame);
+                self.send(&ToBoard::Encoders { left, right });
                 self.next_push_ns = Some(Self::push_after(now_ns));
             }
+        }
+        if self.hello.load(Ordering::Relaxed) {
+            self.power_inputs(now_ns);
         }
         out.append(&mut self.out);
     }
@@ -103,7 +152,15 @@ impl Responder for LinkPeer {
         if !self.out.is_empty() {
             return Some(0);
         }
-        self.next_push_ns
+        let estop = self
+            .power
+            .as_ref()
+            .filter(|_| self.next_battery_ns.is_some())
+            .and_then(|p| lock(p).next_estop_ns());
+        [self.next_push_ns, self.next_battery_ns, estop]
+            .into_iter()
+            .flatten()
+            .min()
     }
 }
 

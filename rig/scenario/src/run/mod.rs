@@ -19,7 +19,7 @@ pub mod host;
 mod link;
 pub mod lockstep_loop;
 mod motion;
-mod native_board;
+mod native;
 mod options;
 mod qemu_board;
 mod qemu_line;
@@ -70,6 +70,9 @@ pub fn run(scenario: &Scenario, opts: &RunOptions) -> Result<Report, RunError> {
                 c.lock()
                     .unwrap_or_else(|e| e.into_inner())
                     .set_t0(t0 / 1000);
+            }
+            if let (Some(t0), Some(p)) = (ending.ia_t0(), &world.power) {
+                p.lock().unwrap_or_else(|e| e.into_inner()).set_t0(t0);
             }
             ending.done(world.now_ns())
         },

@@ -17,6 +17,7 @@ use super::world::{Wire, World};
 use crate::chassis_plant::ChassisPlant;
 use crate::ia::{EmulatedIa, IaRecord};
 use crate::plant::Plant;
+use crate::power_plant::PowerPlant;
 use crate::spec::{NodeSpec, Scenario};
 
 /// Baud rate of the AX-12 buses and the I/O links.
@@ -46,8 +47,19 @@ pub(super) fn wire(
     clock: &ManualClock,
     nodes: Vec<Box<dyn BusNode>>,
 ) -> Result<Wire, RunError> {
-    let mut hub = Hub::with_clock(HubConfig::new(baud), Box::new(clock.clone()))
-        .map_err(|e| RunError::Hub(e.to_string()))?;
+    wire_with(name, HubConfig::new(baud), clock, nodes)
+}
+
+/// A line with `cfg` (a board's I/O link is full duplex: [`HubConfig::full_duplex`]).
+pub(super) fn wire_with(
+    name: String,
+    cfg: HubConfig,
+    clock: &ManualClock,
+    nodes: Vec<Box<dyn BusNode>>,
+) -> Result<Wire, RunError> {
+    let baud = cfg.baud;
+    let mut hub =
+        Hub::with_clock(cfg, Box::new(clock.clone())).map_err(|e| RunError::Hub(e.to_string()))?;
     let names = nodes.iter().map(|n| n.name().to_string()).collect();
     for node in nodes {
         hub.add_node(node);
@@ -82,6 +94,18 @@ pub(super) fn setup(
         .chassis
         .as_ref()
         .map(|c| Arc::new(Mutex::new(ChassisPlant::new(c))));
+    world.power = scenario.power.as_ref().map(|p| {
+        let mut plant = PowerPlant::new(p.clone(), world.chassis.clone());
+        if !scenario
+            .nodes
+            .iter()
+            .any(|n| matches!(n, NodeSpec::EmulatedIa { .. }))
+        {
+            // No discovery: the scenario's time zero is the boot.
+            plant.set_t0(0);
+        }
+        Arc::new(Mutex::new(plant))
+    });
     let schedule = stimuli(scenario)?;
     let record = Arc::new(Mutex::new(IaRecord::default()));
     let mut has_ia = false;
@@ -221,7 +245,14 @@ pub(super) fn setup(
                 .as_ref()
                 .is_some_and(|c| c.board == address)
         });
-        let peer = LinkPeer::new(address, straps, plant.clone(), chassis);
+        let mut peer = LinkPeer::new(address, straps, plant.clone(), chassis);
+        if let Some(p) = world
+            .power
+            .clone()
+            .filter(|_| scenario.power.as_ref().is_some_and(|p| p.board == address))
+        {
+            peer = peer.with_power(p);
+        }
         // The rig's end of the link speaks once, answering the board's Hello.
         let hello = peer.hello.clone();
         let link_char_ns = char_ns(AUX_BAUD);
@@ -241,9 +272,10 @@ pub(super) fn setup(
                 Box::new(ResponderNode::new("ax12", servos)),
             ],
         )?);
-        world.wires.push(wire(
+        // A UART with its own TX and RX wires: the rig's pushes and the board's frames cross.
+        world.wires.push(wire_with(
             format!("link:{}", b.name()),
-            AUX_BAUD,
+            HubConfig::full_duplex(AUX_BAUD),
             &clock,
             vec![
                 Box::new(QemuLine::new(b.name(), b.lines()[2].clone())),
@@ -325,6 +357,17 @@ fn stimuli(scenario: &Scenario) -> Result<Vec<(u64, Vec<u8>)>, RunError> {
         out.push((0, unicast(0, c.board, c.set_pose().into())?));
     }
     for (index, stim) in scenario.stimuli.iter().enumerate() {
+        if let Some(p) = stim.set_power {
+            let msg = bus_protocol::SetPower { on: p.on };
+            let bytes = Frame::new(Address::IA, Address::POWER, msg)
+                .to_bytes()
+                .map_err(|e| RunError::Stimulus {
+                    index,
+                    message: e.to_string(),
+                })?;
+            out.push((stim.at_ms * 1_000_000, bytes.to_vec()));
+            continue;
+        }
         if let Some(order) = stim.motion() {
             out.push((
                 stim.at_ms * 1_000_000,

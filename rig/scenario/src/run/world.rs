@@ -8,6 +8,7 @@ use bus_hub::{Hub, ManualClock, NodeEvent, WireEvent, WireSink};
 
 use crate::chassis_plant::ChassisPlant;
 use crate::plant::Plant;
+use crate::power_plant::PowerPlant;
 use crate::report::ServoSample;
 
 /// Plant sampling period (virtual time).
@@ -63,6 +64,8 @@ pub struct World {
     pub lookahead: Vec<Box<dyn Fn() -> u64>>,
     /// The robot's chassis (motion scenarios), stepped by its board's I/O link.
     pub chassis: Option<Arc<Mutex<ChassisPlant>>>,
+    /// The battery and e-stop around the power board (`[power]`), played by its I/O link.
+    pub power: Option<Arc<Mutex<PowerPlant>>>,
 }
 
 impl World {
@@ -78,6 +81,7 @@ impl World {
             publisher: None,
             lookahead: Vec::new(),
             chassis: None,
+            power: None,
         }
     }
 

@@ -249,7 +249,7 @@ impl MfBoard {
 
     fn report_servo(&mut self, slot: usize, fault: ServoFault, device_error: u8, position: u16) {
         let local = LocalServo::Ax12(AX12_FIRST_ID + slot as u8);
-        if let Ok(servo) = GlobalServoId::from_parts(self.address, local) {
+        if let Ok(servo) = GlobalServoId::from_parts(self.rx.address(), local) {
             self.queue(Report::Servo(ServoStatus {
                 servo,
                 fault,

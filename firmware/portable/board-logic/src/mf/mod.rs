@@ -6,11 +6,11 @@
 
 use core::fmt;
 
-use bus_protocol::{
-    Address, Decoder, Message, MotionStatus, Nack, PoseReport, ServoStatus, MAX_FRAME,
-};
+use bus_protocol::{Address, Message, MotionStatus, Nack, PoseReport, ServoStatus};
 use dynamixel::StatusDecoder;
-use heapless::{Deque, Vec};
+
+pub use crate::slave::{Answer, BusOutput};
+use crate::slave::{ReportQueue, SlaveRx, SlaveStats, ToMessage};
 
 mod ax12;
 mod bus;
@@ -35,13 +35,6 @@ pub const AX12_FIRST_ID: u8 = 6;
 pub const REPORT_QUEUE: usize = 16;
 /// Highest AX-12 goal position / torque limit accepted in a `MoveServos` entry.
 pub const AX12_VALUE_MAX: u16 = 1023;
-/// Size of an encoded `NothingToSend` frame (header + CRC, no payload).
-/// Size of an encoded `NothingToSend` frame (header + CRC, no payload).
-const NOTHING_TO_SEND_LEN: usize = bus_protocol::OVERHEAD;
-
-/// Answer bytes to put on the bus at once (one or more whole frames, at most [`MAX_FRAME`]).
-pub type Answer = Vec<u8, MAX_FRAME>;
-
 /// The six PWM servo outputs.
 pub trait ServoPwm {
     /// Sets output `channel` (`0..=5`) to a pulse width in units of 0.1 µs (`12546` =
@@ -135,30 +128,8 @@ impl Default for MfConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct MfStats {
-    /// Valid frames heard on the bus (any destination).
-    pub frames_ok: u32,
-    /// Valid frames addressed to this board or broadcast, and sent by the IA.
-    pub frames_for_me: u32,
-    /// Valid frames ignored: for another board, or not sent by the IA.
-    pub frames_ignored: u32,
-    /// Discarded frames: bad CRC.
-    pub bad_crc: u32,
-    /// Discarded frames: truncated (idle line or a new sync inside).
-    pub truncated: u32,
-    /// Discarded frames: length byte too large.
-    pub too_long: u32,
-    /// Discarded frames: unsupported protocol version.
-    pub unsupported_version: u32,
-    /// Discarded frames: invalid source or destination address.
-    pub invalid_address: u32,
-    /// Discarded frames: unknown instruction.
-    pub unknown_instruction: u32,
-    /// Discarded frames: malformed payload.
-    pub malformed: u32,
-    /// Polls answered.
-    pub polls_answered: u32,
-    /// Unicast orders answered with `Ack` or `Nack`.
-    pub orders_answered: u32,
+    /// The bus slave's counters (frames, polls, answers, dropped reports).
+    pub bus: SlaveStats,
     /// `MoveServos` messages that concerned at least one servo of this board.
     pub moves: u32,
     /// AX-12 instruction packets sent (retries included).
@@ -169,21 +140,6 @@ pub struct MfStats {
     pub ax12_failures: u32,
     /// Bytes received on the AX-12 bus while no answer was expected.
     pub ax12_stray_bytes: u32,
-    /// Reports lost because the queue was full.
-    pub reports_dropped: u32,
-}
-
-impl MfStats {
-    /// Total discarded (broken) frames.
-    pub fn frames_bad(&self) -> u32 {
-        self.bad_crc
-            + self.truncated
-            + self.too_long
-            + self.unsupported_version
-            + self.invalid_address
-            + self.unknown_instruction
-            + self.malformed
-    }
 }
 
 /// A frame queued for the IA, sent at the next `Poll`.
@@ -200,9 +156,8 @@ pub enum Report {
     Pose(PoseReport),
 }
 
-impl Report {
-    /// The message sent to the IA.
-    pub fn message(&self) -> Message {
+impl ToMessage for Report {
+    fn message(&self) -> Message {
         match *self {
             Report::Servo(s) => Message::ServoStatus(s),
             Report::Nack(n) => Message::Nack(n),
@@ -214,7 +169,7 @@ impl Report {
 
 impl fmt::Display for Report {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        fmt::Display::fmt(&self.message(), f)
+        fmt::Display::fmt(&ToMessage::message(self), f)
     }
 }
 
@@ -225,52 +180,18 @@ impl defmt::Format for Report {
     }
 }
 
-/// What the bus RX path returns for every byte (or idle event).
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub struct BusOutput {
-    /// Bytes to transmit now (the answer to a question addressed to this board).
-    pub answer: Option<Answer>,
-    /// `true` when a valid frame addressed to this board itself (not broadcast) and sent by
-    /// the IA ended with this byte: the firmware logs its `rx_end` timestamp here, and its
-    /// `tx_start` when it starts sending `answer`.
-    pub question_end: bool,
-}
-
-#[cfg(feature = "defmt")]
-impl defmt::Format for BusOutput {
-    fn format(&self, f: defmt::Formatter) {
-        match &self.answer {
-            Some(a) => defmt::write!(
-                f,
-                "BusOutput {{ answer: {=[u8]:02x}, question_end: {=bool} }}",
-                a.as_slice(),
-                self.question_end
-            ),
-            None => defmt::write!(
-                f,
-                "BusOutput {{ answer: None, question_end: {=bool} }}",
-                self.question_end
-            ),
-        }
-    }
-}
-
 /// The multi-function board's servo and bus behaviour.
 #[derive(Debug, Clone)]
 pub struct MfBoard {
-    address: Address,
     config: MfConfig,
-    decoder: Decoder,
-    reports: Deque<Report, REPORT_QUEUE>,
+    rx: SlaveRx,
+    reports: ReportQueue<Report, REPORT_QUEUE>,
     pwm: [PwmChannel; PWM_CHANNELS],
     ax12: [Ax12Slot; AX12_SERVOS],
     txn: Option<Txn>,
     status: StatusDecoder,
+    /// The MF's own counters (`bus` is the receiver's, filled in by [`MfBoard::stats`]).
     stats: MfStats,
-    /// When the last bus byte arrived (µs).
-    last_rx_us: u64,
-    /// The idle check ran since the last bus byte.
-    line_quiet: bool,
     /// Motion control and its reports.
     motion: MotionPart,
 }
@@ -299,24 +220,21 @@ impl MfBoard {
             *ch = PwmChannel::new(start);
         }
         Ok(MfBoard {
-            address,
             config,
-            decoder: Decoder::new(),
-            reports: Deque::new(),
+            rx: SlaveRx::new(address, config.bus_idle_timeout_us),
+            reports: ReportQueue::new(),
             pwm,
             ax12: [Ax12Slot::new(); AX12_SERVOS],
             txn: None,
             status: StatusDecoder::new(),
             stats: MfStats::default(),
-            last_rx_us: 0,
-            line_quiet: true,
             motion,
         })
     }
 
     /// This board's bus address.
     pub fn address(&self) -> Address {
-        self.address
+        self.rx.address()
     }
 
     /// The configuration.
@@ -326,7 +244,10 @@ impl MfBoard {
 
     /// Counters.
     pub fn stats(&self) -> MfStats {
-        self.stats
+        MfStats {
+            bus: self.rx.stats,
+            ..self.stats
+        }
     }
 
     /// Number of reports waiting for a `Poll`.

@@ -113,6 +113,15 @@ pub(super) fn finish(
         .iter()
         .filter_map(|b| b.fate.clone().map(|f| (b.name.clone(), f)))
         .collect();
+    let truth = world
+        .chassis
+        .as_ref()
+        .map(|c| c.lock().unwrap_or_else(|e| e.into_inner()).truth.clone())
+        .unwrap_or_default();
+    let power = world
+        .power
+        .as_ref()
+        .map(|p| p.lock().unwrap_or_else(|e| e.into_inner()).record.clone());
     let mut report = report::check(
         scenario,
         Measured {
@@ -126,6 +135,8 @@ pub(super) fn finish(
             clock,
             lines,
             faults,
+            power,
+            truth: &truth,
         },
     );
     report.warnings.extend(health_warnings);

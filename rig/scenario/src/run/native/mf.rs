@@ -1,18 +1,10 @@
-//! A native MF board as a [`Board`] of the lockstep: the MF firmware's own state machine
-//! (`board_logic::mf::MfBoard`, what the image's interrupts and idle loop drive) run on the
-//! rig's virtual clock, no QEMU. It speaks on the same three lines as the QEMU image, so the
-//! world around it (the bus, the AX-12 servos, the I/O link to the plant and the chassis) is
-//! the same:
-//! - the bus: each byte is handed to `on_bus_byte` at the end of its stop bit; an answer goes
-//!   on the wire the declared `answer_delay_ns` after the question's end (the image's own
-//!   processing time, which a native board cannot count);
+//! A native MF board (see [`super`] for what every native board does): the MF firmware's own
+//! state machine (`board_logic::mf::MfBoard`) with
 //! - the 1 kHz tick: `check_bus_idle` and `poll` (PWM ramps, the AX-12 sequencer), and every
 //!   `motion::Config::period_s` with encoder counts a motion step, as the image's idle loop;
 //!   the AX-12 answers are taken as they arrive, as the image's aux interrupt wakes it;
-//! - the I/O link: `Hello` at boot, its PWM outputs and motor duties when they change, the
-//!   rig's `Encoders` read back.
-//!
-//! It keeps no log (no defmt): the report has no firmware figures for it.
+//! - the I/O link: its PWM outputs and motor duties when they change, the rig's `Encoders`
+//!   read back.
 use std::collections::VecDeque;
 use std::time::Duration;
 
@@ -22,42 +14,14 @@ use io_link::{BoardKind, FromBoard, ToBoard, PWM_CHANNELS};
 use rig_qemu::LogLine;
 use run_format::report::{ClockFigures, Fate};
 
-use super::board::{note_delivery, Board, Lines};
-use super::qemu_line::lock;
-
-/// The image's tick: its idle loop runs at least this often (ns).
-const TICK_NS: u64 = 1_000_000;
-
-/// One UART's transmit side: bytes go out back to back from when it is free.
-struct Tx {
-    char_ns: u64,
-    free_ns: u64,
-}
-
-impl Tx {
-    fn new(baud: u32) -> Tx {
-        Tx {
-            char_ns: bus_protocol::LineConfig::with_baud(baud).char_time_ns(),
-            free_ns: 0,
-        }
-    }
-
-    /// Stamps `bytes` from `at_ns` (or when the UART is free) onto `line`'s queue.
-    fn send(&mut self, line: &super::qemu_line::Queue, at_ns: u64, bytes: &[u8]) {
-        let mut q = lock(line);
-        let mut t = at_ns.max(self.free_ns);
-        for &b in bytes {
-            q.tx.push_back((t, b));
-            t += self.char_ns;
-        }
-        self.free_ns = t;
-    }
-}
+use super::{Shell, Tx, TICK_NS};
+use crate::run::board::{note_delivery, Board, Lines};
+use crate::run::qemu_line::{lock, Queue};
 
 /// The AX-12 bus during one call into the board's logic.
 struct Ax12Side<'a> {
     now_ns: u64,
-    line: &'a super::qemu_line::Queue,
+    line: &'a Queue,
     tx: &'a mut Tx,
     rx: &'a mut VecDeque<u8>,
 }
@@ -91,25 +55,17 @@ impl ServoPwm for PwmSide<'_> {
 
 /// A native MF board.
 pub struct NativeMf {
-    name: String,
-    address: u8,
-    lines: Lines,
+    shell: Shell,
     board: MfBoard,
-    answer_delay_ns: u64,
-    now_ns: u64,
     next_tick_ns: u64,
     step_ns: u64,
     next_step_ns: u64,
-    bus_tx: Tx,
     ax12_tx: Tx,
-    link_tx: Tx,
     ax12_rx: VecDeque<u8>,
-    link_rx: io_link::Decoder<ToBoard>,
     encoders: Option<(i32, i32)>,
     pulses: [u16; PWM_CHANNELS],
     pulses_changed: bool,
     motors: (i16, i16),
-    said_hello: bool,
 }
 
 impl NativeMf {
@@ -125,33 +81,24 @@ impl NativeMf {
         let mf = Address::multi_function(address).unwrap_or(Address::IA);
         let step_ns = (motion::Config::DEFAULT.period_s as f64 * 1e9).round() as u64;
         NativeMf {
-            name: name.to_string(),
-            address,
-            lines: Default::default(),
+            shell: Shell::new(
+                name,
+                BoardKind::MultiFunction,
+                address,
+                answer_delay_ns,
+                bus_baud,
+                aux_baud,
+            ),
             board: MfBoard::new(mf, MfConfig::DEFAULT),
-            answer_delay_ns,
-            now_ns: 0,
             next_tick_ns: TICK_NS,
             step_ns,
             next_step_ns: 0,
-            bus_tx: Tx::new(bus_baud),
             ax12_tx: Tx::new(aux_baud),
-            link_tx: Tx::new(aux_baud),
             ax12_rx: VecDeque::new(),
-            link_rx: io_link::Decoder::new(),
             encoders: None,
             pulses: [0; PWM_CHANNELS],
             pulses_changed: false,
             motors: (0, 0),
-            said_hello: false,
-        }
-    }
-
-    fn link_send(&mut self, at_ns: u64, msg: &FromBoard) {
-        let mut buf = [0u8; io_link::MAX_FRAME];
-        match io_link::encode(msg, &mut buf) {
-            Ok(frame) => self.link_tx.send(&self.lines[2], at_ns, frame),
-            Err(e) => tracing::warn!(board = %self.name, "I/O link: {e}"),
         }
     }
 
@@ -163,7 +110,7 @@ impl NativeMf {
         let _ = self.board.check_bus_idle(now_us);
         let mut ax12 = Ax12Side {
             now_ns,
-            line: &self.lines[1],
+            line: &self.shell.lines[1],
             tx: &mut self.ax12_tx,
             rx: &mut self.ax12_rx,
         };
@@ -174,7 +121,7 @@ impl NativeMf {
         self.board.poll(now_us, &mut pwm, &mut ax12);
         if std::mem::take(&mut self.pulses_changed) {
             let pulses = self.pulses;
-            self.link_send(now_ns, &FromBoard::Pwm { pulses });
+            self.shell.link_send(now_ns, &FromBoard::Pwm { pulses });
         }
     }
 
@@ -187,7 +134,7 @@ impl NativeMf {
         let motors = (duty_units(d.left), duty_units(d.right));
         if motors != self.motors {
             self.motors = motors;
-            self.link_send(
+            self.shell.link_send(
                 now_ns,
                 &FromBoard::Motors {
                     left: motors.0,
@@ -200,54 +147,35 @@ impl NativeMf {
 
 impl Board for NativeMf {
     fn name(&self) -> &str {
-        &self.name
+        &self.shell.name
     }
 
     fn address(&self) -> u8 {
-        self.address
+        self.shell.address
     }
 
     fn lines(&self) -> &Lines {
-        &self.lines
+        &self.shell.lines
     }
 
     fn collect_tx(&mut self) {
         // Everything it sends is stamped onto its lines when it decides it (in `deliver` and
         // `grant`); only the boot `Hello` is left.
-        if !self.said_hello {
-            self.said_hello = true;
-            self.link_send(
-                self.now_ns,
-                &FromBoard::Hello {
-                    kind: BoardKind::MultiFunction,
-                },
-            );
-        }
+        self.shell.hello();
     }
 
     fn deliver(&mut self, figures: &mut ClockFigures) {
-        let now = self.now_ns;
-        let bus = std::mem::take(&mut lock(&self.lines[0]).rx);
-        note_delivery(figures, now, &bus);
-        for (byte, end_ns) in bus {
-            let out = self.board.on_bus_byte(byte, end_ns / 1000);
-            if let Some(answer) = out.answer {
-                self.bus_tx
-                    .send(&self.lines[0], end_ns + self.answer_delay_ns, &answer);
-            }
-        }
-        let ax12 = std::mem::take(&mut lock(&self.lines[1]).rx);
+        let now = self.shell.now_ns;
+        let board = &mut self.board;
+        self.shell
+            .deliver_bus(figures, |byte, t_us| board.on_bus_byte(byte, t_us).answer);
+        let ax12 = std::mem::take(&mut lock(&self.shell.lines[1]).rx);
         let servos_answered = !ax12.is_empty();
         note_delivery(figures, now, &ax12);
         self.ax12_rx.extend(ax12.into_iter().map(|(b, _)| b));
-        let link = std::mem::take(&mut lock(&self.lines[2]).rx);
-        note_delivery(figures, now, &link);
-        for (byte, _) in link {
-            match self.link_rx.push(byte) {
-                Some(Ok(ToBoard::Encoders { left, right })) => self.encoders = Some((left, right)),
-                Some(Ok(_)) => {}
-                Some(Err(e)) => tracing::warn!(board = %self.name, "I/O link: {e}"),
-                None => {}
+        for (msg, _) in self.shell.deliver_link(figures) {
+            if let ToBoard::Encoders { left, right } = msg {
+                self.encoders = Some((left, right));
             }
         }
         if servos_answered {
@@ -272,7 +200,7 @@ impl Board for NativeMf {
                 self.next_tick_ns += TICK_NS;
             }
         }
-        self.now_ns = t_ns;
+        self.shell.now_ns = t_ns;
     }
 
     fn wait(&mut self, _stuck_after: Duration) -> Result<(), Fate> {
