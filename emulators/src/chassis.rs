@@ -193,7 +193,7 @@ pub struct Chassis {
     enc_travel: [f64; 2],
     enc_noise: [i64; 2],
     push_n: f64,
-    rng: SplitMix64,
+    rng: crate::rng::SplitMix64,
     last_us: Option<u64>,
     contact: Option<WallContact>,
 }
@@ -226,7 +226,7 @@ impl Chassis {
             enc_travel: [0.0; 2],
             enc_noise: [0; 2],
             push_n: 0.0,
-            rng: SplitMix64(cfg.seed),
+            rng: crate::rng::SplitMix64::new(cfg.seed),
             last_us: None,
             contact: None,
         }
@@ -400,27 +400,5 @@ impl Chassis {
     /// The wall the robot is pressed against, and since when.
     pub fn wall_contact(&self) -> Option<WallContact> {
         self.contact
-    }
-}
-
-/// Deterministic generator for slip and noise (SplitMix64).
-#[derive(Debug, Clone)]
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in `[0, 1)`.
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// Uniform in `0..n` (n ≥ 1).
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n.max(1)
     }
 }

@@ -13,6 +13,7 @@
 pub mod ax12;
 pub mod chassis;
 pub mod pwm_servo;
+pub mod rng;
 
 pub use ax12::{Ax12, Ax12Bus, Ax12State, Fault};
 pub use pwm_servo::{PwmServo, PwmServoConfig};

@@ -18,6 +18,7 @@ mod rtt_cmd;
 mod run_cmd;
 mod size;
 mod stop;
+mod sweep_cmd;
 mod tap;
 
 /// The robot's hardware-in-the-loop rig.
@@ -37,6 +38,11 @@ enum Command {
     Demo(demo::DemoArgs),
     /// Run a scenario spec (QEMU boards, emulated boards, plant) and check its expectations.
     Run(run_cmd::RunArgs),
+    /// Run a scenario over seeded variations (start pose, e-stop time) into one table;
+    /// `--shard K/N` runs one slice, for a CI matrix.
+    Sweep(sweep_cmd::SweepArgs),
+    /// Join the slices of a sharded sweep into one table.
+    SweepMerge(sweep_cmd::MergeArgs),
     /// Rebuild a run directory's bus.vcd and report.html (and JUnit XML with --junit).
     Report(report_cmd::ReportArgs),
     /// Print the live decoded bus of a running scenario (from another terminal).
@@ -76,6 +82,8 @@ fn main() -> ExitCode {
         Command::Demo(args) => demo::run(args),
         Command::Size(args) => size::run(args),
         Command::Run(args) => run_cmd::run(args),
+        Command::Sweep(args) => sweep_cmd::run(args),
+        Command::SweepMerge(args) => sweep_cmd::merge(args),
         Command::Tap(args) => tap::run(args),
         Command::Report(args) => report_cmd::run(args),
         Command::Ax12(args) => ax12_cmd::run(args),

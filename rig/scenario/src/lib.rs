@@ -15,6 +15,7 @@ pub mod replay;
 pub mod report;
 pub mod run;
 pub mod spec;
+pub mod sweep;
 pub mod trace;
 
 pub use file_error::FileError;
