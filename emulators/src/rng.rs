@@ -1,5 +1,6 @@
-//! The plant's one deterministic generator (SplitMix64): the chassis's slip and noise, and the
-//! rig's seeded sweep variations, so that a seed means the same run everywhere.
+//! The plant's one deterministic generator (SplitMix64): the chassis's slip and noise, the
+//! match simulation's opponent, and the rig's seeded sweep variations, so that a seed means the
+//! same run everywhere.
 
 /// SplitMix64 (Steele, Lea, Flood 2014): 64 bits of state, every seed a full-period stream.
 #[derive(Debug, Clone)]
@@ -30,6 +31,11 @@ impl SplitMix64 {
         self.next_u64() % n.max(1)
     }
 
+    /// Uniform in `lo..hi` (`hi > lo`).
+    pub fn range(&mut self, lo: u32, hi: u32) -> u32 {
+        lo + self.below(u64::from(hi.saturating_sub(lo))) as u32
+    }
+
     /// Uniform in `[-half, half]`.
     pub fn symmetric(&mut self, half: f64) -> f64 {
         (self.unit() * 2.0 - 1.0) * half
@@ -49,6 +55,7 @@ mod tests {
             let u = r.unit();
             assert!((0.0..1.0).contains(&u));
             assert!(r.below(5) < 5);
+            assert!((3..7).contains(&r.range(3, 7)));
             assert!(r.symmetric(3.0).abs() <= 3.0);
         }
     }

@@ -6,16 +6,14 @@
 //! - the I/O link: its PWM outputs and motor duties when they change, the rig's `Encoders`
 //!   read back.
 use std::collections::VecDeque;
-use std::time::Duration;
 
 use board_logic::mf::{duty_units, Ax12Port, MfBoard, MfConfig, ServoPwm};
 use bus_protocol::Address;
 use io_link::{BoardKind, FromBoard, ToBoard, PWM_CHANNELS};
-use rig_qemu::LogLine;
-use run_format::report::{ClockFigures, Fate};
+use run_format::report::ClockFigures;
 
-use super::{Shell, Tx, TICK_NS};
-use crate::run::board::{note_delivery, Board, Lines};
+use super::{Native, Shell, Tx, TICK_NS};
+use crate::run::board::note_delivery;
 use crate::run::qemu_line::{lock, Queue};
 
 /// The AX-12 bus during one call into the board's logic.
@@ -145,23 +143,13 @@ impl NativeMf {
     }
 }
 
-impl Board for NativeMf {
-    fn name(&self) -> &str {
-        &self.shell.name
+impl Native for NativeMf {
+    fn shell(&self) -> &Shell {
+        &self.shell
     }
 
-    fn address(&self) -> u8 {
-        self.shell.address
-    }
-
-    fn lines(&self) -> &Lines {
-        &self.shell.lines
-    }
-
-    fn collect_tx(&mut self) {
-        // Everything it sends is stamped onto its lines when it decides it (in `deliver` and
-        // `grant`); only the boot `Hello` is left.
-        self.shell.hello();
+    fn shell_mut(&mut self) -> &mut Shell {
+        &mut self.shell
     }
 
     fn deliver(&mut self, figures: &mut ClockFigures) {
@@ -184,7 +172,7 @@ impl Board for NativeMf {
         }
     }
 
-    fn grant(&mut self, t_ns: u64) {
+    fn run_to(&mut self, t_ns: u64) {
         // The idle loop's passes and the motion steps due up to `t_ns`, in time order.
         loop {
             let next = self.next_tick_ns.min(self.next_step_ns);
@@ -200,17 +188,5 @@ impl Board for NativeMf {
                 self.next_tick_ns += TICK_NS;
             }
         }
-        self.shell.now_ns = t_ns;
-    }
-
-    fn wait(&mut self, _stuck_after: Duration) -> Result<(), Fate> {
-        // It ran to its grant inside `grant`.
-        Ok(())
-    }
-
-    fn count(&mut self, _figures: &mut ClockFigures) {}
-
-    fn finish(self: Box<Self>) -> Option<Vec<LogLine>> {
-        None
     }
 }

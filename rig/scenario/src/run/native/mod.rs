@@ -11,14 +11,70 @@
 //!
 //! [`mf`] is the MF board, [`power`] the power board; [`Shell`] what both do alike. A native
 //! board keeps no log (no defmt): the report has no firmware figures for it.
-use io_link::{BoardKind, FromBoard, ToBoard};
-use run_format::report::ClockFigures;
+use std::time::Duration;
 
-use super::board::{note_delivery, Lines};
+use io_link::{BoardKind, FromBoard, ToBoard};
+use rig_qemu::LogLine;
+use run_format::report::{ClockFigures, Fate};
+
+use super::board::{note_delivery, Board, Lines};
 use super::qemu_line::{lock, Queue};
 
 pub mod mf;
 pub mod power;
+
+/// A native board: its [`Shell`] and what its logic does with the lines; the rest of
+/// [`Board`] is the same for every native board.
+pub(super) trait Native {
+    /// What it shares with every native board.
+    fn shell(&self) -> &Shell;
+    /// The same, to change.
+    fn shell_mut(&mut self) -> &mut Shell;
+    /// [`Board::deliver`].
+    fn deliver(&mut self, figures: &mut ClockFigures);
+    /// Its logic's periodic work up to `t_ns` (the shell then parks it there).
+    fn run_to(&mut self, t_ns: u64);
+}
+
+impl<T: Native> Board for T {
+    fn name(&self) -> &str {
+        &self.shell().name
+    }
+
+    fn address(&self) -> u8 {
+        self.shell().address
+    }
+
+    fn lines(&self) -> &Lines {
+        &self.shell().lines
+    }
+
+    fn collect_tx(&mut self) {
+        // Everything it sends is stamped onto its lines when it decides it (in `deliver` and
+        // `grant`); only the boot `Hello` is left.
+        self.shell_mut().hello();
+    }
+
+    fn deliver(&mut self, figures: &mut ClockFigures) {
+        Native::deliver(self, figures);
+    }
+
+    fn grant(&mut self, t_ns: u64) {
+        self.run_to(t_ns);
+        self.shell_mut().now_ns = t_ns;
+    }
+
+    fn wait(&mut self, _stuck_after: Duration) -> Result<(), Fate> {
+        // It ran to its grant inside `grant`.
+        Ok(())
+    }
+
+    fn count(&mut self, _figures: &mut ClockFigures) {}
+
+    fn finish(self: Box<Self>) -> Option<Vec<LogLine>> {
+        None
+    }
+}
 
 /// The image's tick: its idle loop runs at least this often (ns).
 pub(super) const TICK_NS: u64 = 1_000_000;

@@ -7,15 +7,11 @@
 //! - the idle loop's pass (`tick`: the bus idle check, the periodic report) after every
 //!   interrupt, as the image's loop wakes after each: every bus byte and link message, and the
 //!   1 kHz tick from boot on.
-use std::time::Duration;
-
 use board_logic::power::{PowerBoard, PowerConfig, PowerOutputs};
 use io_link::{BoardKind, FromBoard, ToBoard};
-use rig_qemu::LogLine;
-use run_format::report::{ClockFigures, Fate};
+use run_format::report::ClockFigures;
 
-use super::{Shell, TICK_NS};
-use crate::run::board::{Board, Lines};
+use super::{Native, Shell, TICK_NS};
 
 /// A native power board.
 pub struct NativePower {
@@ -61,21 +57,13 @@ impl NativePower {
     }
 }
 
-impl Board for NativePower {
-    fn name(&self) -> &str {
-        &self.shell.name
+impl Native for NativePower {
+    fn shell(&self) -> &Shell {
+        &self.shell
     }
 
-    fn address(&self) -> u8 {
-        self.shell.address
-    }
-
-    fn lines(&self) -> &Lines {
-        &self.shell.lines
-    }
-
-    fn collect_tx(&mut self) {
-        self.shell.hello();
+    fn shell_mut(&mut self) -> &mut Shell {
+        &mut self.shell
     }
 
     fn deliver(&mut self, figures: &mut ClockFigures) {
@@ -114,7 +102,7 @@ impl Board for NativePower {
         }
     }
 
-    fn grant(&mut self, t_ns: u64) {
+    fn run_to(&mut self, t_ns: u64) {
         while self.next_tick_ns <= t_ns {
             let t = self.next_tick_ns;
             // A frame completed by the idle check came too late to be answered.
@@ -122,16 +110,5 @@ impl Board for NativePower {
             self.drive(t);
             self.next_tick_ns += TICK_NS;
         }
-        self.shell.now_ns = t_ns;
-    }
-
-    fn wait(&mut self, _stuck_after: Duration) -> Result<(), Fate> {
-        Ok(())
-    }
-
-    fn count(&mut self, _figures: &mut ClockFigures) {}
-
-    fn finish(self: Box<Self>) -> Option<Vec<LogLine>> {
-        None
     }
 }
