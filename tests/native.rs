@@ -106,7 +106,10 @@ fn a_qemu_board_and_a_native_board_share_one_bus() {
         .iter()
         .find(|a| a.name.starts_with("mf3: answer latency"))
         .expect("the latency expectation");
-    assert!(!budget.passed && budget.measured == 600.0, "{budget:?}");
+    assert!(
+        !budget.passed && budget.measured == 600_000 && budget.unit == "ns",
+        "{budget:?}"
+    );
 }
 
 /// The Goto square on a native MF board, judged from the wire (a native board keeps no log):

@@ -15,7 +15,7 @@ fn read(out: &Path, file: &str) -> String {
     std::fs::read_to_string(out.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"))
 }
 
-/// The measured value of the assertion whose name contains `what`.
+/// The measured value of the assertion whose name contains `what` (times: whole ns).
 fn measured(report: &Report, what: &str) -> f64 {
     let a = report
         .assertions
@@ -48,10 +48,10 @@ fn the_estop_cuts_the_motors_the_ia_hears_it_and_the_stop_latches() {
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
     let report = run(&scenario, &a, |_| {});
     assert!(report.passed, "{}", explain(&report));
-    let mosfet_us = measured(&report, "the MOSFET opens");
-    assert!(mosfet_us > 0.0 && mosfet_us < 1000.0, "{mosfet_us} µs");
-    let stopped_ms = measured(&report, "the wheels stop");
-    assert!(stopped_ms > 0.0, "the robot was moving: {stopped_ms} ms");
+    let mosfet_ns = measured(&report, "the MOSFET opens");
+    assert!(mosfet_ns > 0.0 && mosfet_ns < 1e6, "{mosfet_ns} ns");
+    let stopped_ns = measured(&report, "the wheels stop");
+    assert!(stopped_ns > 0.0, "the robot was moving: {stopped_ns} ns");
     let answers = frames(&a, "instruction=65");
     assert_eq!(answers.len(), 2, "{answers:?}");
     assert!(

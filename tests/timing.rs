@@ -63,7 +63,12 @@ fn latency_assertion(report: &Report, node: &str) -> (bool, f64) {
         .iter()
         .find(|a| a.name.starts_with(&format!("{node}: answer latency")))
         .expect("a latency assertion");
-    (a.passed, a.measured.as_f64().expect("a measured figure"))
+    assert_eq!(a.unit, run_format::report::NS, "{a:?}");
+    // Whole ns of the run's clock; the tests think in µs.
+    (
+        a.passed,
+        a.measured.as_f64().expect("a measured figure") / 1e3,
+    )
 }
 
 #[test]

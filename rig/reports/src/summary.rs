@@ -78,14 +78,32 @@ fn with_unit(v: &serde_json::Value, unit: &str) -> String {
     }
 }
 
+/// `v` of assertion `a` as people read it: a time (whole ns) in µs or ms, the rest as it is.
+fn shown(a: &Assertion, v: &serde_json::Value) -> String {
+    let Some((unit, per)) = a.time_scale() else {
+        return with_unit(v, &a.unit);
+    };
+    fn scale(v: &serde_json::Value, per: f64) -> serde_json::Value {
+        match v {
+            serde_json::Value::Number(n) => n
+                .as_f64()
+                .and_then(|f| serde_json::Number::from_f64(f / per))
+                .map_or(serde_json::Value::Null, serde_json::Value::Number),
+            serde_json::Value::Array(a) => a.iter().map(|x| scale(x, per)).collect(),
+            other => other.clone(),
+        }
+    }
+    with_unit(&scale(v, per), unit)
+}
+
 /// What was measured, with its unit: `1001.526 ms`, `none`.
 pub fn measured_text(a: &Assertion) -> String {
-    with_unit(&a.measured, &a.unit)
+    shown(a, &a.measured)
 }
 
 /// The limit, with its unit: `[950, 1050] ms`, `500 µs`.
 pub fn limit_text(a: &Assertion) -> String {
-    with_unit(&a.limit, &a.unit)
+    shown(a, &a.limit)
 }
 
 /// `held    servo 12 reaches 12546 ...: 1001.526 ms (limit [950, 1050] ms)`.

@@ -110,9 +110,17 @@ fn a_run_directory_of_another_version_is_refused_naming_the_versions() {
     assert!(matches!(e, Error::Version(_)), "{e:?}");
     let text = e.to_string();
     assert!(
-        text.contains("format_version 1, but this rig reads versions 2 to 2"),
+        text.contains(&format!(
+            "format_version 1, but this rig reads versions {} to {}",
+            run_format::OLDEST_READABLE,
+            run_format::FORMAT_VERSION
+        )),
         "{text}"
     );
+    // Version 2 (assertion times in ms and µs, each with its unit) still reads.
+    run.report["format_version"] = serde_json::json!(2);
+    run.write(dir.path());
+    RunDir::load(dir.path()).expect("a version-2 run directory reads");
     run.report["format_version"] = serde_json::json!(99);
     run.write(dir.path());
     let text = RunDir::load(dir.path()).unwrap_err().to_string();

@@ -35,8 +35,10 @@ pub use wire::WireByte;
 
 /// The version of the run directory's format this crate writes (`format_version` in
 /// `report.json`). Version 1 (no `format_version` field) stored times as `f64` µs; version 2
-/// stores whole ns with a named clock.
-pub const FORMAT_VERSION: u32 = 2;
+/// stores whole ns with a named clock; version 3 does so in the assertions too (`unit = "ns"`
+/// and their `clock`; version 2's carry ms and µs with their unit, and still read as they
+/// are: each assertion names its unit).
+pub const FORMAT_VERSION: u32 = 3;
 
 /// The oldest `format_version` this crate reads.
 pub const OLDEST_READABLE: u32 = 2;

@@ -103,9 +103,69 @@ pub struct Assertion {
     /// The limit it was held against (a number, or `[low, high]`), in `unit`.
     #[serde(default)]
     pub limit: serde_json::Value,
-    /// The unit of `measured` and `limit` (`ms`, `µs`; empty for counts).
+    /// The unit of `measured` and `limit`: [`NS`] for every time (whole ns of `clock`), else
+    /// the quantity's own (`mm`, `mV`, `%`, servo steps; empty for counts).
     #[serde(default, skip_serializing_if = "String::is_empty")]
     pub unit: String,
+    /// The clock a time assertion was measured on (`unit` = [`NS`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clock: Option<Clock>,
+}
+
+/// The unit of every time-valued assertion: whole nanoseconds of its `clock`. Reports show
+/// them in µs or ms ([`Assertion::time_scale`]), at the edge.
+pub const NS: &str = "ns";
+
+impl Assertion {
+    /// A time assertion: `measured_ns` (none: nothing measured) against `limit_ns` (a bound,
+    /// or `[low, high]`: give two), in whole ns of `clock`.
+    pub fn time(
+        name: String,
+        passed: bool,
+        measured_ns: Option<u64>,
+        limit_ns: &[u64],
+        clock: Clock,
+    ) -> Assertion {
+        let limit = match limit_ns {
+            [one] => (*one).into(),
+            many => serde_json::json!(many),
+        };
+        Assertion {
+            name,
+            passed,
+            measured: measured_ns.map_or(serde_json::Value::Null, Into::into),
+            limit,
+            unit: NS.into(),
+            clock: Some(clock),
+        }
+    }
+
+    /// For a time assertion, the unit people read it in and ns per that unit: µs when its
+    /// limit is under 10 ms, else ms. `None` for other quantities.
+    pub fn time_scale(&self) -> Option<(&'static str, f64)> {
+        if self.unit != NS {
+            return None;
+        }
+        let largest = match &self.limit {
+            serde_json::Value::Array(a) => a.iter().filter_map(|v| v.as_f64()).fold(0.0, f64::max),
+            v => v.as_f64().unwrap_or(0.0),
+        };
+        Some(if largest < 10_000_000.0 {
+            ("µs", 1e3)
+        } else {
+            ("ms", 1e6)
+        })
+    }
+}
+
+/// ns of a duration given in ms by a person (a spec's limit), rounded to the ns.
+pub fn ms_to_ns(ms: f64) -> u64 {
+    (ms * 1e6).round().max(0.0) as u64
+}
+
+/// ns of a duration given in µs by a person (a spec's limit), rounded to the ns.
+pub fn us_to_ns(us: f64) -> u64 {
+    (us * 1e3).round().max(0.0) as u64
 }
 
 /// Bus health figures.

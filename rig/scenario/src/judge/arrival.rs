@@ -1,5 +1,6 @@
 //! `arrival`: the servos an order moves reach their destinations in the order's time, within a
 //! tolerance, and together (within a spread).
+use run_format::report::ms_to_ns;
 use run_format::report::{Arrival, Assertion, OrderArrivals};
 
 use super::{Measured, ServoSample};
@@ -43,19 +44,18 @@ pub fn judge(
         let after_ns = sent.and_then(|t0| {
             arrival_us(m.samples, id, dest, position_tolerance, t0, next).map(|t| (t - t0) * 1000)
         });
-        let after_ms = after_ns.map(run_format::clock::ms);
-        let lo = f64::from(mv.time_ms) * (1.0 - tolerance_pct / 100.0);
-        let hi = f64::from(mv.time_ms) * (1.0 + tolerance_pct / 100.0);
-        assertions.push(Assertion {
-            name: format!(
+        let lo = ms_to_ns(f64::from(mv.time_ms) * (1.0 - tolerance_pct / 100.0));
+        let hi = ms_to_ns(f64::from(mv.time_ms) * (1.0 + tolerance_pct / 100.0));
+        assertions.push(Assertion::time(
+            format!(
                 "servo {id} reaches {dest} in {} ms ± {tolerance_pct} %",
                 mv.time_ms
             ),
-            passed: after_ms.is_some_and(|a| a >= lo && a <= hi),
-            measured: after_ms.map_or(serde_json::Value::Null, |a| a.into()),
-            limit: serde_json::json!([lo, hi]),
-            unit: "ms".into(),
-        });
+            after_ns.is_some_and(|a| a >= lo && a <= hi),
+            after_ns,
+            &[lo, hi],
+            m.clock.clock(),
+        ));
         these.push(Arrival {
             id,
             destination: dest,
@@ -66,21 +66,18 @@ pub fn judge(
         // Every servo of the order is out of the rig's sight (a warning said so).
         return None;
     }
-    let times: Vec<f64> = these
-        .iter()
-        .filter_map(|a| a.after_ns.map(run_format::clock::ms))
-        .collect();
+    let times: Vec<u64> = these.iter().filter_map(|a| a.after_ns).collect();
     let spread = (times.len() == these.len() && !times.is_empty()).then(|| {
-        times.iter().copied().fold(f64::MIN, f64::max)
-            - times.iter().copied().fold(f64::MAX, f64::min)
+        times.iter().copied().max().unwrap_or(0) - times.iter().copied().min().unwrap_or(0)
     });
-    assertions.push(Assertion {
-        name: format!("stimulus {stimulus}: servos arrive within {spread_ms} ms of each other"),
-        passed: spread.is_some_and(|s| s <= spread_ms),
-        measured: spread.map_or(serde_json::Value::Null, |s| s.into()),
-        limit: spread_ms.into(),
-        unit: "ms".into(),
-    });
+    let spread_ns = ms_to_ns(spread_ms);
+    assertions.push(Assertion::time(
+        format!("stimulus {stimulus}: servos arrive within {spread_ms} ms of each other"),
+        spread.is_some_and(|s| s <= spread_ns),
+        spread,
+        &[spread_ns],
+        m.clock.clock(),
+    ));
     Some((
         assertions,
         OrderArrivals {

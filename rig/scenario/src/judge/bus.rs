@@ -15,6 +15,7 @@ pub fn judge(b: &BusHealth) -> Vec<Assertion> {
         measured: n.into(),
         limit: 0.into(),
         unit: String::new(),
+        clock: None,
     })
     .collect()
 }

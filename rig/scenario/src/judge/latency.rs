@@ -11,19 +11,17 @@ pub fn judge(m: &Measured<'_>, node: &str, max_us: f64) -> Assertion {
         .get(node)
         .cloned()
         .and_then(|v| Latency::of(m.clock.clock(), v));
-    let worst_us = |s: &Latency| run_format::clock::us(s.max_ns);
-    Assertion {
-        name: format!(
+    let limit_ns = run_format::report::us_to_ns(max_us);
+    Assertion::time(
+        format!(
             "{node}: answer latency < {max_us} µs ({}, on the wire)",
             m.clock.clock()
         ),
-        passed: stats.as_ref().is_some_and(|s| worst_us(s) < max_us),
-        measured: stats
-            .as_ref()
-            .map_or(serde_json::Value::Null, |s| worst_us(s).into()),
-        limit: max_us.into(),
-        unit: "µs".into(),
-    }
+        stats.as_ref().is_some_and(|s| s.max_ns < limit_ns),
+        stats.as_ref().map(|s| s.max_ns),
+        &[limit_ns],
+        m.clock.clock(),
+    )
 }
 
 #[cfg(test)]
@@ -37,7 +35,8 @@ mod tests {
             .insert("mf1".into(), vec![20_000, 499_999, 30_000]);
         let a = judge(&m, "mf1", 500.0);
         assert!(a.passed, "{a:?}");
-        assert_eq!(a.measured, 499.999);
+        assert_eq!(a.measured, 499_999);
+        assert_eq!(rig_reports::summary::measured_text(&a), "499.999 µs");
         m.latency.insert("mf1".into(), vec![20_000, 500_000]);
         assert!(!judge(&m, "mf1", 500.0).passed, "the budget is strict");
         let none = judge(&m, "mf3", 500.0);

@@ -12,25 +12,25 @@ pub fn judge(m: &Measured<'_>, node: &str, max_gap_ms: f64) -> Assertion {
         .map(|f| f.start_ns)
         .collect();
     let end_ns = m.clock.run_ns;
-    let gap_ms = starts.first().map(|_| {
-        let gap = starts
+    let gap_ns = starts.first().map(|_| {
+        starts
             .windows(2)
             .map(|w| w[1] - w[0])
             .chain(starts.last().map(|&l| end_ns.saturating_sub(l)))
             .max()
-            .unwrap_or(0);
-        run_format::clock::ms(gap)
+            .unwrap_or(0)
     });
-    Assertion {
-        name: format!(
+    let limit_ns = run_format::report::ms_to_ns(max_gap_ms);
+    Assertion::time(
+        format!(
             "{node}: answers the bus master with no gap over {max_gap_ms} ms until the end ({} answers)",
             starts.len()
         ),
-        passed: gap_ms.is_some_and(|g| g <= max_gap_ms),
-        measured: gap_ms.map_or(serde_json::Value::Null, |g| g.into()),
-        limit: max_gap_ms.into(),
-        unit: "ms".into(),
-    }
+        gap_ns.is_some_and(|g| g <= limit_ns),
+        gap_ns,
+        &[limit_ns],
+        m.clock.clock(),
+    )
 }
 
 #[cfg(test)]
@@ -58,7 +58,8 @@ mod tests {
         m.clock.run_ns = 60_000_000;
         let a = judge(&m, "mf1", 10.0);
         assert!(!a.passed);
-        assert_eq!(a.measured, 40.0);
+        assert_eq!(a.measured, 40_000_000);
+        assert_eq!(rig_reports::summary::measured_text(&a), "40 ms");
         assert!(!judge(&m, "mf3", 10.0).passed, "never answered");
     }
 }

@@ -2,7 +2,8 @@
 //! pins (the e-stop button, the MOSFET gate: [`PowerRecord`]) and from its frames on the bus,
 //! never from what it logs about itself.
 use bus_protocol::{Address, BatteryReport, EstopState, Message};
-use run_format::report::Assertion;
+use run_format::report::{ms_to_ns, us_to_ns, Assertion};
+use run_format::Clock;
 
 use super::Measured;
 use crate::power_plant::PowerRecord;
@@ -26,14 +27,15 @@ fn reports(m: &Measured<'_>) -> Vec<(u64, BatteryReport)> {
         .collect()
 }
 
-fn assertion(name: String, measured: Option<f64>, limit: f64, unit: &str) -> Assertion {
-    Assertion {
-        passed: measured.is_some_and(|v| v <= limit),
+/// `measured` (ns of `clock`) against at most `limit_ns`.
+fn within(name: String, measured: Option<u64>, limit_ns: u64, clock: Clock) -> Assertion {
+    Assertion::time(
         name,
-        measured: measured.map_or(serde_json::Value::Null, Into::into),
-        limit: limit.into(),
-        unit: unit.into(),
-    }
+        measured.is_some_and(|v| v <= limit_ns),
+        measured,
+        &[limit_ns],
+        clock,
+    )
 }
 
 /// The MOSFET's state just before `t_ns` (off before the board first drove it).
@@ -63,12 +65,14 @@ fn stopped_after(m: &Measured<'_>, t_ns: u64) -> Option<u64> {
 /// Each e-stop press: the MOSFET off within `max_us`, the IA told within `reported_ms`, the
 /// MOSFET kept off while pressed, and (with a chassis) the wheels stopped.
 pub fn estop(m: &Measured<'_>, max_us: f64, reported_ms: f64) -> Vec<Assertion> {
+    let clock = m.clock.clock();
+    let max_ns = us_to_ns(max_us);
     let Some(record) = &m.power else {
-        return vec![assertion(
+        return vec![within(
             "the power board's pins were not played (no [power] plant in this run)".into(),
             None,
-            max_us,
-            "µs",
+            max_ns,
+            clock,
         )];
     };
     let presses: Vec<(usize, u64)> = record
@@ -79,11 +83,11 @@ pub fn estop(m: &Measured<'_>, max_us: f64, reported_ms: f64) -> Vec<Assertion> 
         .map(|(i, &(t, _))| (i, t))
         .collect();
     if presses.is_empty() {
-        return vec![assertion(
+        return vec![within(
             "an e-stop press to judge ([power] estop has none within the run)".into(),
             None,
-            max_us,
-            "µs",
+            max_ns,
+            clock,
         )];
     }
     let reports = reports(m);
@@ -100,23 +104,23 @@ pub fn estop(m: &Measured<'_>, max_us: f64, reported_ms: f64) -> Vec<Assertion> 
         } else {
             Some(0)
         };
-        out.push(assertion(
+        out.push(within(
             format!("e-stop pressed at {at_ms:.3} ms: the MOSFET opens within {max_us} µs"),
-            off_after.map(|ns| ns as f64 / 1e3),
-            max_us,
-            "µs",
+            off_after,
+            max_ns,
+            clock,
         ));
         let heard = reports
             .iter()
             .find(|(tr, b)| *tr >= t && b.estop == EstopState::Pressed && !b.power_on)
             .map(|&(tr, _)| tr - t);
-        out.push(assertion(
+        out.push(within(
             format!(
                 "e-stop pressed at {at_ms:.3} ms: the bus master hears it (BatteryReport, e-stop pressed, power off) within {reported_ms} ms"
             ),
-            heard.map(run_format::clock::ms),
-            reported_ms,
-            "ms",
+            heard,
+            ms_to_ns(reported_ms),
+            clock,
         ));
         let back_on = record
             .mosfet
@@ -131,19 +135,19 @@ pub fn estop(m: &Measured<'_>, max_us: f64, reported_ms: f64) -> Vec<Assertion> 
             measured: (back_on as u64).into(),
             limit: 0.into(),
             unit: "times on".into(),
+            clock: None,
         });
         if !m.truth.is_empty() {
             let stopped = stopped_after(m, t).filter(|&s| s < release);
-            out.push(Assertion {
-                name: format!(
+            out.push(Assertion::time(
+                format!(
                     "e-stop pressed at {at_ms:.3} ms: the wheels stop (ground truth) before the release"
                 ),
-                passed: stopped.is_some(),
-                measured: stopped
-                    .map_or(serde_json::Value::Null, |s| run_format::clock::ms(s - t).into()),
-                limit: run_format::clock::ms(release - t).into(),
-                unit: "ms".into(),
-            });
+                stopped.is_some(),
+                stopped.map(|s| s - t),
+                &[release - t],
+                clock,
+            ));
         }
     }
     out
@@ -163,15 +167,18 @@ pub fn battery(m: &Measured<'_>, tolerance_mv: f64) -> Assertion {
                 .fold(f64::INFINITY, f64::min)
         })
         .fold(None, |w: Option<f64>, d| Some(w.map_or(d, |w| w.max(d))));
-    assertion(
-        format!(
+    let worst = worst.filter(|w| w.is_finite());
+    Assertion {
+        name: format!(
             "the power board reports the pack's voltage within {tolerance_mv} mV ({} reports)",
             reports.len()
         ),
-        worst.filter(|w| w.is_finite()),
-        tolerance_mv,
-        "mV",
-    )
+        passed: worst.is_some_and(|w| w <= tolerance_mv),
+        measured: worst.map_or(serde_json::Value::Null, Into::into),
+        limit: tolerance_mv.into(),
+        unit: "mV".into(),
+        clock: None,
+    }
 }
 
 #[cfg(test)]
@@ -218,8 +225,10 @@ mod tests {
         let a = estop(&m, 1000.0, 20.0);
         assert_eq!(a.len(), 3, "{a:#?}");
         assert!(a.iter().all(|a| a.passed), "{a:#?}");
-        assert_eq!(a[0].measured, 120.0);
-        assert_eq!(a[1].measured, 5.0);
+        assert_eq!(a[0].measured, 120_000);
+        assert_eq!(a[1].measured, 5_000_000);
+        assert_eq!(rig_reports::summary::measured_text(&a[0]), "120 µs");
+        assert_eq!(rig_reports::summary::measured_text(&a[1]), "5 ms");
         // Too slow a MOSFET, a report never sent, the MOSFET back on while pressed: each fails.
         let mut slow = record();
         slow.mosfet[1].0 = 101_500_000;
@@ -228,7 +237,7 @@ mod tests {
         m.frames = &frames[..1];
         let a = estop(&m, 1000.0, 20.0);
         assert!(a.iter().all(|a| !a.passed), "{a:#?}");
-        assert_eq!(a[0].measured, 1500.0);
+        assert_eq!(a[0].measured, 1_500_000);
     }
 
     #[test]

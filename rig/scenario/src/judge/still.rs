@@ -26,6 +26,7 @@ pub fn judge(scenario: &Scenario, m: &Measured<'_>, position_tolerance: u16) -> 
                 measured: worst.into(),
                 limit: position_tolerance.into(),
                 unit: position_unit(scenario, id).into(),
+                clock: None,
             }
         })
         .collect()

@@ -2,7 +2,7 @@
 //! `within_ms` of what blocked it ([`super::contact::blocking_cause_ms`]), and not before.
 use bus_protocol::{Message, MotionState};
 
-use super::common::{assertion, round};
+use super::common::time_assertion;
 use super::frames::BoardFrame;
 use crate::report::Assertion;
 
@@ -16,19 +16,19 @@ pub fn first_report_ms(frames: &[BoardFrame]) -> Option<f64> {
 
 /// Reported blocked within `within_ms` of the cause (a report before the cause, or none, fails).
 pub fn judge(cause_ms: Option<f64>, reported_ms: Option<f64>, within_ms: f64) -> Assertion {
-    let delay = match (cause_ms, reported_ms) {
-        (Some(c), Some(b)) if b >= c => Some(b - c),
+    let delay_ns = match (cause_ms, reported_ms) {
+        (Some(c), Some(b)) if b >= c => Some(((b - c) * 1e6).round() as u64),
         _ => None,
     };
-    assertion(
+    let limit_ns = run_format::report::ms_to_ns(within_ms);
+    time_assertion(
         "blocked reported after the wall contact (or the stuck encoder)".into(),
-        delay.is_some_and(|d| d <= within_ms),
-        delay.map_or_else(
+        delay_ns.is_some_and(|d| d <= limit_ns),
+        delay_ns.map_or_else(
             || format!("contact {cause_ms:?} ms, blocked reported {reported_ms:?} ms").into(),
-            |d| round(d, 1000.0).into(),
+            Into::into,
         ),
-        within_ms,
-        "ms",
+        limit_ns,
     )
 }
 
@@ -67,9 +67,9 @@ mod tests {
     #[test]
     fn blocked_must_follow_the_cause_within_the_limit() {
         let ok = judge(Some(2000.0), Some(2150.0), 200.0);
-        assert!(ok.passed && ok.measured == 150.0, "{ok:?}");
+        assert!(ok.passed && ok.measured == 150_000_000, "{ok:?}");
         let late = judge(Some(2000.0), Some(2250.0), 200.0);
-        assert!(!late.passed && late.measured == 250.0, "{late:?}");
+        assert!(!late.passed && late.measured == 250_000_000, "{late:?}");
         let early = judge(Some(2000.0), Some(1900.0), 200.0);
         assert!(!early.passed && early.measured.is_string(), "{early:?}");
         assert!(!judge(Some(2000.0), None, 200.0).passed, "never reported");

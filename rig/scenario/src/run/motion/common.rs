@@ -32,6 +32,25 @@ pub(super) fn assertion(
         measured,
         limit: limit.into(),
         unit: unit.into(),
+        clock: None,
+    }
+}
+
+/// A time assertion of the motion judges: `measured` (whole ns, or a text saying why there is
+/// none) against `limit_ns`, on the virtual clock (the chassis runs only there).
+pub(super) fn time_assertion(
+    name: String,
+    passed: bool,
+    measured: serde_json::Value,
+    limit_ns: u64,
+) -> Assertion {
+    Assertion {
+        name,
+        passed,
+        measured,
+        limit: limit_ns.into(),
+        unit: run_format::report::NS.into(),
+        clock: Some(run_format::Clock::Virtual),
     }
 }
 

@@ -5,7 +5,7 @@
 //! against odometry.
 use bus_protocol::Message;
 
-use super::common::{assertion, round, wrap, REST_MM, REST_RAD};
+use super::common::{assertion, round, time_assertion, wrap, REST_MM, REST_RAD};
 use super::figures::{Leg, StateLine};
 use super::frames::BoardFrame;
 use super::limits::Schedule;
@@ -184,12 +184,11 @@ pub fn judge(legs: &[Leg], tol: &Tolerances) -> Vec<Assertion> {
         let rotation = leg.target.starts_with("heading");
         let theoretical_ms = run_format::clock::ms(leg.theoretical_ns);
         let Some(t) = leg.time_ns.map(run_format::clock::ms) else {
-            out.push(assertion(
+            out.push(time_assertion(
                 format!("stimulus {s}: arrives at {}", leg.target),
                 false,
                 "never arrived".into(),
-                theoretical_ms * (1.0 + tol.time_pct / 100.0),
-                "ms",
+                (leg.theoretical_ns as f64 * (1.0 + tol.time_pct / 100.0)).round() as u64,
             ));
             continue;
         };

@@ -215,6 +215,7 @@ fn unbooted(name: &str, logs: &[LogLine]) -> Option<report::Assertion> {
             .into(),
         limit: "a `boot ...` line".into(),
         unit: String::new(),
+        clock: None,
     })
 }
 
