@@ -145,3 +145,39 @@ fn the_goto_square_on_a_native_board_drives_as_the_qemu_image() {
         );
     }
 }
+
+/// The IA's bus master as a native board (`board = "ia"`, the IA image's own
+/// `Master::scanning_all`), polling two native MF boards: the QEMU `ia-master` scenario's
+/// expectations hold, the MF boards answer exactly their declared 20 µs after each poll, the
+/// master discovers both and probes the rest of the address range, its conversation is the
+/// QEMU images' frame for frame, and a second run writes the same trace byte for byte.
+#[test]
+fn the_ia_master_runs_natively_and_repeats() {
+    let scenario = spec("ia-master-native");
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let report = run(&scenario, &a, |_| {});
+    assert!(report.passed, "{}", explain(&report));
+    for node in ["mf1", "mf3"] {
+        let l = &report.latency[node];
+        assert_eq!((l.min_ns, l.max_ns), (20_000, 20_000), "{node}: {l:?}");
+        assert!(l.count > 90, "{node}: {l:?}");
+    }
+    let golden = read(&a, "golden.txt");
+    for probe in ["0x00->0x02 Poll", "0x00->0x10 Poll"] {
+        assert!(golden.contains(probe), "no {probe}: the scan skipped it");
+    }
+    let qemu = tmp.path().join("qemu");
+    let images = run(&spec("ia-master"), &qemu, |_| {});
+    assert!(images.passed, "{}", explain(&images));
+    assert_eq!(
+        frames_only(&golden),
+        frames_only(&read(&qemu, "golden.txt")),
+        "the native master's conversation differs from the IA image's"
+    );
+    run(&scenario, &b, |_| {});
+    assert!(
+        read(&a, "trace.jsonl") == read(&b, "trace.jsonl"),
+        "two runs wrote different traces"
+    );
+}

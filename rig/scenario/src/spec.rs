@@ -112,9 +112,11 @@ pub enum NodeSpec {
     Native {
         /// Node name.
         name: String,
-        /// Which board's logic: `mf` (a multi-function board) or `power` (the power board).
+        /// Which board's logic: `mf` (a multi-function board), `power` (the power board) or
+        /// `ia` (the IA board's bus master, as its image runs it: the spec then has no emulated
+        /// IA).
         board: String,
-        /// Bus address (MF: its address switches, 1..=15; power: 16, fixed).
+        /// Bus address (MF: its address switches, 1..=15; power: 16, fixed; IA: 0).
         address: u8,
         /// How long after the end of a question addressed to it the board starts its answer
         /// (µs). Required (the spec is refused without it): there is no default a run could
@@ -169,7 +171,7 @@ fn default_answer_timeout() -> u64 {
 }
 
 /// The boards whose logic can run natively ([`NodeSpec::Native`]'s `board`).
-pub const NATIVE_BOARDS: [&str; 2] = ["mf", "power"];
+pub const NATIVE_BOARDS: [&str; 3] = ["mf", "power", "ia"];
 
 impl NodeSpec {
     /// The node's name.
@@ -681,13 +683,13 @@ impl Scenario {
             .filter(|n| match n {
                 NodeSpec::EmulatedIa { .. } => true,
                 NodeSpec::Qemu { address, .. } => *address == bus_protocol::Address::IA.raw(),
-                NodeSpec::Native { .. } => false,
+                NodeSpec::Native { board, .. } => board == "ia",
             })
             .count();
         if masters > 1 {
             return Err((
                 spans.node_name(0),
-                format!("{masters} bus masters (emulated IA nodes or QEMU boards at address 0): only one node may be the IA"),
+                format!("{masters} bus masters (emulated IA nodes, QEMU boards at address 0, native ia boards): only one node may be the IA"),
             ));
         }
         for (i, node) in self.nodes.iter().enumerate() {
@@ -706,6 +708,10 @@ impl Scenario {
                 } else if board == "mf" && bus_protocol::Address::multi_function(*address).is_err()
                 {
                     Some(format!("node {name}: address = {address}: a native mf board's address is its address switches, 1 to 15"))
+                } else if board == "ia" && *address != bus_protocol::Address::IA.raw() {
+                    Some(format!(
+                        "node {name}: address = {address}: the IA board's address is 0"
+                    ))
                 } else if board == "power" && *address != bus_protocol::Address::POWER.raw() {
                     Some(format!(
                         "node {name}: address = {address}: the power board's address is fixed, {}",

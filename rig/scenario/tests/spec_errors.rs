@@ -331,13 +331,18 @@ fn a_native_board_names_what_it_lacks_or_gets_wrong() {
         "{e}"
     );
 
-    let tail = node("board = \"ia\"\naddress = 3\nanswer_delay_us = 20\n");
+    let tail = node("board = \"servo\"\naddress = 3\nanswer_delay_us = 20\n");
     let e = err(&tail);
     assert!(e.starts_with(&at(&tail)), "{e}");
     assert!(
-        e.contains("board = \"ia\": the rig runs natively `mf`, `power`"),
+        e.contains("board = \"servo\": the rig runs natively `mf`, `power`, `ia`"),
         "{e}"
     );
+
+    // A native IA beside the emulated one: two masters.
+    let tail = node("board = \"ia\"\naddress = 0\nanswer_delay_us = 5\n");
+    let e = err(&tail);
+    assert!(e.contains("2 bus masters"), "{e}");
 
     let tail = node("board = \"power\"\naddress = 3\nanswer_delay_us = 20\n");
     let e = err(&tail);
@@ -396,4 +401,22 @@ fn the_power_table_and_its_orders_name_what_is_wrong() {
     assert!(e.contains("set_power goes to the power board"), "{e}");
     let e = err("\n[[expect]]\nkind = \"estop\"\n");
     assert!(e.contains("this scenario has no"), "{e}");
+}
+
+#[test]
+fn a_native_ia_must_sit_at_address_0() {
+    let text = "name = \"x\"\nduration_ms = 10\n\n[[node]]\nkind = \"native\"\nname = \"ia\"\nboard = \"ia\"\naddress = 3\nanswer_delay_us = 5\n";
+    let e = Scenario::parse(text, Path::new("specs/bad.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("specs/bad.toml:6:"), "{e}");
+    assert!(
+        e.contains("address = 3: the IA board's address is 0"),
+        "{e}"
+    );
+    Scenario::parse(
+        &text.replace("address = 3", "address = 0"),
+        Path::new("specs/good.toml"),
+    )
+    .expect("a native IA alone on its bus");
 }

@@ -8,6 +8,7 @@ use rig_qemu::{Firmware, Straps};
 
 use super::board::Seat;
 use super::error::RunError;
+use super::native::ia::NativeIa;
 use super::native::mf::NativeMf;
 use super::native::power::NativePower;
 use super::options::RunOptions;
@@ -76,7 +77,7 @@ pub(super) fn boot(scenario: &Scenario, opts: &RunOptions) -> Result<Vec<Seat>, 
         seats.push(Seat::new(Box::new(board)));
     }
     for node in &scenario.nodes {
-        // The spec checked `board` (mf or power), its address and that the delay is there.
+        // The spec checked `board` (mf, power or ia), its address and that the delay is there.
         if let NodeSpec::Native {
             name,
             board,
@@ -95,6 +96,7 @@ pub(super) fn boot(scenario: &Scenario, opts: &RunOptions) -> Result<Vec<Seat>, 
             );
             seats.push(Seat::new(match board.as_str() {
                 "power" => Box::new(NativePower::new(name, delay, bus, aux)),
+                "ia" => Box::new(NativeIa::new(name, delay, bus, aux)),
                 _ => Box::new(NativeMf::new(name, *address, delay, bus, aux)),
             }));
         }

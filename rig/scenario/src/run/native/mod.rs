@@ -9,7 +9,8 @@
 //!   back;
 //! - the image's 1 kHz tick: the idle loop's periodic pass.
 //!
-//! [`mf`] is the MF board, [`power`] the power board; [`Shell`] what both do alike. A native
+//! [`mf`] is the MF board, [`power`] the power board, [`ia`] the IA board (its bus master);
+//! [`Shell`] what they do alike. A native
 //! board keeps no log (no defmt): the report has no firmware figures for it.
 use std::time::Duration;
 
@@ -20,6 +21,7 @@ use run_format::report::{ClockFigures, Fate};
 use super::board::{note_delivery, Board, Lines};
 use super::qemu_line::{lock, Queue};
 
+pub mod ia;
 pub mod mf;
 pub mod power;
 
@@ -179,6 +181,19 @@ impl Shell {
                     .send(&self.lines[0], end_ns + self.answer_delay_ns, &answer);
             }
         }
+    }
+
+    /// The bus bytes delivered since the last call (byte, end of its stop bit, ns), for a
+    /// board that does more with them than answer (the IA's master).
+    pub(super) fn take_bus(&mut self, figures: &mut ClockFigures) -> Vec<(u8, u64)> {
+        let bus = std::mem::take(&mut lock(&self.lines[0]).rx);
+        note_delivery(figures, self.now_ns, &bus);
+        bus
+    }
+
+    /// `bytes` on the bus from `at_ns`.
+    pub(super) fn send_bus(&mut self, at_ns: u64, bytes: &[u8]) {
+        self.bus_tx.send(&self.lines[0], at_ns, bytes);
     }
 
     /// The rig's I/O-link messages delivered since the last call, each with the end of its

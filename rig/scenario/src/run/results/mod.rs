@@ -189,10 +189,9 @@ fn master(scenario: &Scenario) -> String {
     });
     emulated
         .or_else(|| {
-            scenario.nodes.iter().find_map(|n| match n {
-                NodeSpec::Qemu { name, address, .. } if *address == Address::IA.raw() => {
-                    Some(name.clone())
-                }
+            // A board at the IA's address (its image in QEMU, or its master native).
+            scenario.nodes.iter().find_map(|n| match n.board() {
+                Some((name, address, _)) if address == Address::IA.raw() => Some(name.to_string()),
                 _ => None,
             })
         })
