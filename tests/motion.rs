@@ -7,14 +7,10 @@
 //! constants: a firmware that drives faster or slower than required fails here.
 use std::path::Path;
 
-use hil_suites::{run, spec};
+use hil_suites::{explain, run, spec};
 use rig_scenario::spec::Expectation;
 use rig_scenario::{Report, Scenario};
 use run_format::clock::ms;
-
-fn explain(report: &Report) -> String {
-    rig_scenario::report::summary(report)
-}
 
 /// The `time_pct` of the scenario's `motion` expectation.
 fn time_pct(scenario: &Scenario) -> f64 {

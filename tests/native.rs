@@ -3,19 +3,12 @@
 //! native: it must hold the seed's expectations, have the seed's conversation on the bus, repeat
 //! byte for byte, show on the wire the answer delay it declares, and share a bus with a QEMU
 //! board.
-use std::path::Path;
 
-use hil_suites::{frames_only, repo_root, run, snapshot_body, spec};
+use hil_suites::{
+    assert_golden, explain, frames_only, read_run, repo_root, run, snapshot_body, spec,
+};
 use rig_scenario::spec::NodeSpec;
 use rig_scenario::Report;
-
-fn explain(report: &Report) -> String {
-    rig_scenario::report::summary(report)
-}
-
-fn read(out: &Path, file: &str) -> String {
-    std::fs::read_to_string(out.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"))
-}
 
 /// The seed scenario on two native MF boards: its expectations hold, its frames are the QEMU
 /// seed's (`specs/golden/servo-move-seed.snap`, without the latencies and repeat counts),
@@ -40,22 +33,16 @@ fn the_seed_on_native_boards_holds_talks_as_the_qemu_seed_and_repeats() {
     );
     let seed = snapshot_body(&repo_root().join("specs/golden/servo-move-seed.snap"));
     assert_eq!(
-        frames_only(&read(&a, "golden.txt")),
+        frames_only(&read_run(&a, "golden.txt")),
         frames_only(&seed),
         "the native boards' conversation differs from the QEMU images'"
     );
     run(&scenario, &b, |_| {});
     assert!(
-        read(&a, "trace.jsonl") == read(&b, "trace.jsonl"),
+        read_run(&a, "trace.jsonl") == read_run(&b, "trace.jsonl"),
         "two runs wrote different traces"
     );
-    insta::with_settings!({
-        snapshot_path => repo_root().join("specs/golden"),
-        prepend_module_to_snapshot => false,
-        description => "decoded frame sequence of specs/servo-move-native.toml, each answer with its latency on the wire".to_string(),
-    }, {
-        insta::assert_snapshot!("servo-move-native", read(&a, "golden.txt"));
-    });
+    assert_golden("servo-move-native", &a);
 }
 
 /// One QEMU image and one native board on one bus: the run holds, the QEMU board answers in
@@ -163,7 +150,7 @@ fn the_ia_master_runs_natively_and_repeats() {
         assert_eq!((l.min_ns, l.max_ns), (20_000, 20_000), "{node}: {l:?}");
         assert!(l.count > 90, "{node}: {l:?}");
     }
-    let golden = read(&a, "golden.txt");
+    let golden = read_run(&a, "golden.txt");
     for probe in ["0x00->0x02 Poll", "0x00->0x10 Poll"] {
         assert!(golden.contains(probe), "no {probe}: the scan skipped it");
     }
@@ -172,12 +159,12 @@ fn the_ia_master_runs_natively_and_repeats() {
     assert!(images.passed, "{}", explain(&images));
     assert_eq!(
         frames_only(&golden),
-        frames_only(&read(&qemu, "golden.txt")),
+        frames_only(&read_run(&qemu, "golden.txt")),
         "the native master's conversation differs from the IA image's"
     );
     run(&scenario, &b, |_| {});
     assert!(
-        read(&a, "trace.jsonl") == read(&b, "trace.jsonl"),
+        read_run(&a, "trace.jsonl") == read_run(&b, "trace.jsonl"),
         "two runs wrote different traces"
     );
 }

@@ -4,16 +4,8 @@
 //! and the wire.
 use std::path::Path;
 
-use hil_suites::{frames_only, repo_root, run, spec};
+use hil_suites::{assert_golden, explain, frames_only, read_run, run, spec};
 use rig_scenario::Report;
-
-fn explain(report: &Report) -> String {
-    rig_scenario::report::summary(report)
-}
-
-fn read(out: &Path, file: &str) -> String {
-    std::fs::read_to_string(out.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"))
-}
 
 /// The measured value of the assertion whose name contains `what` (times: whole ns).
 fn measured(report: &Report, what: &str) -> f64 {
@@ -29,7 +21,7 @@ fn measured(report: &Report, what: &str) -> f64 {
 
 /// The frames of `frames.jsonl` whose text starts with `what`, with their start (ms).
 fn frames(out: &Path, what: &str) -> Vec<(f64, String)> {
-    read(out, "frames.jsonl")
+    read_run(out, "frames.jsonl")
         .lines()
         .map(|l| serde_json::from_str::<run_format::Frame>(l).expect("a frame"))
         .filter(|f| f.text.contains(what))
@@ -61,16 +53,10 @@ fn the_estop_cuts_the_motors_the_ia_hears_it_and_the_stop_latches() {
     assert!(answers[1].1.starts_with("Ack"), "{answers:?}");
     run(&scenario, &b, |_| {});
     assert!(
-        read(&a, "trace.jsonl") == read(&b, "trace.jsonl"),
+        read_run(&a, "trace.jsonl") == read_run(&b, "trace.jsonl"),
         "two runs wrote different traces"
     );
-    insta::with_settings!({
-        snapshot_path => repo_root().join("specs/golden"),
-        prepend_module_to_snapshot => false,
-        description => "decoded frame sequence of specs/power-estop.toml, each answer with its latency on the wire".to_string(),
-    }, {
-        insta::assert_snapshot!("power-estop", read(&a, "golden.txt"));
-    });
+    assert_golden("power-estop", &a);
 }
 
 /// A golden trace's frames with each `voltage_mv=N` taken out, and the voltages in order.
@@ -102,8 +88,8 @@ fn the_native_power_board_talks_as_its_image() {
     let native = run(&spec("power-estop-native"), &n, |_| {});
     assert!(qemu.passed, "{}", explain(&qemu));
     assert!(native.passed, "{}", explain(&native));
-    let (nf, nv) = without_voltages(&read(&n, "golden.txt"));
-    let (qf, qv) = without_voltages(&read(&q, "golden.txt"));
+    let (nf, nv) = without_voltages(&read_run(&n, "golden.txt"));
+    let (qf, qv) = without_voltages(&read_run(&q, "golden.txt"));
     assert_eq!(
         nf, qf,
         "the native boards' conversation differs from the images'"

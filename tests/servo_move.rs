@@ -8,30 +8,15 @@
 //! them with `just bless` (`INSTA_UPDATE=always`), review them with `cargo insta review`.
 use std::path::Path;
 
-use hil_suites::{burn_cpus, last_junit, repo_root, run, spec};
-use rig_scenario::{Report, RunOptions};
-
-fn explain(report: &Report) -> String {
-    rig_scenario::report::summary(report)
-}
+use hil_suites::{assert_golden, burn_cpus, explain, last_junit, read_run, run, spec};
+use rig_scenario::RunOptions;
 
 fn golden(out: &Path) -> String {
-    std::fs::read_to_string(out.join("golden.txt")).expect("golden.txt written")
+    read_run(out, "golden.txt")
 }
 
 fn trace(out: &Path) -> Vec<u8> {
     std::fs::read(out.join("trace.jsonl")).expect("trace.jsonl written")
-}
-
-/// Holds `out`'s decoded frame sequence against `specs/golden/<name>.snap`.
-fn assert_golden(name: &str, out: &Path) {
-    insta::with_settings!({
-        snapshot_path => repo_root().join("specs/golden"),
-        prepend_module_to_snapshot => false,
-        description => format!("decoded frame sequence of specs/{name}.toml, each answer with its latency on the wire"),
-    }, {
-        insta::assert_snapshot!(name, golden(out));
-    });
 }
 
 /// The seed scenario passes on the protocol's real timing (1 ms answer window, no timeout),

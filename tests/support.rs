@@ -218,3 +218,25 @@ pub fn snapshot_body(path: &Path) -> String {
         .expect("front matter")
         .to_string()
 }
+
+/// What a run tells people (its summary), for assertion messages.
+pub fn explain(report: &rig_scenario::Report) -> String {
+    rig_scenario::report::summary(report)
+}
+
+/// The text of `file` in run directory `out`.
+pub fn read_run(out: &Path, file: &str) -> String {
+    std::fs::read_to_string(out.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"))
+}
+
+/// Holds `out`'s decoded frame sequence against `specs/golden/<name>.snap` (`just bless`
+/// regenerates it).
+pub fn assert_golden(name: &str, out: &Path) {
+    insta::with_settings!({
+        snapshot_path => repo_root().join("specs/golden"),
+        prepend_module_to_snapshot => false,
+        description => format!("decoded frame sequence of specs/{name}.toml, each answer with its latency on the wire"),
+    }, {
+        insta::assert_snapshot!(name, read_run(out, "golden.txt"));
+    });
+}

@@ -52,22 +52,19 @@ mod app {
             while let Some(input) = self.inputs.next() {
                 let now = bsp::time::now_us();
                 let out = match input {
-                    PowerInput::Estop { pressed } => {
-                        let out = board.on_estop(pressed, now);
-                        self.switch.set(out.mosfet_on, out.low_battery);
-                        defmt::info!(
-                            "estop pressed={=bool} mosfet_on={=bool}",
-                            pressed,
-                            out.mosfet_on
-                        );
-                        out
-                    }
+                    PowerInput::Estop { pressed } => board.on_estop(pressed, now),
                     PowerInput::BatteryAdc { counts } => board.on_battery_adc(counts, now),
                 };
+                // Driven before the log line: the pin first.
                 self.switch.set(out.mosfet_on, out.low_battery);
+                if let PowerInput::Estop { pressed } = input {
+                    defmt::info!(
+                        "estop pressed={=bool} mosfet_on={=bool}",
+                        pressed,
+                        out.mosfet_on
+                    );
+                }
             }
-            let out = board.outputs();
-            self.switch.set(out.mosfet_on, out.low_battery);
         }
     }
 
@@ -144,6 +141,7 @@ mod app {
                 pins.service(board);
                 // A frame completed by the idle check came too late to be answered.
                 let _ = board.tick(now);
+                // A SetPower the bus interrupt took changes the outputs too.
                 let out = board.outputs();
                 pins.switch.set(out.mosfet_on, out.low_battery);
             });

@@ -18,7 +18,9 @@ pub struct NativePower {
     shell: Shell,
     board: PowerBoard,
     next_tick_ns: u64,
-    /// What the link last said the board drives (`None` before the straps).
+    /// It has its straps (booted): from then on it drives its outputs.
+    booted: bool,
+    /// What the link last said the board drives.
     driven: Option<PowerOutputs>,
 }
 
@@ -37,14 +39,16 @@ impl NativePower {
             ),
             board: PowerBoard::new(PowerConfig::DEFAULT),
             next_tick_ns: 0,
+            booted: false,
             driven: None,
         }
     }
 
-    /// Sends the outputs at `at_ns` if they changed since the last time (after the straps).
+    /// Sends the outputs at `at_ns` if they changed since the last time (once booted: the
+    /// first time after the straps, as the image does after its boot line).
     fn drive(&mut self, at_ns: u64) {
         let out = self.board.outputs();
-        if self.driven.is_some_and(|d| d != out) {
+        if self.booted && self.driven != Some(out) {
             self.driven = Some(out);
             self.shell.link_send(
                 at_ns,
@@ -78,13 +82,8 @@ impl Native for NativePower {
         for (msg, end_ns) in self.shell.deliver_link(figures) {
             let t_us = end_ns / 1000;
             match msg {
-                ToBoard::Straps(_) if self.driven.is_none() => {
-                    // The image drives its outputs once after its boot line.
-                    let out = self.board.outputs();
-                    self.driven = Some(PowerOutputs {
-                        mosfet_on: !out.mosfet_on,
-                        ..out
-                    });
+                ToBoard::Straps(_) => {
+                    self.booted = true;
                     self.drive(end_ns + delay);
                 }
                 ToBoard::Estop { pressed } => {
