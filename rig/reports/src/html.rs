@@ -162,7 +162,8 @@ fn timeline(run: &RunDir, exchanges: &[Exchange]) -> TimelineData {
         }
     };
     let mut out = Vec::new();
-    let framed: Vec<&str> = frames.iter().map(|f| f.wire.as_str()).collect();
+    // The wires with decoded frames (a set: a long run has many frames and many bytes).
+    let framed: std::collections::BTreeSet<&str> = frames.iter().map(|f| f.wire.as_str()).collect();
     for f in frames {
         let text = match (f.src, f.dst) {
             (Some(s), Some(d)) if !f.error => format!("{s:#04x}→{d:#04x} {}", f.text),

@@ -18,6 +18,7 @@ pub mod dir;
 pub mod error;
 pub mod exchange;
 pub mod frame;
+pub mod game;
 pub mod jsonl;
 pub mod log;
 pub mod motion;
@@ -37,8 +38,9 @@ pub use wire::WireByte;
 /// `report.json`). Version 1 (no `format_version` field) stored times as `f64` µs; version 2
 /// stores whole ns with a named clock; version 3 does so in the assertions too (`unit = "ns"`
 /// and their `clock`; version 2's carry ms and µs with their unit, and still read as they
-/// are: each assertion names its unit).
-pub const FORMAT_VERSION: u32 = 3;
+/// are: each assertion names its unit); version 4 adds the referee's `match` object (absent
+/// from other runs, so versions 2 and 3 read unchanged).
+pub const FORMAT_VERSION: u32 = 4;
 
 /// The oldest `format_version` this crate reads.
 pub const OLDEST_READABLE: u32 = 2;

@@ -49,6 +49,9 @@ pub struct Report {
     /// Motion scenarios: each leg, the wall contact and the blocked report.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub motion: Option<crate::motion::Motion>,
+    /// Match scenarios: the referee's verdict and the IA's own account.
+    #[serde(default, rename = "match", skip_serializing_if = "Option::is_none")]
+    pub r#match: Option<crate::game::Match>,
 }
 
 impl Report {
@@ -69,6 +72,7 @@ impl Report {
             faults: BTreeMap::new(),
             warnings: Vec::new(),
             motion: None,
+            r#match: None,
         }
     }
 

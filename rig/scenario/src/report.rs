@@ -48,6 +48,8 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
             | Expectation::Blocked { .. }
             | Expectation::TurnsInPlace { .. }
             | Expectation::Refused { .. } => {}
+            // Judged by the referee (results: the match plant, the IA's log).
+            Expectation::Match { .. } => {}
             Expectation::Latency { node, max_us } => {
                 assertions.push(judge::latency::judge(&m, node, *max_us));
             }
@@ -82,6 +84,7 @@ pub fn check(scenario: &Scenario, m: Measured<'_>) -> Report {
         faults: m.faults,
         warnings: scenario.warnings.clone(),
         motion: None,
+        r#match: None,
     }
 }
 

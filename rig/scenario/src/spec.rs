@@ -8,6 +8,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 
+use crate::match_spec::MatchSpec;
 use crate::motion_spec::{
     order_problem, ChassisSpec, GotoSpec, MotionOrder, RotateSpec, SpeedLimitsSpec, StopSpec,
     StraightSpec,
@@ -45,6 +46,9 @@ pub struct Scenario {
     pub chassis: Option<ChassisSpec>,
     /// The battery and emergency stop around the power board.
     pub power: Option<PowerSpec>,
+    /// The match: the IA board's panel (jack, colour, strategy) and the opponents.
+    #[serde(rename = "match")]
+    pub r#match: Option<MatchSpec>,
     /// What cannot hold as written, though the spec is valid (`file:line:column: ...`): found
     /// when the file is read, printed before anything boots and kept in `report.json`.
     #[serde(skip)]
@@ -430,6 +434,72 @@ pub enum Expectation {
         #[serde(default = "default_battery_mv")]
         tolerance_mv: f64,
     },
+    /// The match (`[match]`), as the referee judges it from the ground truth and the pins
+    /// (`crate::referee`): the IA's running LED within `start_within_ms` of the jack, the
+    /// robot out of its start zone within `leave_start_within_ms`, nothing moving more than
+    /// `still_mm` after the jack + 90 s, the ended LED by then (with the fault LED when
+    /// `end_on_fault`), at most `max_contacts` contacts with an opponent, a score of at least
+    /// `min_score` (the referee's rules file), and with `score_agrees` the IA's own score equal
+    /// to the referee's.
+    Match {
+        /// ms.
+        #[serde(default = "default_start_within_ms")]
+        start_within_ms: f64,
+        /// ms.
+        #[serde(default = "default_leave_start_ms")]
+        leave_start_within_ms: f64,
+        /// mm.
+        #[serde(default = "default_still_mm")]
+        still_mm: f64,
+        /// Contacts.
+        #[serde(default)]
+        max_contacts: usize,
+        /// Ends on an e-stop or a lost board.
+        #[serde(default)]
+        end_on_fault: bool,
+        /// Points.
+        #[serde(default)]
+        min_score: u32,
+        /// The IA's score equals the referee's.
+        #[serde(default)]
+        score_agrees: bool,
+    },
+}
+
+fn default_start_within_ms() -> f64 {
+    100.0
+}
+fn default_leave_start_ms() -> f64 {
+    10_000.0
+}
+fn default_still_mm() -> f64 {
+    2.0
+}
+
+impl Expectation {
+    /// The referee's expectation, for a `kind = "match"`.
+    pub fn match_expect(&self) -> Option<crate::referee::MatchExpect> {
+        match *self {
+            Expectation::Match {
+                start_within_ms,
+                leave_start_within_ms,
+                still_mm,
+                max_contacts,
+                end_on_fault,
+                min_score,
+                score_agrees,
+            } => Some(crate::referee::MatchExpect {
+                start_within_ms,
+                leave_start_within_ms,
+                still_mm,
+                max_contacts,
+                end_on_fault,
+                min_score,
+                score_agrees,
+            }),
+            _ => None,
+        }
+    }
 }
 
 fn default_estop_us() -> f64 {
@@ -574,6 +644,15 @@ impl Scenario {
         if let Some(p) = &self.power {
             if let Some((field, message)) = p.problem(&qemu) {
                 return Err((spans.power_field(field), message));
+            }
+        }
+        if let Some(m) = &self.r#match {
+            let has_ia = self.nodes.iter().any(|n| {
+                matches!(n, NodeSpec::Qemu { firmware, address: 0, .. } if firmware == "ia")
+                    || matches!(n, NodeSpec::Native { board, address: 0, .. } if board == "ia")
+            });
+            if let Some((field, message)) = m.problem(has_ia) {
+                return Err((spans.match_field(field), message));
             }
         }
         for (i, stim) in self.stimuli.iter().enumerate() {
@@ -849,6 +928,12 @@ impl Scenario {
                         format!("expectation {i}: stimulus {stimulus} is not a motion order"),
                     ));
                 }
+                Expectation::Match { .. } if self.r#match.is_none() || self.chassis.is_none() => {
+                    return Err((
+                        spans.expect(i),
+                        format!("expectation {i}: the match is judged from a [match] table and a [chassis], and this scenario lacks one"),
+                    ));
+                }
                 Expectation::Estop { .. } | Expectation::Battery { .. }
                     if self.power.is_none() =>
                 {
@@ -889,6 +974,17 @@ struct Spans {
     expectations: Vec<toml::Spanned<EntrySpans>>,
     chassis: Option<toml::Spanned<FieldSpans>>,
     power: Option<toml::Spanned<PowerSpans>>,
+    #[serde(rename = "match")]
+    r#match: Option<toml::Spanned<MatchSpans>>,
+}
+
+/// The fields match errors point at.
+#[derive(Debug, Default, Deserialize)]
+struct MatchSpans {
+    strategy_pot: At,
+    jack_pulled_ms: At,
+    presses: At,
+    opponent: At,
 }
 
 /// The fields power errors point at.
@@ -1003,6 +1099,20 @@ impl Spans {
             _ => &f.estop,
         };
         start_of(at.as_ref()).unwrap_or(p.span().start)
+    }
+
+    /// Field `field` of the `[match]` table (else the table).
+    fn match_field(&self, field: &str) -> usize {
+        let Some(m) = &self.r#match else { return 0 };
+        let f = m.get_ref();
+        let at = match field {
+            "strategy_pot" => &f.strategy_pot,
+            "jack_pulled_ms" => &f.jack_pulled_ms,
+            "presses" => &f.presses,
+            "opponent" => &f.opponent,
+            _ => &None,
+        };
+        start_of(at.as_ref()).unwrap_or(m.span().start)
     }
 
     /// Field `field` of the `[chassis]` table (else the table).

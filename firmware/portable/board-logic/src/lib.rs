@@ -165,6 +165,7 @@
 #[cfg(test)]
 extern crate std;
 
+pub mod ia;
 pub mod master;
 pub mod mf;
 pub mod power;

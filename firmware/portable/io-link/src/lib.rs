@@ -97,6 +97,40 @@ pub enum ToBoard {
         /// The button is pressed (the loop is open).
         pressed: bool,
     },
+    /// The IA board's panel (start jack, colour switch, strategy potentiometer, small/big
+    /// jumper, buttons): sent once after the `Straps` and at each change.
+    Panel(Panel),
+    /// The opponents' positions as the beacon system gives them to the IA board, every
+    /// [`BEACON_PERIOD_US`] once the `Straps` are sent; `count` of `positions` are meaningful.
+    Beacon {
+        /// How many opponents are seen (`0..=MAX_BEACONS`).
+        count: u8,
+        /// Their centres (x, y), mm, in the table frame.
+        positions: [(i16, i16); MAX_BEACONS],
+    },
+}
+
+/// Opponents a [`ToBoard::Beacon`] carries.
+pub const MAX_BEACONS: usize = 4;
+
+/// Period of the rig's [`ToBoard::Beacon`] pushes (µs of guest time): the beacon system's
+/// update rate, twice the IA's re-planning rate.
+pub const BEACON_PERIOD_US: u64 = 50_000;
+
+/// What the IA board's panel inputs read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Panel {
+    /// The start jack is in its socket.
+    pub jack_inserted: bool,
+    /// The colour switch on the second colour (green).
+    pub colour_green: bool,
+    /// The strategy potentiometer, 12-bit ADC counts (`0..=4095`).
+    pub strategy_pot: u16,
+    /// The small/big jumper on "big robot".
+    pub big_robot: bool,
+    /// Buttons held: bit 0 the push button, bit 1 free button 1, bit 2 free button 2.
+    pub buttons: u8,
 }
 
 /// Period of the rig's [`ToBoard::BatteryAdc`] pushes (µs of guest time).
@@ -140,6 +174,11 @@ pub enum FromBoard {
         mosfet_on: bool,
         /// The low-battery alarm (buzzer, LED) is on.
         low_battery: bool,
+    },
+    /// The IA board's LEDs changed (and once after its boot line): bit n lit.
+    Leds {
+        /// The LEDs, bit n = LED n.
+        bits: u8,
     },
 }
 

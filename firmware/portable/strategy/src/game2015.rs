@@ -19,11 +19,13 @@
 //! `PlanError::TargetInObstacle`, and a robot found there gets an escape plan).
 //!
 //! Servos, as global ids (board × 10 + local; board 1 and 2 are the big robot's MF boards):
-//! - 10, 11: left / right clapperboard arms (PWM, µs: 1000 in, 2000 out);
+//! - 10, 11: left / right clapperboard arms (PWM, in the protocol's 0.1 µs: 10000 = 1 ms in,
+//!   20000 = 2 ms out; the table once gave them in µs, 1000 and 2000, which the MF boards refuse
+//!   `Nack OutOfRange`: the rig's referee found the arms never moved);
 //! - 16: cup clamp (AX-12: 300 open, 520 closed);
 //! - 17: stand elevator (AX-12: 200 down, 800 up); 18: stand gripper (AX-12: 350 open,
 //!   560 closed);
-//! - 20, 21: carpet arms (PWM on board 2).
+//! - 20, 21: carpet arms (PWM on board 2, the same units).
 use crate::table::{check_table, ActionDef, Robots, Step};
 use pathfinding::Point;
 
@@ -38,19 +40,19 @@ const fn p(x: i32, y: i32) -> Point {
 
 const LEFT_ARM_OUT: Step = Step::Servos {
     time_ms: 400,
-    servos: &[(10, 2000, 0)],
+    servos: &[(10, 20_000, 0)],
 };
 const LEFT_ARM_IN: Step = Step::Servos {
     time_ms: 300,
-    servos: &[(10, 1000, 0)],
+    servos: &[(10, 10_000, 0)],
 };
 const RIGHT_ARM_OUT: Step = Step::Servos {
     time_ms: 400,
-    servos: &[(11, 2000, 0)],
+    servos: &[(11, 20_000, 0)],
 };
 const RIGHT_ARM_IN: Step = Step::Servos {
     time_ms: 300,
-    servos: &[(11, 1000, 0)],
+    servos: &[(11, 10_000, 0)],
 };
 const CLAMP_OPEN: Step = Step::Servos {
     time_ms: 300,
@@ -233,12 +235,12 @@ pub const ACTIONS: [ActionDef; 10] = [
             Step::Go(p(1250, 1230)),
             Step::Servos {
                 time_ms: 500,
-                servos: &[(20, 2000, 0), (21, 2000, 0)],
+                servos: &[(20, 20_000, 0), (21, 20_000, 0)],
             },
             Step::Wait(300),
             Step::Servos {
                 time_ms: 400,
-                servos: &[(20, 1000, 0), (21, 1000, 0)],
+                servos: &[(20, 10_000, 0), (21, 10_000, 0)],
             },
         ],
     },

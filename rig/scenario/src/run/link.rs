@@ -2,7 +2,9 @@
 //! `Hello` with its straps, passes PWM outputs to the plant and, for the board that drives
 //! the chassis, its `Motors` to the model and the model's `Encoders` back every
 //! `ENCODER_PERIOD_US`, in virtual time; for the power board, the e-stop button's changes, the
-//! battery's ADC reading every `BATTERY_PERIOD_US`, and its MOSFET back to the plant.
+//! battery's ADC reading every `BATTERY_PERIOD_US`, and its MOSFET back to the plant; for the
+//! IA board of a match, its panel's changes, the beacon every `BEACON_PERIOD_US`, and its
+//! LEDs back to the plant.
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
@@ -10,6 +12,7 @@ use bus_hub::{Responder, RxChar};
 use io_link::{FromBoard, Straps, ToBoard};
 
 use crate::chassis_plant::ChassisPlant;
+use crate::match_plant::MatchPlant;
 use crate::plant::Plant;
 use crate::power_plant::PowerPlant;
 
@@ -31,6 +34,10 @@ pub struct LinkPeer {
     power: Option<Arc<Mutex<PowerPlant>>>,
     /// When the next `BatteryAdc` is due (ns), once the straps are sent.
     next_battery_ns: Option<u64>,
+    /// The panel, the opponents and the LEDs of this board (the IA), if any.
+    match_plant: Option<Arc<Mutex<MatchPlant>>>,
+    /// When the next `Beacon` is due (ns), once the straps are sent.
+    next_beacon_ns: Option<u64>,
 }
 
 impl LinkPeer {
@@ -52,6 +59,31 @@ impl LinkPeer {
             next_push_ns: None,
             power: None,
             next_battery_ns: None,
+            match_plant: None,
+            next_beacon_ns: None,
+        }
+    }
+
+    /// The link of the IA board, which reads `plant`'s panel and beacon and drives its LEDs.
+    pub fn with_match(mut self, plant: Arc<Mutex<MatchPlant>>) -> Self {
+        self.match_plant = Some(plant);
+        self
+    }
+
+    /// The IA's inputs due by `now_ns`: the panel's changes, then the beacon.
+    fn match_inputs(&mut self, now_ns: u64) {
+        let Some(m) = self.match_plant.clone() else {
+            return;
+        };
+        let mut m = lock(&m);
+        if let Some(panel) = m.take_change(now_ns) {
+            self.send(&ToBoard::Panel(panel));
+        }
+        if self.next_beacon_ns.is_some_and(|due| now_ns >= due) {
+            let beacon = m.beacon(now_ns);
+            self.send(&beacon);
+            let period = io_link::BEACON_PERIOD_US * 1000;
+            self.next_beacon_ns = Some((now_ns / period + 1) * period);
         }
     }
 
@@ -107,6 +139,13 @@ impl Responder for LinkPeer {
                     self.next_battery_ns = Some(now_ns);
                     self.power_inputs(now_ns);
                 }
+                if let Some(m) = self.match_plant.clone() {
+                    // The panel as it is, then the beacon at once.
+                    let panel = lock(&m).panel_now(now_ns);
+                    self.send(&ToBoard::Panel(panel));
+                    self.next_beacon_ns = Some(now_ns);
+                    self.match_inputs(now_ns);
+                }
             }
             Some(Ok(FromBoard::Motors { left, right })) => match &self.chassis {
                 Some(c) => lock(c).on_motors(left, right, now_ns / 1000),
@@ -129,6 +168,10 @@ impl Responder for LinkPeer {
                     self.address
                 ),
             },
+            Some(Ok(FromBoard::Leds { bits })) => match &self.match_plant {
+                Some(m) => lock(m).on_leds(bits, now_ns),
+                None => tracing::debug!("board {} drives LEDs {bits:#04x}", self.address),
+            },
             Some(Err(e)) => tracing::warn!("I/O link of board {}: {e}", self.address),
             None => {}
         }
@@ -144,6 +187,7 @@ impl Responder for LinkPeer {
         }
         if self.hello.load(Ordering::Relaxed) {
             self.power_inputs(now_ns);
+            self.match_inputs(now_ns);
         }
         out.append(&mut self.out);
     }
@@ -157,10 +201,21 @@ impl Responder for LinkPeer {
             .as_ref()
             .filter(|_| self.next_battery_ns.is_some())
             .and_then(|p| lock(p).next_estop_ns());
-        [self.next_push_ns, self.next_battery_ns, estop]
-            .into_iter()
-            .flatten()
-            .min()
+        let panel = self
+            .match_plant
+            .as_ref()
+            .filter(|_| self.next_beacon_ns.is_some())
+            .and_then(|m| lock(m).next_change_ns());
+        [
+            self.next_push_ns,
+            self.next_battery_ns,
+            estop,
+            self.next_beacon_ns,
+            panel,
+        ]
+        .into_iter()
+        .flatten()
+        .min()
     }
 }
 

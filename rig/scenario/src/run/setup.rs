@@ -16,6 +16,7 @@ use super::qemu_line::QemuLine;
 use super::world::{Wire, World};
 use crate::chassis_plant::ChassisPlant;
 use crate::ia::{EmulatedIa, IaRecord};
+use crate::match_plant::MatchPlant;
 use crate::plant::Plant;
 use crate::power_plant::PowerPlant;
 use crate::spec::{NodeSpec, Scenario};
@@ -106,6 +107,10 @@ pub(super) fn setup(
         }
         Arc::new(Mutex::new(plant))
     });
+    world.match_plant = scenario
+        .r#match
+        .as_ref()
+        .map(|m| Arc::new(Mutex::new(MatchPlant::new(m.clone()))));
     let schedule = stimuli(scenario)?;
     let record = Arc::new(Mutex::new(IaRecord::default()));
     let mut has_ia = false;
@@ -252,6 +257,13 @@ pub(super) fn setup(
             .filter(|_| scenario.power.as_ref().is_some_and(|p| p.board == address))
         {
             peer = peer.with_power(p);
+        }
+        if let Some(m) = world
+            .match_plant
+            .clone()
+            .filter(|_| address == bus_protocol::Address::IA.raw())
+        {
+            peer = peer.with_match(m);
         }
         // The rig's end of the link speaks once, answering the board's Hello.
         let hello = peer.hello.clone();

@@ -7,6 +7,7 @@ use std::sync::{Arc, Mutex};
 use bus_hub::{Hub, ManualClock, NodeEvent, WireEvent, WireSink};
 
 use crate::chassis_plant::ChassisPlant;
+use crate::match_plant::MatchPlant;
 use crate::plant::Plant;
 use crate::power_plant::PowerPlant;
 use crate::report::ServoSample;
@@ -66,6 +67,8 @@ pub struct World {
     pub chassis: Option<Arc<Mutex<ChassisPlant>>>,
     /// The battery and e-stop around the power board (`[power]`), played by its I/O link.
     pub power: Option<Arc<Mutex<PowerPlant>>>,
+    /// The IA board's panel, the opponents and its LEDs (`[match]`), played by its I/O link.
+    pub match_plant: Option<Arc<Mutex<MatchPlant>>>,
 }
 
 impl World {
@@ -82,6 +85,7 @@ impl World {
             lookahead: Vec::new(),
             chassis: None,
             power: None,
+            match_plant: None,
         }
     }
 

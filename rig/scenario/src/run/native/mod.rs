@@ -9,9 +9,10 @@
 //!   back;
 //! - the image's 1 kHz tick: the idle loop's periodic pass.
 //!
-//! [`mf`] is the MF board, [`power`] the power board, [`ia`] the IA board (its bus master);
-//! [`Shell`] what they do alike. A native
-//! board keeps no log (no defmt): the report has no firmware figures for it.
+//! [`mf`] is the MF board, [`power`] the power board, [`ia`] the IA board (its bus master,
+//! match lifecycle and strategy); [`Shell`] what they do alike. A native board has no defmt:
+//! only the IA keeps a log (its match log, as the image's lines read); the report has no
+//! firmware figures for the others.
 use std::time::Duration;
 
 use io_link::{BoardKind, FromBoard, ToBoard};
@@ -36,6 +37,10 @@ pub(super) trait Native {
     fn deliver(&mut self, figures: &mut ClockFigures);
     /// Its logic's periodic work up to `t_ns` (the shell then parks it there).
     fn run_to(&mut self, t_ns: u64);
+    /// The log it kept, if it keeps one (the IA's match log), at the end of the run.
+    fn logs(&mut self) -> Option<Vec<LogLine>> {
+        None
+    }
 }
 
 impl<T: Native> Board for T {
@@ -73,8 +78,8 @@ impl<T: Native> Board for T {
 
     fn count(&mut self, _figures: &mut ClockFigures) {}
 
-    fn finish(self: Box<Self>) -> Option<Vec<LogLine>> {
-        None
+    fn finish(mut self: Box<Self>) -> Option<Vec<LogLine>> {
+        self.logs()
     }
 }
 

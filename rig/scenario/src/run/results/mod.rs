@@ -165,6 +165,39 @@ pub(super) fn finish(
         motion_files = Some((m.truth_csv, m.odometry_csv, m.figures.svg.clone()));
         report.motion = Some(motion_figures(&m.figures));
     }
+    if let (Some(plant), Some(spec)) = (&world.match_plant, &scenario.r#match) {
+        let plant = plant.lock().unwrap_or_else(|e| e.into_inner());
+        let ia_log = boards
+            .iter()
+            .find(|b| b.address == Address::IA.raw())
+            .and_then(|b| b.logs.as_deref())
+            .unwrap_or_default();
+        let rules = crate::referee::rules::Rules::default_2015();
+        let expect = scenario.expectations.iter().find_map(|e| e.match_expect());
+        let (figures, assertions) = crate::referee::judge(
+            &crate::referee::Input {
+                spec,
+                rules: &rules,
+                truth: &truth,
+                servos: &world.samples,
+                record: &plant.record,
+                ia_log,
+                clock: report.clock.clock(),
+            },
+            expect.as_ref(),
+        );
+        report.passed &= assertions.iter().all(|a| a.passed);
+        report.assertions.extend(assertions);
+        if figures.ia_score.is_some_and(|s| s != figures.score) {
+            report.warnings.push(format!(
+                "the IA scores itself {} points, the referee {} ({}): its strategy table and the rules disagree (see report.json's match.elements)",
+                figures.ia_score.unwrap_or(0),
+                figures.score,
+                figures.rules
+            ));
+        }
+        report.r#match = Some(figures);
+    }
     if interrupted {
         report.interrupted = true;
         report.passed = false;
@@ -206,12 +239,19 @@ fn unbooted(name: &str, logs: &[LogLine]) -> Option<report::Assertion> {
     Some(report::Assertion {
         name: format!("{name}: booted (logged its boot line)"),
         passed: false,
-        measured: logs
-            .iter()
-            .map(|l| l.message.clone())
-            .collect::<Vec<_>>()
-            .join(" | ")
-            .into(),
+        measured: {
+            // The first lines say what it did instead; a long log is cut.
+            let mut m = logs
+                .iter()
+                .take(5)
+                .map(|l| l.message.clone())
+                .collect::<Vec<_>>()
+                .join(" | ");
+            if logs.len() > 5 {
+                m.push_str(&format!(" | ... ({} lines in all)", logs.len()));
+            }
+            m.into()
+        },
         limit: "a `boot ...` line".into(),
         unit: String::new(),
         clock: None,
