@@ -108,3 +108,49 @@ fn a_jack_pulled_too_early_starts_the_match_late_and_says_so() {
         "{late_us} µs vs {late} ns"
     );
 }
+
+/// The actions the IA logged, as (event, action, detail), until `until_ns`.
+fn actions(m: &Match, until_ns: u64) -> Vec<(String, Option<String>, String)> {
+    m.actions
+        .iter()
+        .filter(|a| a.t_ns <= until_ns && a.action.is_some())
+        .map(|a| (a.event.clone(), a.action.clone(), a.detail.clone()))
+        .collect()
+}
+
+/// The match's first 6 s with the IA, MF 1 and power images in QEMU (`specs/match-qemu.toml`
+/// shortened: a full match is `just bench-match`): the IA image starts at the jack's pull,
+/// plans and drives as the native IA board does (the same actions, the same A* costs: one
+/// code), the robot leaves its zone, and the image's strategy ticks stay within the issue's
+/// budget in guest time (2 ms worst, 5 % of the CPU). The end is not judged, and the report
+/// says so.
+#[test]
+fn the_ia_image_plays_the_match_as_the_native_board_does() {
+    let mut scenario = spec("match-qemu");
+    scenario.duration_ms = 6_000;
+    let tmp = tempfile::tempdir().unwrap();
+    let report = run(&scenario, &tmp.path().join("qemu"), |_| {});
+    assert!(report.passed, "{}", explain(&report));
+    assert!(
+        report.warnings.iter().any(|w| w.contains("is not judged")),
+        "{:?}",
+        report.warnings
+    );
+    let m = the_match(&report);
+    let started = m.started_ns.expect("started") - 1_000_000_000;
+    assert!(started < 5_000_000, "{started} ns after the jack");
+    let left = m.left_start_zone_ns.expect("left its zone") - 1_000_000_000;
+    assert!(left < 2_000_000_000, "{left}");
+    let cpu = m.ia_cpu.expect("the image's cpu lines");
+    assert!(cpu.ticks >= 40, "{cpu:?}");
+    assert!(cpu.worst_tick_ns <= 2_000_000, "{cpu:?}");
+    assert!(cpu.busiest_share_pct <= 5.0, "{cpu:?}");
+
+    let mut native = spec("match-native");
+    native.duration_ms = 6_000;
+    let n = run(&native, &tmp.path().join("native"), |_| {});
+    let nm = the_match(&n);
+    let (q, nat) = (actions(m, 6_000_000_000), actions(nm, 6_000_000_000));
+    assert!(q.len() >= 3, "{q:?}");
+    assert_eq!(q, nat, "the image and the native board chose differently");
+}

@@ -13,6 +13,8 @@
 //!   polling loop under QEMU, where `wfi` would make guest time jump);
 //! - `Board::drive_io` (QEMU, LPC1769): the MF board's encoder counters and motor duties,
 //!   behind the [`drive`] traits;
+//! - `Board::ia_io` (QEMU, LPC1769): the IA board's panel (jack, colour, strategy
+//!   potentiometer, jumper, buttons), its beacon and its LEDs, behind the [`panel`] traits;
 //! - `Board::power_io` (QEMU, LPC1347): the power board's e-stop, battery ADC, MOSFET and
 //!   alarm, behind the [`power`] traits;
 //! - [`exit`]: end the run (semihosting under QEMU, a breakpoint on real boards);
@@ -61,6 +63,11 @@ pub use io_link::{BoardKind, FromBoard, Straps, PWM_CHANNELS};
 pub mod drive;
 #[cfg(any(feature = "qemu", feature = "lpc1769"))]
 pub use drive::{Encoders, Motors};
+
+#[cfg(any(feature = "qemu", feature = "lpc1769"))]
+pub mod panel;
+#[cfg(any(feature = "qemu", feature = "lpc1769"))]
+pub use panel::{Leds, PanelInput, PanelInputs};
 
 #[cfg(any(feature = "qemu", feature = "lpc1347"))]
 pub mod power;

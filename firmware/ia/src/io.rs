@@ -1,8 +1,11 @@
-//! The IA's bus behind board-logic's `MasterIo`: the bus UART's transmit half (the idle loop
+//! The IA's bus behind board-logic's `IaIo`: the bus UART's transmit half (the idle loop
 //! sends), a queue the RX interrupt fills with timestamped bytes, and the defmt log of the
-//! master's events.
+//! master's events and of the match (`match <what> key=value ...`: the words of
+//! `board_logic::ia::log`, which the rig's native IA board writes alike).
+use board_logic::ia::{action_name, log, EndReason, IaIo, MatchEvent};
 use board_logic::master::{MasterEvent, MasterIo, Question};
 use heapless::spsc::{Consumer, Producer};
+use strategy::Event;
 
 /// Bytes the RX interrupt can queue before the idle loop takes them: a whole answer (at most
 /// 128 bytes; the idle loop drains the queue continuously).
@@ -96,5 +99,102 @@ impl MasterIo for BusIo {
             | MasterEvent::OrderSent { .. }
             | MasterEvent::Timeout { .. } => {}
         }
+    }
+}
+
+impl IaIo for BusIo {
+    fn match_event(&mut self, _at_us: u64, event: MatchEvent) {
+        match event {
+            MatchEvent::Phase(p) => defmt::info!("match phase phase={=str}", p.name()),
+            MatchEvent::Latched(l) => defmt::info!(
+                "match latched colour={=str} strategy={=u8} robot={=str}",
+                log::colour(l.colour),
+                l.strategy,
+                log::robot(l.robot)
+            ),
+            MatchEvent::PoseSent {
+                x_mm,
+                y_mm,
+                theta_mrad,
+            } => defmt::info!(
+                "match pose x_mm={=i16} y_mm={=i16} theta_mrad={=i16}",
+                x_mm,
+                y_mm,
+                theta_mrad
+            ),
+            MatchEvent::Started { late_us } => {
+                defmt::info!("match started late_us={=u64}", late_us)
+            }
+            MatchEvent::Action(e) => action(e),
+            MatchEvent::OrderLost(_) => defmt::warn!("match order-lost"),
+            MatchEvent::Refused {
+                from,
+                instruction,
+                error,
+            } => defmt::warn!(
+                "match refused from={=u8} instruction={=u8:#04x} error={}",
+                from.raw(),
+                instruction,
+                error
+            ),
+            MatchEvent::Ended { why, score } => {
+                let board = match why {
+                    EndReason::BoardLost(a) => a.raw(),
+                    _ => 0,
+                };
+                defmt::info!(
+                    "match ended why={=str} board={=u8} score={=u16}",
+                    log::end_reason(why),
+                    board,
+                    score
+                )
+            }
+        }
+    }
+}
+
+/// A strategy event's line.
+fn action(e: Event) {
+    match e {
+        Event::Selected {
+            action,
+            value,
+            cost_mm,
+            step,
+        } => defmt::info!(
+            "match action action={=u8} name={=str} event=selected value={=i32} cost_mm={=u32} step={=u8}",
+            action,
+            action_name(action),
+            value,
+            cost_mm,
+            step
+        ),
+        Event::StepDone { action, step } => defmt::info!(
+            "match action action={=u8} name={=str} event=step-done step={=u8}",
+            action,
+            action_name(action),
+            step
+        ),
+        Event::Done { action, points } => defmt::info!(
+            "match action action={=u8} name={=str} event=done points={=u16}",
+            action,
+            action_name(action),
+            points
+        ),
+        Event::Interrupted {
+            action,
+            step,
+            why,
+            retry_ms,
+        } => defmt::info!(
+            "match action action={=u8} name={=str} event=interrupted step={=u8} why={=str} retry_ms={=u32}",
+            action,
+            action_name(action),
+            step,
+            log::interruption(why),
+            retry_ms
+        ),
+        Event::NothingToDo => defmt::info!("match nothing-to-do"),
+        Event::MatchEnd { score } => defmt::info!("match strategy-end score={=u16}", score),
     }
 }

@@ -1,19 +1,18 @@
-//! The IA (strategy) board: the bus master. It boots, reads its jumpers, then runs
-//! `board_logic::master::Master` (the same bus master as the rig's emulated IA) on its bus
-//! UART: it discovers which boards are there over the whole address range (the MF boards
-//! take their addresses from their own switches; the power board is 0x10), polls every board
-//! found once per 10 ms cycle with the protocol's answer window and budget, reports a board
-//! absent after 3 missed polls in a row and back when it answers again, and probes one
-//! never-seen address every 10 cycles so a board booted late is found. Path finding and
-//! strategy come in later capabilities.
+//! The IA (strategy) board: the robot's brain. It boots, reads its straps, then runs
+//! `board_logic::ia::IaBoard` (the same code as the rig's native IA board): the bus master
+//! (discovery over the whole address range, a 10 ms poll cycle, absent and returning boards),
+//! the match's lifecycle (boards ready → jack inserted, inputs latched → jack pulled → 90 s;
+//! the LEDs show the phase), and during the match the strategy and its A* every 100 ms, whose
+//! orders go to the MF boards over the bus. Rules in `board_logic::ia`.
 //!
 //! - The bus UART's RX interrupt only timestamps each byte and queues it;
-//! - the idle loop owns the master: it feeds it the queued bytes and polls it continuously
-//!   (it never sleeps, so the inter-frame silence and the answer windows are kept to the
-//!   µs), and logs what happened through defmt: `answer address=<a> latency_us=<µs>
-//!   frames=<n>` for every answered poll (question end to answer start, guest clock),
-//!   `timeout`, `board found`, `board absent`, `board back`, `discovery done`, reports
-//!   received, and a `bus` line of counters every second.
+//! - the idle loop owns the board: it feeds it the queued bytes and the panel's and beacon's
+//!   readings, polls it continuously (it never sleeps, so the inter-frame silence and the
+//!   answer windows are kept to the µs), drives the LEDs, and logs through defmt what
+//!   happened: the bus master's `answer`, `timeout`, `board found/absent/back` lines, the
+//!   match log (`match <what> key=value ...`, `specs/ia-log.md`), and every second an `alive`
+//!   line of bus counters and a `cpu` line: the strategy ticks' guest time (the re-plan plus
+//!   the selection), worst and total, measured here around each tick.
 #![no_std]
 #![no_main]
 
@@ -22,16 +21,37 @@ mod io;
 // The image's chip and board, which `rig flash` checks before writing it to a board.
 bsp::board_id!(bsp::BoardKind::Ia);
 
+/// The A* working memory (21.6 KB). On the LPC1769 it lives in the AHB SRAM banks (the 32 KB
+/// local SRAM holds the rest and the stack); under QEMU in the one SRAM. Made in place at the
+/// idle loop's start (`Planner::init_zeroed`): the value never passes through the stack.
+#[cfg_attr(feature = "lpc1769", link_section = ".ahbram")]
+static mut PLANNER: core::mem::MaybeUninit<pathfinding::Planner50> =
+    core::mem::MaybeUninit::uninit();
+
 #[rtic::app(device = bsp::pac, peripherals = false)]
 mod app {
-    use board_logic::master::{Master, MasterConfig};
-    use bsp::BoardKind;
+    use board_logic::ia::{IaBoard, IaConfig, Panel};
+    use bsp::{BoardKind, Leds, PanelInput, PanelInputs};
     use heapless::spsc::Queue;
+    use pathfinding::{Planner50, Point};
 
     use crate::io::{BusIo, BusRx, RX_QUEUE};
 
     /// The IA board is the bus master; its address is fixed.
     const ADDRESS: u8 = bus_protocol::Address::IA.raw();
+
+    #[cfg(feature = "qemu")]
+    type PanelIn = bsp::PanelLink;
+    #[cfg(feature = "qemu")]
+    type LedsOut = bsp::LedsLink;
+    #[cfg(feature = "qemu")]
+    type PanelRx = bsp::PanelLinkRx;
+    #[cfg(feature = "lpc1769")]
+    type PanelRx = bsp::PanelPinsRx;
+    #[cfg(feature = "lpc1769")]
+    type PanelIn = bsp::PanelPins;
+    #[cfg(feature = "lpc1769")]
+    type LedsOut = bsp::LedPins;
 
     #[shared]
     struct Shared {}
@@ -39,8 +59,11 @@ mod app {
     #[local]
     struct Local {
         rx: BusRx,
+        link_rx: PanelRx,
         io: BusIo,
-        master: Master,
+        board: IaBoard,
+        panel: PanelIn,
+        leds: LedsOut,
     }
 
     #[init(local = [rx_queue: Queue<(u8, u64), RX_QUEUE> = Queue::new()])]
@@ -55,12 +78,12 @@ mod app {
             bsp::CHIP,
             straps.jumpers
         );
-        let (bus, _aux, _pwm) = board.into_parts();
+        let (bus, _aux, link_rx, panel, leds) = board.ia_io();
         let (tx, mut rx) = bsp::split(bus);
         rx.listen_rx();
         let (producer, consumer) = cx.local.rx_queue.split();
-        let master = Master::scanning_all(MasterConfig::DEFAULT);
-        defmt::info!("bus master config={}", master.config());
+        let ia = IaBoard::new(IaConfig::DEFAULT);
+        defmt::info!("bus master config={}", ia.master().config());
         (
             Shared {},
             Local {
@@ -68,8 +91,11 @@ mod app {
                     uart: rx,
                     queue: producer,
                 },
+                link_rx,
                 io: BusIo::new(tx, consumer),
-                master,
+                board: ia,
+                panel,
+                leds,
             },
         )
     }
@@ -81,20 +107,50 @@ mod app {
         cx.local.rx.drain();
     }
 
-    #[idle(local = [io, master])]
+    /// The inputs' interrupt (QEMU: the I/O link's RX, the panel and the beacon, whose bytes
+    /// it queues; LPC1769: the GPIO interrupt, not enabled: the pins are polled).
+    #[task(binds = INPUTS, local = [link_rx], priority = 1)]
+    fn link_rx(cx: link_rx::Context) {
+        cx.local.link_rx.drain();
+    }
+
+    #[idle(local = [io, board, panel, leds])]
     fn idle(cx: idle::Context) -> ! {
-        let (io, master) = (cx.local.io, cx.local.master);
+        let (io, board, panel, leds) = (cx.local.io, cx.local.board, cx.local.panel, cx.local.leds);
+        // SAFETY: the only reference to PLANNER, taken once, here.
+        let planner =
+            Planner50::init_zeroed(unsafe { &mut *core::ptr::addr_of_mut!(crate::PLANNER) });
         let mut last_stats = bsp::time::now_ms();
+        let (mut ticks, mut busy_us, mut worst_us) = (0u32, 0u32, 0u32);
         loop {
             while let Some((byte, at_us)) = io.next_byte() {
-                master.on_byte(byte, at_us, io);
+                board.on_byte(byte, at_us, io);
+            }
+            while let Some(input) = panel.next() {
+                match input {
+                    PanelInput::Panel(p) => board.set_panel(Panel::from(p)),
+                    PanelInput::Beacon { count, positions } => {
+                        let mut seen = [Point::new(0, 0); bsp::panel::MAX_BEACONS];
+                        let n = usize::from(count).min(seen.len());
+                        for (s, &(x, y)) in seen.iter_mut().zip(positions.iter()).take(n) {
+                            *s = Point::new(x.into(), y.into());
+                        }
+                        board.set_opponents(&seen[..n]);
+                    }
+                }
             }
             let now = bsp::time::now_us();
-            master.poll(now, io);
+            if board.poll(now, planner, io) {
+                let took = bsp::time::now_us().wrapping_sub(now) as u32;
+                ticks += 1;
+                busy_us = busy_us.wrapping_add(took);
+                worst_us = worst_us.max(took);
+            }
+            leds.set(board.leds().0);
             let now_ms = (now / 1000) as u32;
             if now_ms.wrapping_sub(last_stats) >= 1000 {
                 last_stats = now_ms;
-                let s = master.stats();
+                let s = board.master().stats();
                 defmt::info!(
                     "alive uptime_ms={=u32} bus polls={=u32} answers={=u32} timeouts={=u32} bad_frames={=u32} stray={=u32} cycles={=u32}",
                     now_ms,
@@ -105,6 +161,16 @@ mod app {
                     s.stray_frames,
                     s.cycles
                 );
+                if ticks > 0 {
+                    defmt::info!(
+                        "cpu ticks={=u32} busy_us={=u32} worst_us={=u32}",
+                        ticks,
+                        busy_us,
+                        worst_us
+                    );
+                    ticks = 0;
+                    busy_us = 0;
+                }
             }
         }
     }

@@ -43,6 +43,11 @@ pub struct RunArgs {
     /// them in QEMU behind pseudo-terminals). The run is then on the host clock.
     #[arg(long, value_name = "BENCH.toml", conflicts_with = "quantum_us")]
     pub bench: Option<PathBuf>,
+    /// Run this long instead of the spec's `duration_ms` (ms): a short variant of a long
+    /// scenario (a match's first seconds; what the run does not reach is not judged, and the
+    /// report says so).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub duration_ms: Option<u64>,
 }
 
 /// What `once` takes from the arguments.
@@ -70,7 +75,10 @@ impl Default for Tuning<'_> {
 }
 
 pub fn run(args: RunArgs) -> Result<ExitCode, String> {
-    let scenario = Scenario::load(&args.spec).map_err(|e| e.to_string())?;
+    let mut scenario = Scenario::load(&args.spec).map_err(|e| e.to_string())?;
+    if let Some(ms) = args.duration_ms {
+        scenario.duration_ms = ms;
+    }
     let stop = StopFlag::install()?;
     let out_dir = args
         .out

@@ -13,6 +13,10 @@ pub struct SizeArgs {
     pub elves: Vec<PathBuf>,
 }
 
+/// The LPC1769's two AHB SRAM banks (`.ahbram`): counted apart from the RAM budget, which is
+/// the local SRAM that also holds the stack.
+const AHB_SRAM: std::ops::Range<u64> = 0x2007_C000..0x2008_4000;
+
 /// Flash and RAM budgets of a board image, bytes.
 fn budget(name: &str) -> (u64, u64) {
     match name {
@@ -32,7 +36,7 @@ pub fn run(args: SizeArgs) -> Result<ExitCode, String> {
             std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         let elf = object::File::parse(&*bytes)
             .map_err(|e| format!("{} is not an ELF: {e}", path.display()))?;
-        let (mut flash, mut ram) = (0u64, 0u64);
+        let (mut flash, mut ram, mut ahb) = (0u64, 0u64, 0u64);
         for section in elf.sections() {
             let SectionFlags::Elf { sh_flags } = section.flags() else {
                 continue;
@@ -42,7 +46,10 @@ pub fn run(args: SizeArgs) -> Result<ExitCode, String> {
             }
             let in_ram = section.address() >= 0x1000_0000;
             let has_bits = section.kind() != object::SectionKind::UninitializedData;
-            if in_ram {
+            if AHB_SRAM.contains(&section.address()) {
+                // The LPC1769's AHB banks: apart from the local SRAM and its stack.
+                ahb += section.size();
+            } else if in_ram {
                 ram += section.size();
             }
             // Initialised RAM sections (.data) also occupy flash: their load image.
@@ -54,16 +61,22 @@ pub fn run(args: SizeArgs) -> Result<ExitCode, String> {
             .file_name()
             .map_or(String::new(), |n| n.to_string_lossy().into_owned());
         let (flash_max, ram_max) = budget(&name);
-        let fits = flash <= flash_max && ram <= ram_max;
+        let ahb_max = AHB_SRAM.end - AHB_SRAM.start;
+        let fits = flash <= flash_max && ram <= ram_max && ahb <= ahb_max;
         ok &= fits;
         println!(
-            "{:<40} {:>9} {:>9} {:>9} {:>9} {}",
+            "{:<40} {:>9} {:>9} {:>9} {:>9} {}{}",
             path.display().to_string(),
             flash,
             flash_max,
             ram,
             ram_max,
-            if fits { "ok" } else { "OVER BUDGET" }
+            if fits { "ok" } else { "OVER BUDGET" },
+            if ahb > 0 {
+                format!(" (+ {ahb} bytes in the AHB SRAM banks, of {ahb_max})")
+            } else {
+                String::new()
+            }
         );
     }
     Ok(if ok {

@@ -41,6 +41,9 @@ pub struct Match {
     pub contacts: Vec<Contact>,
     /// The closest the robot came to an opponent (centres), mm.
     pub closest_mm: Option<f64>,
+    /// The strategy's CPU use as the IA image measures it about itself (its `cpu` lines, guest
+    /// clock): a cross-check; a native board has none.
+    pub ia_cpu: Option<IaCpu>,
     /// The IA's action log (selections, steps, interruptions, refusals), in order.
     pub actions: Vec<ActionLine>,
     /// The opponents' tracks as the rig played them (for the replay).
@@ -115,4 +118,18 @@ pub struct Pose {
     pub x_mm: f64,
     /// mm.
     pub y_mm: f64,
+}
+
+/// The IA image's own account of its strategy ticks (the re-plan plus the selection), guest
+/// clock.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct IaCpu {
+    /// Ticks counted.
+    pub ticks: u64,
+    /// The longest tick, ns.
+    pub worst_tick_ns: u64,
+    /// The busiest second's share of the CPU in ticks, percent.
+    pub busiest_share_pct: f64,
+    /// The whole run's share, percent (ticks' time over the seconds reported).
+    pub mean_share_pct: f64,
 }

@@ -94,8 +94,7 @@ impl MatchPlant {
     /// Where the opponents are at `now_ns`, as the beacon reports them (recorded).
     pub fn beacon(&mut self, now_ns: u64) -> io_link::ToBoard {
         let t_ms = now_ns as f64 / 1e6;
-        let seen: Seen =
-            self.spec.opponents.iter().map(|o| o.at(t_ms)).collect();
+        let seen: Seen = self.spec.opponents.iter().map(|o| o.at(t_ms)).collect();
         let mut positions = [(0i16, 0i16); io_link::MAX_BEACONS];
         let mut count = 0u8;
         for (x, y) in seen.iter().flatten().take(io_link::MAX_BEACONS) {

@@ -10,18 +10,21 @@
 //!
 //! Logs go over RTT (defmt-rtt) to the debug probe.
 mod drive;
+mod panel;
 
 use crate::uart16550::{Divisor, Uart16550};
 use core::ptr::{read_volatile, write_volatile};
 pub use drive::{EncoderInputs, MotorOutputs};
 use io_link::{BoardKind, Straps};
+pub use panel::{LedPins, PanelPins, PanelPinsRx};
 
 /// The minimal device table RTIC needs (interrupts numbered as in UM10360 table 50), the
-/// UARTs named by role: UART1 is `BUS_UART`, UART3 is `AUX_UART`.
+/// UARTs named by role: UART1 is `BUS_UART`, UART3 is `AUX_UART`; EINT3 (which the GPIO
+/// interrupts share) is `INPUTS`, the board's input pins.
 pub mod pac {
     device_table!(prio_bits: 5, vectors: [
         WDT, TIMER0, TIMER1, TIMER2, TIMER3, UART0, BUS_UART, UART2, AUX_UART, PWM1, I2C0, I2C1, I2C2,
-        SPI, SSP0, SSP1, PLL0, RTC, EINT0, EINT1, EINT2, EINT3, ADC, BOD, USB, CAN, DMA, I2S,
+        SPI, SSP0, SSP1, PLL0, RTC, EINT0, EINT1, EINT2, INPUTS, ADC, BOD, USB, CAN, DMA, I2S,
         ENET, RIT, MCPWM, QEI, PLL1, USBACTIVITY, CANACTIVITY,
     ]);
 }

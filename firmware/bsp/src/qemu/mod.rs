@@ -10,10 +10,12 @@
 //! the firmware's.
 mod drive;
 mod log;
+mod panel;
 mod pl011;
 mod power;
 
 pub use drive::{EncoderInputs, MotorOutputs};
+pub use panel::{LedsLink, PanelLink, PanelLinkRx};
 pub use power::{PowerLinkInputs, PowerLinkSwitch};
 
 use io_link::{BoardKind, FromBoard, Straps, ToBoard};

@@ -103,7 +103,10 @@ impl Plan {
 }
 
 /// What the last search computed, for [`Planner::cost_to`] and [`Planner::path_back`].
+/// `repr(u8)`: `Nothing` is discriminant 0, so an all-zero planner is a new one
+/// ([`Planner::init_zeroed`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
 enum Searched {
     Nothing,
     Path { goal: u16 },
@@ -111,6 +114,8 @@ enum Searched {
 }
 
 /// A* working memory for up to `N` cells (use [`Planner50`] or [`Planner100`]).
+/// `repr(C)`, all integers and a `repr(u8)` state: all-zero bytes are [`Planner::new`].
+#[repr(C)]
 pub struct Planner<const N: usize> {
     /// Cost from the start of every reached cell ([`UNSEEN`] otherwise); final once popped.
     g: [u32; N],
@@ -152,6 +157,19 @@ impl<const N: usize> Planner<N> {
             searched: Searched::Nothing,
             start: 0,
             expanded: 0,
+        }
+    }
+
+    /// A new planner made in place in `slot` (zeroed memory is [`Planner::new`]), for memory a
+    /// firmware image places itself (a RAM bank the start-up code does not zero), without the
+    /// 21.6 KB value passing through the stack.
+    pub fn init_zeroed(slot: &mut core::mem::MaybeUninit<Planner<N>>) -> &mut Planner<N> {
+        // SAFETY: every field is an integer, an array of integers or the `repr(u8)` `Searched`
+        // whose discriminant 0 is `Nothing` (no payload): all-zero bytes are a valid planner,
+        // equal to `Planner::new()` (tested).
+        unsafe {
+            slot.as_mut_ptr().write_bytes(0, 1);
+            slot.assume_init_mut()
         }
     }
 

@@ -93,3 +93,24 @@ fn the_benched_query_expands_every_reachable_cell() {
     );
     assert!(expanded > usize::from(reachable_worst));
 }
+
+/// A planner made in zeroed memory (`Planner::init_zeroed`, as the IA image places it in a RAM
+/// bank the start-up code does not clear, here over garbage) plans as a new one does.
+#[test]
+fn a_planner_zeroed_in_place_plans_as_a_new_one() {
+    let map = table2015::map(Resolution::Mm50, 150).unwrap();
+    let mut slot = Box::new(std::mem::MaybeUninit::<Planner50>::uninit());
+    // SAFETY: bytes written over the slot's memory, which `init_zeroed` then overwrites.
+    unsafe { slot.as_mut_ptr().write_bytes(0xA5, 1) };
+    let zeroed = Planner50::init_zeroed(&mut slot);
+    let mut fresh = Box::new(Planner50::new());
+    let q = table2015::WORST_50MM;
+    let (a, b) = (
+        zeroed.plan(&map, q.from, q.to),
+        fresh.plan(&map, q.from, q.to),
+    );
+    assert_eq!(a, b);
+    let (from, to) = (Point::new(300, 1000), Point::new(2500, 300));
+    assert_eq!(zeroed.plan(&map, from, to), fresh.plan(&map, from, to));
+    assert!(zeroed.plan(&map, from, to).is_ok());
+}

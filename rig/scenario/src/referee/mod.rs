@@ -66,6 +66,8 @@ pub struct Input<'a> {
     pub ia_log: &'a [LogLine],
     /// The run's clock.
     pub clock: Clock,
+    /// When the run ended (ns).
+    pub run_end_ns: u64,
 }
 
 /// After a match that ended early (an e-stop, a lost board), the robot has this long to stop
@@ -75,8 +77,9 @@ pub const STOP_ALLOWANCE_NS: u64 = 1_000_000_000;
 /// Ground truth sampling for the replay (ns).
 const REPLAY_PERIOD_NS: u64 = 20_000_000;
 
-/// The referee's verdict: the figures, and the assertions of `expect`.
-pub fn judge(i: &Input<'_>, expect: Option<&MatchExpect>) -> (Match, Vec<Assertion>) {
+/// The referee's verdict: the figures, the assertions of `expect`, and what it could not judge
+/// (warnings).
+pub fn judge(i: &Input<'_>, expect: Option<&MatchExpect>) -> (Match, Vec<Assertion>, Vec<String>) {
     let colour = match i.spec.colour {
         ColourSpec::Yellow => Colour::Yellow,
         ColourSpec::Green => Colour::Green,
@@ -237,15 +240,30 @@ pub fn judge(i: &Input<'_>, expect: Option<&MatchExpect>) -> (Match, Vec<Asserti
         elements,
         contacts,
         closest_mm: closest,
+        ia_cpu: account.cpu,
         actions: account.lines,
         opponents,
         robot: robot_track,
     };
-    let assertions = expect.map_or_else(Vec::new, |e| assertions(&figures, e, i.clock));
-    (figures, assertions)
+    // A run shorter than the match (a short variant) cannot judge its end.
+    let mut warnings = Vec::new();
+    let judge_end = match (end_of_match, figures.ended_ns) {
+        (_, Some(_)) => true,
+        (Some(e), None) if i.run_end_ns < e => {
+            warnings.push(format!(
+                "the run ended {:.1} s after the jack, before the match's {} s: its end (nothing moves, ended on time) is not judged",
+                (i.run_end_ns - jack.unwrap_or(0)) as f64 / 1e9,
+                i.rules.match_s
+            ));
+            false
+        }
+        _ => true,
+    };
+    let assertions = expect.map_or_else(Vec::new, |e| assertions(&figures, e, i.clock, judge_end));
+    (figures, assertions, warnings)
 }
 
-fn assertions(m: &Match, e: &MatchExpect, clock: Clock) -> Vec<Assertion> {
+fn assertions(m: &Match, e: &MatchExpect, clock: Clock, judge_end: bool) -> Vec<Assertion> {
     let since_jack = |t: Option<u64>| Some(t?.saturating_sub(m.jack_pulled_ns?));
     let mut out = Vec::new();
     let start = since_jack(m.started_ns);
@@ -266,6 +284,10 @@ fn assertions(m: &Match, e: &MatchExpect, clock: Clock) -> Vec<Assertion> {
         &[limit],
         clock,
     ));
+    if !judge_end {
+        out.extend(contacts_and_score(m, e));
+        return out;
+    }
     out.push(Assertion {
         name:
             "match: nothing moves after the end of the match (ground truth, from the jack + 90 s, or 1 s after an early end)"
@@ -290,6 +312,13 @@ fn assertions(m: &Match, e: &MatchExpect, clock: Clock) -> Vec<Assertion> {
         &[by],
         clock,
     ));
+    out.extend(contacts_and_score(m, e));
+    out
+}
+
+/// What any run of a match can judge: the contacts and the score so far.
+fn contacts_and_score(m: &Match, e: &MatchExpect) -> Vec<Assertion> {
+    let mut out = Vec::new();
     out.push(Assertion {
         name: "match: contacts with an opponent (ground truth)".into(),
         passed: m.contacts.len() <= e.max_contacts,

@@ -159,6 +159,13 @@ pub enum MatchEvent {
     },
 }
 
+/// The name of action `i` of the strategy's table (`?` past its end).
+pub fn action_name(i: u8) -> &'static str {
+    game2015::ACTIONS
+        .get(usize::from(i))
+        .map_or("?", |a| a.name)
+}
+
 /// The IA board's I/O: the bus master's (bytes out, master events) and the match's events.
 pub trait IaIo: MasterIo {
     /// Something happened in the match at `at_us`.
@@ -238,9 +245,7 @@ impl IaBoard {
 
     /// The name of action `i` of the table.
     pub fn action_name(&self, i: u8) -> &'static str {
-        game2015::ACTIONS
-            .get(usize::from(i))
-            .map_or("?", |a| a.name)
+        action_name(i)
     }
 
     /// The pose the motion board last reported.

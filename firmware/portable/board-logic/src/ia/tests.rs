@@ -430,3 +430,15 @@ fn without_a_jack_nothing_is_ordered_and_the_master_only_polls() {
     )));
     assert_eq!(r.ia.leds(), Leds(1 << 2));
 }
+
+#[test]
+fn sizes() {
+    std::println!(
+        "planner {} board {} master {} strategy {} map {}",
+        core::mem::size_of::<Planner50>(),
+        core::mem::size_of::<IaBoard>(),
+        core::mem::size_of::<crate::master::Master>(),
+        core::mem::size_of::<strategy::Strategy>(),
+        core::mem::size_of::<pathfinding::Map>()
+    );
+}

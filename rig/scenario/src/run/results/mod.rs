@@ -174,7 +174,7 @@ pub(super) fn finish(
             .unwrap_or_default();
         let rules = crate::referee::rules::Rules::default_2015();
         let expect = scenario.expectations.iter().find_map(|e| e.match_expect());
-        let (figures, assertions) = crate::referee::judge(
+        let (figures, assertions, not_judged) = crate::referee::judge(
             &crate::referee::Input {
                 spec,
                 rules: &rules,
@@ -183,9 +183,11 @@ pub(super) fn finish(
                 record: &plant.record,
                 ia_log,
                 clock: report.clock.clock(),
+                run_end_ns: world.now_ns(),
             },
             expect.as_ref(),
         );
+        report.warnings.extend(not_judged);
         report.passed &= assertions.iter().all(|a| a.passed);
         report.assertions.extend(assertions);
         if figures.ia_score.is_some_and(|s| s != figures.score) {
