@@ -59,6 +59,20 @@ bench-rehearsal: firmware plugin
 demo-motion: firmware plugin
     cargo run --quiet -p rig -- demo --spec specs/goto-square.toml --out runs/demo-motion
 
+# The whole robot plays a match: the IA, MF 1 and power images in QEMU, a scripted opponent,
+# the referee (specs/match-qemu.toml). The full 90 s match takes minutes (the lockstep's speed
+# with the IA image as master); `just demo-match 20000` plays its first 20 s. Prints where
+# report.html (the match replay) is.
+demo-match duration_ms="93000": firmware plugin
+    cargo run --quiet -p rig -- run specs/match-qemu.toml --duration-ms {{duration_ms}} --out runs/demo-match
+
+# The match benchmark: a full 90 s match on native boards, then with the images in QEMU (the
+# figures of the issue's note: score, actions, real-time factor, the IA's ticks).
+bench-match: firmware plugin
+    cargo build --release --quiet -p rig
+    target/release/rig run specs/match-native.toml --out runs/bench-match-native
+    target/release/rig run specs/match-qemu.toml --out runs/bench-match-qemu
+
 # Boot one board in QEMU: `just qemu mf --address 3`.
 qemu board *args: firmware plugin
     cargo run --quiet -p rig -- qemu firmware/target/thumbv7m-none-eabi/release/{{board}} {{args}}

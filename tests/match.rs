@@ -154,3 +154,37 @@ fn the_ia_image_plays_the_match_as_the_native_board_does() {
     assert!(q.len() >= 3, "{q:?}");
     assert_eq!(q, nat, "the image and the native board chose differently");
 }
+
+/// The homologation on native boards (`specs/homologation-native.toml`): a wooden robot put by
+/// the robot's first goal 0.3 s after the jack, taken off 4 s later, and an opponent parked on a
+/// cup's approach all match. The robot never touches either: it stops (no path while the wooden
+/// robot stands), waits, goes on once it is gone; the blocked cup is never done, the match is
+/// not blocked by it, and it stops by 90 s.
+#[test]
+fn the_homologation_stops_for_the_wooden_robot_and_plays_around_the_parked_one() {
+    let scenario = spec("homologation-native");
+    let tmp = tempfile::tempdir().unwrap();
+    let report = run(&scenario, tmp.path(), |_| {});
+    assert!(report.passed, "{}", explain(&report));
+    let m = the_match(&report);
+    assert!(m.contacts.is_empty(), "{:?}", m.contacts);
+    let blocked = m.actions.iter().find(|a| {
+        a.event == "interrupted"
+            && a.detail.contains("why=no-path")
+            && (1_300_000_000..5_300_000_000).contains(&a.t_ns)
+    });
+    assert!(blocked.is_some(), "{:?}", m.actions);
+    let done_after = m
+        .actions
+        .iter()
+        .filter(|a| a.event == "done" && a.t_ns > 5_300_000_000)
+        .count();
+    assert!(done_after >= 3, "{:?}", m.actions);
+    assert!(
+        !m.actions
+            .iter()
+            .any(|a| a.event == "done" && a.action.as_deref() == Some("cup_1500_350")),
+        "the cup behind the parked opponent was done"
+    );
+    assert!(m.moved_after_end_mm.is_some_and(|d| d < 2.0));
+}

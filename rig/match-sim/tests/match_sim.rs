@@ -80,12 +80,15 @@ fn without_opponent_only_the_match_end_interrupts() {
     assert_eq!(r.done.len(), 8, "{}", r.log);
     assert_eq!(r.interruptions, 1, "{}", r.log);
     assert!(
-        r.log
-            .contains("90.000 s interrupted clapperboard_2380 at step 1: MatchEnd"),
+        r.log.lines().any(
+            |l| l.starts_with("90.000 s interrupted clapperboard_2380 at step")
+                && l.contains(": MatchEnd")
+        ),
         "{}",
         r.log
     );
-    assert_eq!(r.stops, 0);
+    // The one Stop is the match end's: the last action was driving.
+    assert_eq!(r.stops, 1, "{}", r.log);
     assert_eq!(r.blocked, 0);
     assert_arrivals_on_target(1, &r);
     assert!(r.opponent_track.is_empty());

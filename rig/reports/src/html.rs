@@ -24,6 +24,8 @@ use crate::{Error, RunDir};
 const CSS: &str = include_str!("html/report.css");
 const JS: &str = include_str!("html/report.js");
 
+mod replay;
+
 /// Renders `run_dir/report.html`'s text from the run directory's files.
 pub fn render(run_dir: &Path) -> Result<String, Error> {
     Ok(render_run(&RunDir::load(run_dir)?))
@@ -379,13 +381,20 @@ pub fn render_run(run: &RunDir) -> String {
          Latencies: µs, on the firmware's own <b>guest</b> clock or on the <b>wire</b> \
          (question end to answer start, {clock}).</p>\n</header>\n",
     );
-    h.push_str(
-        "<nav><a href=\"#summary\">Summary</a><a href=\"#expectations\">Expectations</a><a href=\"#timeline\">Bus timeline</a>\
+    let match_link = if r.r#match.is_some() {
+        "<a href=\"#match\">Match</a>"
+    } else {
+        ""
+    };
+    let _ = write!(
+        h,
+        "<nav><a href=\"#summary\">Summary</a><a href=\"#expectations\">Expectations</a>{match_link}<a href=\"#timeline\">Bus timeline</a>\
          <a href=\"#servos\">Servos</a><a href=\"#latency\">Latency</a><a href=\"#logs\">Logs</a></nav>\n<main>\n",
     );
 
     summary_section(&mut h, run);
     expectations_section(&mut h, run);
+    replay::section(&mut h, r.r#match.as_ref());
     timeline_section(&mut h, &clock);
     let orders = orders(frames, &r.arrivals);
     servos_section(&mut h, run, &orders);

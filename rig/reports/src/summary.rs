@@ -41,6 +41,8 @@ pub const BUS: &str = "Bus";
 pub const CLOCK: &str = "Clock";
 /// Title of the warnings section.
 pub const WARNINGS: &str = "Warnings";
+/// Title of the match's section (a `[match]` scenario).
+pub const MATCH: &str = "Match (the referee, from the ground truth and the pins)";
 /// Title of the faults section.
 pub const FAULTS: &str = "Boards that left the run";
 
@@ -129,6 +131,58 @@ pub fn latency_figures(l: &Latency) -> String {
     )
 }
 
+/// The match's figures, for people.
+fn match_lines(m: &run_format::game::Match) -> Vec<String> {
+    let at = |t: Option<u64>| t.map_or("never".to_string(), |t| format!("{:.3} s", secs(t)));
+    let since = |t: Option<u64>| match (t, m.jack_pulled_ns) {
+        (Some(t), Some(j)) => format!("+{:.1} ms", ms(t.saturating_sub(j))),
+        _ => "never".to_string(),
+    };
+    let mut lines = vec![
+        format!(
+            "score {} ({}); the IA's own: {}",
+            m.score,
+            m.rules,
+            m.ia_score.map_or("not logged".into(), |s| s.to_string())
+        ),
+        format!(
+            "jack pulled at {}; started {}; left the start zone {}; ended {} ({}{}); stopped moving at {}",
+            at(m.jack_pulled_ns),
+            since(m.started_ns),
+            since(m.left_start_zone_ns),
+            since(m.ended_ns),
+            m.end_reason.as_deref().unwrap_or("not ended"),
+            if m.ended_on_fault { ", fault" } else { "" },
+            at(m.stopped_at_ns)
+        ),
+        format!(
+            "{} contacts with an opponent; closest {}",
+            m.contacts.len(),
+            m.closest_mm
+                .map_or("–".into(), |d| format!("{d:.0} mm (centres)"))
+        ),
+    ];
+    let scored: Vec<String> = m
+        .elements
+        .iter()
+        .filter(|e| e.points > 0)
+        .map(|e| format!("{} {}", e.name, e.points))
+        .collect();
+    if !scored.is_empty() {
+        lines.push(format!("scored: {}", scored.join(", ")));
+    }
+    if let Some(c) = &m.ia_cpu {
+        lines.push(format!(
+            "the IA image's strategy ticks (its own count, guest clock): {} ticks, worst {:.0} µs, busiest second {:.2} % of the CPU, mean {:.2} %",
+            c.ticks,
+            us(c.worst_tick_ns),
+            c.busiest_share_pct,
+            c.mean_share_pct
+        ));
+    }
+    lines
+}
+
 /// The summary of `r`.
 pub fn summarise(r: &Report) -> Summary {
     let held = r.assertions.iter().filter(|a| a.passed).count();
@@ -169,6 +223,9 @@ pub fn summarise(r: &Report) -> Summary {
             })
             .collect(),
     );
+    if let Some(m) = &r.r#match {
+        push(MATCH, match_lines(m));
+    }
     let mut nodes: Vec<&String> = r.latency.keys().collect();
     nodes.extend(
         r.firmware_latency

@@ -46,6 +46,12 @@ pub struct Match {
     pub ia_cpu: Option<IaCpu>,
     /// The IA's action log (selections, steps, interruptions, refusals), in order.
     pub actions: Vec<ActionLine>,
+    /// The table as the replay draws it: its size, our start zone, the fixed obstacles.
+    pub table: TableView,
+    /// The poses the motion board reported on the wire (its odometry: what the IA knew).
+    pub odometry: Vec<Pose>,
+    /// The points the IA sent the motion board to (`Goto` on the wire): its planned path.
+    pub targets: Vec<Pose>,
     /// The opponents' tracks as the rig played them (for the replay).
     pub opponents: Vec<Track>,
     /// The robot's ground truth, every 20 ms (for the replay).
@@ -132,4 +138,16 @@ pub struct IaCpu {
     pub busiest_share_pct: f64,
     /// The whole run's share, percent (ticks' time over the seconds reported).
     pub mean_share_pct: f64,
+}
+
+/// The table as the replay draws it, mm.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(default)]
+pub struct TableView {
+    /// Its size: x, y.
+    pub size_mm: [f64; 2],
+    /// Our start zone: x0, y0, x1, y1.
+    pub start_zone: [f64; 4],
+    /// The fixed obstacles (x0, y0, x1, y1 each), as the IA's map has them.
+    pub obstacles: Vec<[f64; 4]>,
 }

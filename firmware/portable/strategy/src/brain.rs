@@ -342,7 +342,10 @@ impl Strategy {
                             cost_mm,
                             step: a.step,
                         });
-                        continue;
+                        // One search per tick: the selection's flood here, the first plan at
+                        // the next tick, so that the worst tick is one search (the IA image's
+                        // 2 ms budget), not a flood and an A* back to back.
+                        return out;
                     }
                     None => {
                         if !self.nothing_logged {

@@ -313,7 +313,11 @@ fn the_match_ends_at_90_s() {
     let m = map();
     let mut p = planner();
     let mut s = Strategy::new(&game2015::ACTIONS, big(Colour::Yellow)).unwrap();
+    // A tick selects (one flood), the next drives (one A*): one search per tick.
     let out = s.tick(0, game2015::START, &m, &mut p);
+    assert!(out.orders.is_empty(), "{:?}", out.orders);
+    assert!(matches!(out.events.as_slice(), [Event::Selected { .. }]));
+    let out = s.tick(100, game2015::START, &m, &mut p);
     assert!(out.orders.iter().any(|o| matches!(o, Order::Goto(_))));
     let out = s.tick(MATCH_MS, game2015::START, &m, &mut p);
     assert_eq!(out.orders.as_slice(), &[Order::Stop]);

@@ -68,6 +68,35 @@ pub struct Input<'a> {
     pub clock: Clock,
     /// When the run ended (ns).
     pub run_end_ns: u64,
+    /// The bus's frames.
+    pub frames: &'a [crate::trace::TraceFrame],
+    /// The motion board's address.
+    pub motion_board: u8,
+}
+
+/// The poses the motion board reported and the points the IA sent it to, from the wire.
+fn wire_poses(i: &Input<'_>) -> (Vec<Pose>, Vec<Pose>) {
+    let (mut odometry, mut targets) = (Vec::new(), Vec::new());
+    for f in i.frames.iter().filter(|f| !f.error) {
+        let Ok(frame) = bus_protocol::Frame::decode(&f.bytes) else {
+            continue;
+        };
+        let at = |x: i16, y: i16| Pose {
+            t_ns: f.start_ns,
+            x_mm: x.into(),
+            y_mm: y.into(),
+        };
+        match frame.message {
+            bus_protocol::Message::PoseReport(p) if frame.src.raw() == i.motion_board => {
+                odometry.push(at(p.x_mm, p.y_mm))
+            }
+            bus_protocol::Message::Goto(g) if frame.dst.raw() == i.motion_board => {
+                targets.push(at(g.x_mm, g.y_mm))
+            }
+            _ => {}
+        }
+    }
+    (odometry, targets)
 }
 
 /// After a match that ended early (an e-stop, a lost board), the robot has this long to stop
@@ -221,6 +250,18 @@ pub fn judge(i: &Input<'_>, expect: Option<&MatchExpect>) -> (Match, Vec<Asserti
                 .collect(),
         })
         .collect();
+    let (odometry, targets) = wire_poses(i);
+    let table_view = run_format::game::TableView {
+        size_mm: [
+            f64::from(pathfinding::TABLE_X_MM),
+            f64::from(pathfinding::TABLE_Y_MM),
+        ],
+        start_zone: [zone.x_mm[0], zone.y_mm[0], zone.x_mm[1], zone.y_mm[1]],
+        obstacles: pathfinding::table2015::OBSTACLES
+            .iter()
+            .map(|r| [r.x0, r.y0, r.x1, r.y1].map(f64::from))
+            .collect(),
+    };
     let figures = Match {
         rules: i.rules.name.clone(),
         colour: match colour {
@@ -244,6 +285,9 @@ pub fn judge(i: &Input<'_>, expect: Option<&MatchExpect>) -> (Match, Vec<Asserti
         actions: account.lines,
         opponents,
         robot: robot_track,
+        table: table_view,
+        odometry,
+        targets,
     };
     // A run shorter than the match (a short variant) cannot judge its end.
     let mut warnings = Vec::new();

@@ -34,6 +34,13 @@ pub trait Board {
     /// Hands it what its lines delivered (their `rx` queues), before it runs on; counts into
     /// `figures` (bytes injected, how late the worst one came).
     fn deliver(&mut self, figures: &mut ClockFigures);
+    /// When it will next act on its own (send a byte, drive an output) if nothing reaches it
+    /// before, ns; `None` when it cannot say (a QEMU guest: any instruction may transmit).
+    /// When every board can say, the coordinator steps from event to event instead of by
+    /// the quantum: nothing is delivered later for it.
+    fn next_event_ns(&self) -> Option<u64> {
+        None
+    }
     /// Lets it run until `t_ns` of the one clock.
     fn grant(&mut self, t_ns: u64);
     /// Waits until it parks at its grant; its fate if it never will (it died, or it stalled

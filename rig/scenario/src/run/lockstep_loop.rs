@@ -9,7 +9,9 @@
 //! 4. every board is granted the next horizon: the next event of the world, or T + one
 //!    quantum. The quantum is at most one character time of the fastest line, so a byte a
 //!    board sends during a turn cannot be due anywhere before the turn ends: nothing is ever
-//!    delivered late by more than a block of guest instructions.
+//!    delivered late by more than a block of guest instructions. When every board can say
+//!    when it next acts on its own (native boards: `Board::next_event_ns`), the horizon is the
+//!    next event of the world or of a board, however far: the run goes from event to event.
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -96,12 +98,22 @@ pub fn run(
             last_progress = Instant::now();
             (c.progress)(t);
         }
-        let step = if c.protocol_lookahead {
-            world.lookahead_ns().max(c.quantum_ns)
-        } else {
-            c.quantum_ns
+        // When every board says when it acts next (native boards), step from event to event:
+        // the world's (a byte's end, a push, a sample) or a board's.
+        let boards_next = seats
+            .iter()
+            .filter(|s| s.live())
+            .try_fold(u64::MAX, |m, s| s.board.next_event_ns().map(|e| m.min(e)));
+        let step = match boards_next {
+            Some(_) => u64::MAX,
+            None if c.protocol_lookahead => world.lookahead_ns().max(c.quantum_ns),
+            None => c.quantum_ns,
         };
-        let next = world.next_deadline().max(t + 1).min(t.saturating_add(step));
+        let next = world
+            .next_deadline()
+            .min(boards_next.unwrap_or(u64::MAX))
+            .max(t + 1)
+            .min(t.saturating_add(step));
         fig.longest_step_ns = fig.longest_step_ns.max(next - t);
         for s in seats.iter_mut().filter(|s| s.live()) {
             s.board.grant(next);

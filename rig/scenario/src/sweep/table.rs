@@ -16,7 +16,7 @@ pub struct SweepRow {
     pub seed: u64,
     /// Every expectation held.
     pub passed: bool,
-    /// The referee's score (match scenarios; none until the match has a referee).
+    /// The referee's score (match scenarios: `report.json`'s `match.score`).
     pub score: Option<i64>,
     /// The worst answer latency on the wire of any board (µs), if any board answered.
     pub worst_latency_us: Option<f64>,
@@ -34,7 +34,7 @@ impl SweepRow {
         SweepRow {
             seed,
             passed: report.passed,
-            score: None,
+            score: report.r#match.as_ref().map(|m| i64::from(m.score)),
             worst_latency_us: report
                 .latency
                 .values()
@@ -72,6 +72,9 @@ pub struct SweepSummary {
     pub missing_seeds: Vec<u64>,
     /// The worst latency of all runs (µs).
     pub worst_latency_us: Option<f64>,
+    /// The referee's scores of the match runs: lowest, median, highest.
+    #[serde(default)]
+    pub score: Option<[i64; 3]>,
     /// Virtual time of all runs (s).
     pub virtual_s: f64,
     /// Wall time of all runs (s).
@@ -96,6 +99,14 @@ impl SweepSummary {
                 .iter()
                 .filter_map(|r| r.worst_latency_us)
                 .fold(None, |w, l| Some(w.map_or(l, |w: f64| w.max(l)))),
+            score: {
+                let mut scores: Vec<i64> = rows.iter().filter_map(|r| r.score).collect();
+                scores.sort_unstable();
+                match (scores.first(), scores.last()) {
+                    (Some(&lo), Some(&hi)) => Some([lo, scores[scores.len() / 2], hi]),
+                    _ => None,
+                }
+            },
             virtual_s: rows.iter().map(|r| r.virtual_ms).sum::<f64>() / 1e3,
             host_s: rows.iter().map(|r| r.host_ms).sum::<f64>() / 1e3,
         }
@@ -117,6 +128,11 @@ impl SweepSummary {
         );
         if let Some(w) = self.worst_latency_us {
             t.push_str(&format!("; worst answer latency {w:.1} µs"));
+        }
+        if let Some([lo, median, hi]) = self.score {
+            t.push_str(&format!(
+                "; score (referee) {lo} / {median} / {hi} (lowest / median / highest)"
+            ));
         }
         if !self.failed_seeds.is_empty() {
             t.push_str(&format!("\nfailed seeds: {:?}", self.failed_seeds));

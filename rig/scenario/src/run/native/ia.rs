@@ -258,6 +258,12 @@ impl Native for NativeIa {
         }
     }
 
+    fn next_event(&self) -> u64 {
+        self.board
+            .next_deadline_us()
+            .map_or(u64::MAX, |d| (d * 1000).max(self.shell.now_ns))
+    }
+
     fn run_to(&mut self, t_ns: u64) {
         // Each deadline due by `t_ns`; a deadline in the past (a byte just handled) is now.
         let mut last = None;

@@ -172,6 +172,10 @@ impl Native for NativeMf {
         }
     }
 
+    fn next_event(&self) -> u64 {
+        self.next_tick_ns.min(self.next_step_ns)
+    }
+
     fn run_to(&mut self, t_ns: u64) {
         // The idle loop's passes and the motion steps due up to `t_ns`, in time order.
         loop {

@@ -37,6 +37,8 @@ pub(super) trait Native {
     fn deliver(&mut self, figures: &mut ClockFigures);
     /// Its logic's periodic work up to `t_ns` (the shell then parks it there).
     fn run_to(&mut self, t_ns: u64);
+    /// When its periodic work next does something (ns): [`Board::next_event_ns`].
+    fn next_event(&self) -> u64;
     /// The log it kept, if it keeps one (the IA's match log), at the end of the run.
     fn logs(&mut self) -> Option<Vec<LogLine>> {
         None
@@ -64,6 +66,10 @@ impl<T: Native> Board for T {
 
     fn deliver(&mut self, figures: &mut ClockFigures) {
         Native::deliver(self, figures);
+    }
+
+    fn next_event_ns(&self) -> Option<u64> {
+        Some(self.next_event())
     }
 
     fn grant(&mut self, t_ns: u64) {

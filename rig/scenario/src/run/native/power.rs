@@ -101,6 +101,10 @@ impl Native for NativePower {
         }
     }
 
+    fn next_event(&self) -> u64 {
+        self.next_tick_ns
+    }
+
     fn run_to(&mut self, t_ns: u64) {
         while self.next_tick_ns <= t_ns {
             let t = self.next_tick_ns;

@@ -184,6 +184,8 @@ pub(super) fn finish(
                 ia_log,
                 clock: report.clock.clock(),
                 run_end_ns: world.now_ns(),
+                frames: &tr.frames,
+                motion_board: scenario.chassis.as_ref().map_or(1, |c| c.board),
             },
             expect.as_ref(),
         );
