@@ -83,6 +83,7 @@ pub fn run(args: SweepArgs) -> Result<ExitCode, String> {
         keep_all: args.keep_all,
     };
     let flag = stop.flag();
+    let opts_keep_all = args.keep_all;
     let outcome = sweep::run(
         &base,
         &plan,
@@ -92,6 +93,8 @@ pub fn run(args: SweepArgs) -> Result<ExitCode, String> {
         |scenario, out| {
             let opts = RunOptions {
                 interrupt: Some(stop.flag()),
+                // A passing run keeps its report only (prune): never write the rest.
+                only_report_when_passed: !opts_keep_all,
                 ..RunOptions::new(out, firmware_dir())
             };
             rig_scenario::run(scenario, &opts)

@@ -34,6 +34,10 @@ pub struct RunOptions {
     /// Play these recorded frames instead of the emulated IA (`rig replay`): the spec's
     /// emulated IA node sends them at their times and the run ends after the last.
     pub replay: Option<Arc<crate::replay::Script>>,
+    /// Write only `report.json` when the run passes; a failing run
+    /// writes everything. Sweeps keep a passing run's report only, and a long run's trace
+    /// (a 90 s match's is 180 MB) is then never written.
+    pub only_report_when_passed: bool,
 }
 
 impl RunOptions {
@@ -49,6 +53,7 @@ impl RunOptions {
             quantum_ns: None,
             protocol_lookahead: true,
             replay: None,
+            only_report_when_passed: false,
         }
     }
 }
@@ -68,6 +73,7 @@ impl std::fmt::Debug for RunOptions {
             .field("quantum_ns", &self.quantum_ns)
             .field("protocol_lookahead", &self.protocol_lookahead)
             .field("replay", &self.replay.as_ref().map(|s| s.frames.len()))
+            .field("only_report_when_passed", &self.only_report_when_passed)
             .finish()
     }
 }

@@ -11,9 +11,9 @@ use strategy::{Colour, Robot};
 use super::lifecycle::{strategy_from_pot, POT_HYSTERESIS};
 use super::*;
 use crate::master::MasterEvent;
-use crate::mf::{duty_units, Ax12Port, MfBoard, MfConfig, ServoPwm};
+use crate::mf::{duty_units, MfBoard, MfConfig};
 use crate::power::{PowerBoard, PowerConfig};
-use crate::test_util::mf;
+use crate::test_util::{mf, NoAx12, NoPwm};
 
 const CHAR: u64 = 10;
 
@@ -124,17 +124,6 @@ fn the_leds_show_the_phase_and_a_fault() {
 
 // ---- The whole robot on a wire ----
 
-struct NoPwm;
-impl ServoPwm for NoPwm {
-    fn set_pulse(&mut self, _: u8, _: u16) {}
-}
-struct NoAx12;
-impl Ax12Port for NoAx12 {
-    fn send(&mut self, _: &[u8]) {}
-    fn recv(&mut self) -> Option<u8> {
-        None
-    }
-}
 
 /// What the IA did, with times.
 #[derive(Default)]
@@ -429,16 +418,4 @@ fn without_a_jack_nothing_is_ordered_and_the_master_only_polls() {
             | Message::BatteryReport(_)
     )));
     assert_eq!(r.ia.leds(), Leds(1 << 2));
-}
-
-#[test]
-fn sizes() {
-    std::println!(
-        "planner {} board {} master {} strategy {} map {}",
-        core::mem::size_of::<Planner50>(),
-        core::mem::size_of::<IaBoard>(),
-        core::mem::size_of::<crate::master::Master>(),
-        core::mem::size_of::<strategy::Strategy>(),
-        core::mem::size_of::<pathfinding::Map>()
-    );
 }

@@ -11,8 +11,8 @@ use bus_protocol::{
 };
 
 use super::*;
-use crate::mf::{Ax12Port, MfBoard, MfConfig, ServoPwm};
-use crate::test_util::{bytes_of, mf};
+use crate::mf::{MfBoard, MfConfig};
+use crate::test_util::{bytes_of, mf, NoAx12, NoPwm};
 
 fn nothing_from(a: Address) -> Vec<u8> {
     bytes_of(a, Address::IA, NothingToSend {})
@@ -634,17 +634,6 @@ fn stopping_the_cycles_lets_the_master_finish() {
 
 // ---- The master against the real MF state machine, on a simulated wire ----
 
-struct NoPwm;
-impl ServoPwm for NoPwm {
-    fn set_pulse(&mut self, _: u8, _: u16) {}
-}
-struct NoAx12;
-impl Ax12Port for NoAx12 {
-    fn send(&mut self, _: &[u8]) {}
-    fn recv(&mut self) -> Option<u8> {
-        None
-    }
-}
 
 /// A half-duplex wire at 1 Mbaud: every byte takes 10 µs, a sender's bytes go back to back;
 /// `log` keeps (start, end, sender) of every byte.

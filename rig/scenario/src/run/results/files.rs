@@ -14,7 +14,8 @@ use crate::trace::{self, TraceByte, TraceFrame};
 pub(super) type MotionFiles = (String, String, String);
 
 /// Writes `trace.jsonl`, `frames.jsonl`, `golden.txt`, `servos.csv`, `logs/`, the motion
-/// files, `scenario.toml` and, last, `report.json` into `opts.out_dir`.
+/// files, `scenario.toml` and, last, `report.json` into `opts.out_dir` (only the last for a
+/// passing run with `RunOptions::only_report_when_passed`).
 pub(super) fn write(
     opts: &RunOptions,
     scenario: &Scenario,
@@ -25,6 +26,9 @@ pub(super) fn write(
     report: &Report,
 ) -> Result<(), RunError> {
     let out = |name: &str| opts.out_dir.join(name);
+    if opts.only_report_when_passed && report.passed {
+        return run_format::dir::write_report(&opts.out_dir, report).map_err(output);
+    }
     if let Some((truth, odometry, svg)) = motion {
         write_file(&out("trajectory.csv"), truth)?;
         write_file(&out("odometry.csv"), odometry)?;
