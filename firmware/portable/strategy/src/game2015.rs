@@ -256,8 +256,9 @@ pub const ACTIONS: [ActionDef; 10] = [
     },
 ];
 
-// A malformed table fails the build here.
+// A malformed table fails the build here, naming the action at fault (`evaluation panicked:
+// <name>`; `cargo test -p strategy` says what is wrong with it).
 const _: () = match check_table(&ACTIONS) {
     Ok(()) => (),
-    Err(_) => panic!("game2015::ACTIONS is malformed (run strategy's tests for the error)"),
+    Err(e) => panic!("{}", e.action_name(&ACTIONS)),
 };

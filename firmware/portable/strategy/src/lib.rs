@@ -38,15 +38,19 @@
 //!   }];
 //!   const _: () = assert!(check_table(&TABLE).is_ok());
 //!   ```
-//!   and fails the build when it is not (here, an inverted time window):
-//!   ```compile_fail
+//!   and fails the build when it is not (here, an inverted time window), naming the action
+//!   (`error[E0080]: evaluation panicked: cup`):
+//!   ```compile_fail,E0080
 //!   use pathfinding::Point;
 //!   use strategy::{check_table, ActionDef, Robots, Step};
 //!   const TABLE: [ActionDef; 1] = [ActionDef {
 //!       name: "cup", points: 4, priority: 0, start: Point::new(700, 1170),
 //!       earliest_ms: 85_000, latest_ms: 0, robots: Robots::Both, steps: &[Step::Wait(100)],
 //!   }];
-//!   const _: () = assert!(check_table(&TABLE).is_ok());
+//!   const _: () = match check_table(&TABLE) {
+//!       Ok(()) => (),
+//!       Err(e) => panic!("{}", e.action_name(&TABLE)),
+//!   };
 //!   ```
 //! - Start points inside an obstacle: [`Strategy::check_start_points`] makes those actions
 //!   `Impossible`. Start points unreachable at selection time are skipped; when none is left
@@ -125,3 +129,27 @@ impl fmt::Display for TableError {
 }
 
 impl core::error::Error for TableError {}
+
+impl TableError {
+    /// The name of the action at fault in `table` (`const`: a table checked in a `const` item
+    /// fails the build naming it, `panic!("{}", e.action_name(&TABLE))`, since a constant's
+    /// panic can carry one string and no formatting).
+    pub const fn action_name(&self, table: &[ActionDef]) -> &'static str {
+        let i = match *self {
+            TableError::NoSteps(a)
+            | TableError::TooManySteps(a)
+            | TableError::BadWindow(a)
+            | TableError::StartOffTable(a)
+            | TableError::StepOffTable(a, _)
+            | TableError::BadServoCount(a, _)
+            | TableError::BadServoId(a, _, _)
+            | TableError::DuplicateName(a) => a as usize,
+            TableError::TooManyActions(_) => return "(the table: more actions than MAX_ACTIONS)",
+        };
+        if i < table.len() {
+            table[i].name
+        } else {
+            "(an action past the table's end)"
+        }
+    }
+}

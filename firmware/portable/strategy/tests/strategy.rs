@@ -575,3 +575,34 @@ fn the_start_is_the_rules_zone_not_the_item_corner() {
             .escape
     );
 }
+
+/// A table that cannot work is refused naming the action: the name the IA image's build
+/// stops with (`game2015`'s `const` check panics with it).
+#[test]
+fn a_malformed_table_names_its_action() {
+    const TABLE: [ActionDef; 2] = [
+        ActionDef {
+            name: "cup",
+            points: 4,
+            priority: 0,
+            start: Point::new(700, 1170),
+            earliest_ms: 0,
+            latest_ms: 85_000,
+            robots: Robots::Both,
+            steps: &[Step::Wait(100)],
+        },
+        ActionDef {
+            name: "never_open",
+            points: 4,
+            priority: 0,
+            start: Point::new(700, 1170),
+            earliest_ms: 95_000,
+            latest_ms: 99_000,
+            robots: Robots::Both,
+            steps: &[Step::Wait(100)],
+        },
+    ];
+    let e = check_table(&TABLE).unwrap_err();
+    assert_eq!(e, TableError::BadWindow(1));
+    assert_eq!(e.action_name(&TABLE), "never_open");
+}

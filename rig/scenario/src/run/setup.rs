@@ -213,6 +213,8 @@ pub(super) fn setup(
             });
         }
     };
+    // On the virtual clock every node announces its work (no serial port).
+    world.lines_announce = true;
     if !has_ia {
         // Without the emulated IA (the master is a QEMU board, or there is none) nothing
         // says when the boards may speak: every step is the plain quantum.

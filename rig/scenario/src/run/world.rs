@@ -69,6 +69,9 @@ pub struct World {
     pub power: Option<Arc<Mutex<PowerPlant>>>,
     /// The IA board's panel, the opponents and its LEDs (`[match]`), played by its I/O link.
     pub match_plant: Option<Arc<Mutex<MatchPlant>>>,
+    /// Every node of every line says when it has something to do (the lockstep: no serial
+    /// port, whose bytes arrive unannounced): a line with nothing due is not stepped.
+    pub lines_announce: bool,
 }
 
 impl World {
@@ -86,6 +89,7 @@ impl World {
             chassis: None,
             power: None,
             match_plant: None,
+            lines_announce: false,
         }
     }
 
@@ -119,16 +123,26 @@ impl World {
             .fold(self.next_sample_ns, u64::min)
     }
 
-    /// Steps every line and the plant through each event up to `t_ns`, in time order.
+    /// Steps every line and the plant through each event up to `t_ns`, in time order: at each
+    /// event, the lines due then (a line with nothing due is not stepped: its nodes are polled
+    /// for their deadlines only, once per event).
     pub fn advance_to(&mut self, t_ns: u64) {
+        let mut deadlines: Vec<Option<u64>> = Vec::with_capacity(self.wires.len());
         loop {
             let now = self.now_ns();
-            let due = self.next_deadline().max(now);
+            deadlines.clear();
+            deadlines.extend(self.wires.iter().map(|w| w.hub.next_deadline_ns()));
+            let due = deadlines
+                .iter()
+                .flatten()
+                .copied()
+                .fold(self.next_sample_ns, u64::min)
+                .max(now);
             if due > t_ns {
                 break;
             }
             self.clock.set_ns(due);
-            let busy = self.step_all(due);
+            let busy = self.step_due(due, &deadlines);
             // Something that asked to run now and did nothing must not stall time.
             if !busy && self.next_deadline() <= due {
                 if due + 1 > t_ns {
@@ -140,11 +154,20 @@ impl World {
         self.clock.set_ns(t_ns);
     }
 
-    /// Steps every line at the clock's time `now`, and samples the plant when due; whether
-    /// anything happened.
-    fn step_all(&mut self, now: u64) -> bool {
+    /// Steps the lines whose deadline (`deadlines`, by line) is due at the clock's time `now`,
+    /// and samples the plant when due; whether anything happened.
+    fn step_due(&mut self, now: u64, deadlines: &[Option<u64>]) -> bool {
         let mut busy = false;
         for (i, w) in self.wires.iter_mut().enumerate() {
+            if self.lines_announce
+                && !deadlines
+                    .get(i)
+                    .copied()
+                    .flatten()
+                    .is_some_and(|d| d <= now)
+            {
+                continue;
+            }
             let mut rec = Rec {
                 events: &mut w.events,
                 node_events: &mut w.node_events,

@@ -124,7 +124,6 @@ fn the_leds_show_the_phase_and_a_fault() {
 
 // ---- The whole robot on a wire ----
 
-
 /// What the IA did, with times.
 #[derive(Default)]
 struct Rec {

@@ -634,7 +634,6 @@ fn stopping_the_cycles_lets_the_master_finish() {
 
 // ---- The master against the real MF state machine, on a simulated wire ----
 
-
 /// A half-duplex wire at 1 Mbaud: every byte takes 10 µs, a sender's bytes go back to back;
 /// `log` keeps (start, end, sender) of every byte.
 struct Wire {
