@@ -159,13 +159,12 @@ impl World {
     fn step_due(&mut self, now: u64, deadlines: &[Option<u64>]) -> bool {
         let mut busy = false;
         for (i, w) in self.wires.iter_mut().enumerate() {
-            if self.lines_announce
-                && !deadlines
-                    .get(i)
-                    .copied()
-                    .flatten()
-                    .is_some_and(|d| d <= now)
-            {
+            let due = deadlines
+                .get(i)
+                .copied()
+                .flatten()
+                .is_some_and(|d| d <= now);
+            if self.lines_announce && !due {
                 continue;
             }
             let mut rec = Rec {
