@@ -155,31 +155,47 @@ fn the_ia_image_plays_the_match_as_the_native_board_does() {
     assert_eq!(q, nat, "the image and the native board chose differently");
 }
 
-/// The homologation on native boards (`specs/homologation-native.toml`): a wooden robot put by
-/// the robot's first goal 0.3 s after the jack, taken off 4 s later, and an opponent parked on a
-/// cup's approach all match. The robot never touches either: it stops (no path while the wooden
-/// robot stands), waits, goes on once it is gone; the blocked cup is never done, the match is
-/// not blocked by it, and it stops by 90 s.
+/// The homologation on native boards (`specs/homologation-native.toml`): a wooden robot put on
+/// the segment the robot is about to drive along the clapperboards, taken off 2 s later, and an
+/// opponent parked on a cup's approach all match. The robot never touches either; it goes round
+/// the wooden robot (a waypoint off the wall's line while it stands), keeps that segment when it
+/// vanishes and re-plans at the waypoint (no new target until then); the arm, going round,
+/// misses a clapperboard the IA believes closed, and the referee says so; the blocked cup is
+/// never done, and the match is not blocked by it.
 #[test]
-fn the_homologation_stops_for_the_wooden_robot_and_plays_around_the_parked_one() {
+fn the_homologation_goes_round_the_wooden_robot_and_plays_around_the_parked_one() {
     let scenario = spec("homologation-native");
     let tmp = tempfile::tempdir().unwrap();
     let report = run(&scenario, tmp.path(), |_| {});
     assert!(report.passed, "{}", explain(&report));
     let m = the_match(&report);
     assert!(m.contacts.is_empty(), "{:?}", m.contacts);
-    let blocked = m.actions.iter().find(|a| {
-        a.event == "interrupted"
-            && a.detail.contains("why=no-path")
-            && (1_300_000_000..5_300_000_000).contains(&a.t_ns)
-    });
-    assert!(blocked.is_some(), "{:?}", m.actions);
-    let done_after = m
+    // Going round: a target off the wall's line (y = 200) while the wooden robot stands.
+    let (put, gone) = (8_500_000_000u64, 10_500_000_000u64);
+    let round: Vec<_> = m
+        .targets
+        .iter()
+        .filter(|t| (put..gone).contains(&t.t_ns))
+        .collect();
+    assert!(round.iter().any(|t| t.y_mm > 400.0), "{:?}", m.targets);
+    // Kept its segment when it vanished: the next target is the waypoint's, not at once.
+    let next = m
+        .targets
+        .iter()
+        .find(|t| t.t_ns >= gone)
+        .expect("a target after");
+    assert!(
+        next.t_ns > gone + 500_000_000,
+        "re-planned at once: {next:?}"
+    );
+    let claimed = m
         .actions
         .iter()
-        .filter(|a| a.event == "done" && a.t_ns > 5_300_000_000)
-        .count();
-    assert!(done_after >= 3, "{:?}", m.actions);
+        .any(|a| a.event == "done" && a.action.as_deref() == Some("clapperboards_320_920"));
+    let c320 = m.elements.iter().find(|e| e.name == "clapperboard-320");
+    assert!(claimed, "{:?}", m.actions);
+    assert!(c320.is_none_or(|e| !e.closed), "{c320:?}");
+    assert!(m.ia_score.is_some_and(|s| s > m.score));
     assert!(
         !m.actions
             .iter()
