@@ -408,3 +408,91 @@ fn chromium_draws_a_long_run_without_errors() {
         );
     }
 }
+
+/// A match's report (`report.json`'s `match`): a robot track, an opponent's, targets.
+fn with_a_match(dir: &Path) {
+    use run_format::game::{ActionLine, Match, Pose, TableView, Track};
+    let mut report = run_format::dir::read_report(dir).expect("the sample's report");
+    let pose = |t_ms: u64, x: f64, y: f64| Pose {
+        t_ns: t_ms * 1_000_000,
+        x_mm: x,
+        y_mm: y,
+    };
+    report.r#match = Some(Match {
+        rules: "2015 Robomovies".into(),
+        colour: "yellow".into(),
+        jack_pulled_ns: Some(1_000_000_000),
+        score: 10,
+        ia_score: Some(14),
+        table: TableView {
+            size_mm: [3000.0, 2000.0],
+            start_zone: [0.0, 800.0, 400.0, 1200.0],
+            obstacles: vec![[967.0, 1420.0, 2033.0, 2000.0]],
+        },
+        robot: vec![pose(0, 200.0, 1000.0), pose(2000, 700.0, 900.0)],
+        odometry: vec![pose(100, 200.0, 1000.0), pose(2000, 698.0, 901.0)],
+        targets: vec![pose(1100, 700.0, 900.0)],
+        opponents: vec![Track {
+            name: "opponent".into(),
+            radius_mm: 150.0,
+            points: vec![pose(0, 2800.0, 1000.0), pose(2000, 2500.0, 800.0)],
+        }],
+        actions: vec![ActionLine {
+            t_ns: 1_000_000_000,
+            action: Some("cup".into()),
+            event: "selected".into(),
+            detail: "value=1".into(),
+        }],
+        ..Match::default()
+    });
+    run_format::dir::write_report(dir, &report).unwrap();
+}
+
+#[test]
+fn a_match_gets_its_replay_and_a_run_without_one_does_not() {
+    let (dir, _) = seed_dir();
+    let page = std::fs::read_to_string(html::write(dir.path()).unwrap()).unwrap();
+    assert!(!page.contains("id=\"match\""));
+    with_a_match(dir.path());
+    let page = std::fs::read_to_string(html::write(dir.path()).unwrap()).unwrap();
+    assert!(page.contains("<section id=\"match\">"), "{page}");
+    assert!(page.contains("<a href=\"#match\">Match</a>"));
+    assert!(page.contains("class=\"rp-truth\" points=\"200,1000 700,900\""));
+    assert!(page.contains("class=\"rp-odometry\" points=\"200,1000 698,901\""));
+    assert!(page.contains("class=\"rp-planned\" points=\"700,900\""));
+    assert!(page.contains("<td>cup</td><td>selected</td>"));
+    assert!(page.contains("the IA's own score"));
+}
+
+#[test]
+#[cfg_attr(
+    missing_chromium,
+    ignore = "chromium is not installed: scripts/setup installs it (Debian package chromium)"
+)]
+fn chromium_runs_the_match_replay_without_errors() {
+    support::tool(&CHROMIUM);
+    let (dir, _) = seed_dir();
+    with_a_match(dir.path());
+    let page = html::write(dir.path()).unwrap();
+    let (dom, stderr) = run_chromium(
+        &page,
+        &["--dump-dom".into(), "--virtual-time-budget=3000".into()],
+    );
+    let errors = page_errors(&dom, &stderr);
+    assert!(errors.is_empty(), "{errors:#?}");
+    // The slider's script put the robots at their poses of time 0.
+    let robot = dom
+        .split("id=\"rp-robot\"")
+        .nth(1)
+        .and_then(|r| r.split('>').next())
+        .unwrap_or_default()
+        .to_string();
+    assert!(
+        robot.contains("cx=\"200\"") && robot.contains("cy=\"1000\""),
+        "{robot}"
+    );
+    assert!(
+        dom.contains("id=\"rp-t\" class=\"range\">0.00 s"),
+        "the time label"
+    );
+}
