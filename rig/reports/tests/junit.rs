@@ -195,7 +195,7 @@ fn another_xml_parser_reads_it_too() {
 fn ignore_reasons_are_the_tools_messages() {
     for (source, tool, tests) in [
         (include_str!("vcd.rs"), &support::tools::SIGROK, 1),
-        (include_str!("html.rs"), &support::tools::CHROMIUM, 4),
+        (include_str!("html.rs"), &support::tools::CHROMIUM, 5),
         (include_str!("junit.rs"), &PYTHON, 1),
     ] {
         let attr = format!("    {},\n    ignore = {:?}\n)]", tool.cfg, tool.missing);
