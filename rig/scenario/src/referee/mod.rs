@@ -371,14 +371,17 @@ fn contacts_and_score(m: &Match, e: &MatchExpect) -> Vec<Assertion> {
         unit: String::new(),
         clock: None,
     });
-    out.push(Assertion {
-        name: format!("match: score by the referee ({})", m.rules),
-        passed: m.score >= e.min_score,
-        measured: m.score.into(),
-        limit: e.min_score.into(),
-        unit: "points".into(),
-        clock: None,
-    });
+    // A score floor of 0 could not fail: the score is then a figure of the report only.
+    if e.min_score > 0 {
+        out.push(Assertion {
+            name: format!("match: score by the referee ({})", m.rules),
+            passed: m.score >= e.min_score,
+            measured: m.score.into(),
+            limit: e.min_score.into(),
+            unit: "points".into(),
+            clock: None,
+        });
+    }
     if e.score_agrees {
         out.push(Assertion {
             name: "match: the IA's own score agrees with the referee's".into(),
