@@ -20,9 +20,9 @@ fn trace(out: &Path) -> Vec<u8> {
 }
 
 /// The seed scenario passes on the protocol's real timing (1 ms answer window, no timeout),
-/// the rig's latency on the wire agrees with the boards' own figure, every byte reached its
-/// receivers within one character time, and a second run beside a CPU-burning thread
-/// writes the same `trace.jsonl`, byte for byte.
+/// the boards sleeping in `wfi` between interrupts, the rig's latency on the wire agrees with
+/// the boards' own figure, every byte reached its receivers within one character time, and a
+/// second run beside a CPU-burning thread writes the same `trace.jsonl`, byte for byte.
 #[test]
 fn seed_scenario_passes_on_real_timing_and_repeats_byte_for_byte_on_a_loaded_host() {
     let scenario = spec("servo-move-seed");
@@ -38,10 +38,12 @@ fn seed_scenario_passes_on_real_timing_and_repeats_byte_for_byte_on_a_loaded_hos
         .delivery_error_max_ns
         .expect("the lockstep measures delivery");
     assert!(late <= 10_000, "a byte reached a board {late} ns late");
-    assert_eq!(
-        c.wfi, 0,
-        "a board slept in wfi: its clock left the instruction clock"
-    );
+    // The boards idle in `wfi`, the plugin keeping the one clock across each sleep; the rig
+    // leaves a sleeping board parked while its timer does not wake it.
+    assert!(c.naps > 1_000, "the boards did not sleep: {c:?}");
+    assert!(c.slept_ns > 1_000_000_000, "slept {} ns", c.slept_ns);
+    assert_eq!(c.clock_slips, 0, "QEMU's clock and the plugin's parted");
+    assert!(c.skipped > 0, "no sleeping board was left parked: {c:?}");
     assert_eq!(c.tx_dropped, 0);
     for (node, l) in &report.latency {
         assert_eq!(l.clock, run_format::Clock::Virtual);
@@ -68,8 +70,9 @@ fn seed_scenario_passes_on_real_timing_and_repeats_byte_for_byte_on_a_loaded_hos
     );
 }
 
-/// The protocol lookahead (long steps while the bus is silent) delivers exactly what the
-/// exact quantum does: both runs write the same byte trace.
+/// The lookahead (long steps while the bus is silent, sleeping boards left parked until they
+/// wake) delivers exactly what the exact quantum does, every board crossing every barrier:
+/// both runs write the same byte trace.
 #[test]
 fn long_steps_while_the_bus_is_silent_change_nothing() {
     let mut scenario = spec("servo-move-seed");
@@ -92,7 +95,48 @@ fn long_steps_while_the_bus_is_silent_change_nothing() {
         b.clock
     );
     assert!(b.clock.barriers > 5 * a.clock.barriers);
+    assert_eq!(b.clock.skipped, 0, "{:?}", b.clock);
+    assert!(a.clock.skipped > 0, "{:?}", a.clock);
     assert!(trace(&fast) == trace(&exact), "the byte traces differ");
+}
+
+/// The bus frames of a run, without their times: who said what, in order.
+fn frames(out: &Path) -> Vec<(String, Vec<u64>)> {
+    read_run(out, "frames.jsonl")
+        .lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).expect("a frame per line");
+            let bytes = v["bytes"].as_array().expect("bytes");
+            (
+                v["node"].as_str().expect("node").to_string(),
+                bytes.iter().map(|b| b.as_u64().expect("a byte")).collect(),
+            )
+        })
+        .collect()
+}
+
+/// Boards sleeping in `wfi` (the rig's clock following each sleep, a sleeping board left
+/// parked through the barriers) say the same things on the bus as boards that never sleep
+/// (`--idle poll`): the same frames in the same order. The polling boards execute every idle
+/// instruction; the sleeping ones nap, and the rig crosses fewer barriers with them.
+#[test]
+fn sleeping_boards_say_what_polling_boards_say() {
+    let mut scenario = spec("servo-move-seed");
+    scenario.duration_ms = 600;
+    let tmp = tempfile::tempdir().unwrap();
+    let (wfi, poll) = (tmp.path().join("wfi"), tmp.path().join("poll"));
+    let a = run(&scenario, &wfi, |_| {});
+    let b = run(&scenario, &poll, |o: &mut RunOptions| {
+        o.idle = rig_scenario::run::Idle::Poll
+    });
+    // 600 ms: the move is still under way (its arrival is not judged here).
+    assert_eq!((a.bus.timeouts, b.bus.timeouts), (0, 0));
+    assert!(a.clock.naps > 0 && a.clock.skipped > 0, "{:?}", a.clock);
+    assert_eq!(a.clock.clock_slips, 0, "{:?}", a.clock);
+    assert_eq!((b.clock.wfi, b.clock.naps), (0, 0), "{:?}", b.clock);
+    let (fa, fb) = (frames(&wfi), frames(&poll));
+    assert!(fa.len() > 100, "{} frames", fa.len());
+    assert_eq!(fa, fb, "the frames differ");
 }
 
 /// `specs/absent-board.toml`: the IA also polls address 5, where no board is. Discovery

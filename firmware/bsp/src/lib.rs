@@ -9,8 +9,9 @@
 //! - [`init`]: clocks, the time base and the UARTs, returning a [`Board`];
 //! - [`Board::read_straps`]: the board's address switches and jumpers;
 //! - [`time::now_us`]: microseconds since reset (defmt timestamps, latency events);
-//! - [`wait_for_interrupt`]: idle until an interrupt was taken (`wfi` on the chips; a
-//!   polling loop under QEMU, where `wfi` would make guest time jump);
+//! - [`wait_for_interrupt`]: idle until an interrupt was taken (`wfi`; under QEMU a polling
+//!   loop unless the rig said its clock follows a sleep), and `sleep_unless` for a loop with
+//!   work of its own (the IA's);
 //! - `Board::drive_io` (QEMU, LPC1769): the MF board's encoder counters and motor duties,
 //!   behind the [`drive`] traits;
 //! - `Board::ia_io` (QEMU, LPC1769): the IA board's panel (jack, colour, strategy

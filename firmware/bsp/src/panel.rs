@@ -28,6 +28,11 @@ pub trait PanelInputs {
     /// The next reading, without blocking; `None` once there is none. Call it from the idle
     /// loop until `None`.
     fn next(&mut self) -> Option<PanelInput>;
+    /// Whether a reading waits for [`next`](Self::next) (the idle loop does not sleep then).
+    /// Inputs read as pins are sampled at every wake-up (the 1 kHz tick at least): none waits.
+    fn pending(&self) -> bool {
+        false
+    }
 }
 
 /// The IA board's LEDs.

@@ -43,6 +43,11 @@ impl BusIo {
     pub fn next_byte(&mut self) -> Option<(u8, u64)> {
         self.rx.dequeue()
     }
+
+    /// Whether a received byte waits.
+    pub fn pending(&self) -> bool {
+        self.rx.ready()
+    }
 }
 
 impl MasterIo for BusIo {

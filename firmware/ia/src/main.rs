@@ -172,6 +172,15 @@ mod app {
                     busy_us = 0;
                 }
             }
+            // Sleep until the next interrupt unless there is work, or a deadline of the board
+            // comes before the next tick could wake it (it then spins up to the deadline).
+            bsp::sleep_unless(|| {
+                io.pending()
+                    || panel.pending()
+                    || board
+                        .next_deadline_us()
+                        .is_some_and(|d| d < bsp::time::now_us() + u64::from(bsp::time::TICK_US))
+            });
         }
     }
 }

@@ -48,6 +48,28 @@ pub struct RunArgs {
     /// report says so).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     pub duration_ms: Option<u64>,
+    /// How the QEMU boards idle: `wfi` sleeps as the chips do (the rig's clock follows each
+    /// sleep), `poll` spins through idle time instruction by instruction (for comparison).
+    #[arg(long, value_enum, default_value_t = IdleArg::Wfi)]
+    pub idle: IdleArg,
+}
+
+/// `--idle`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum IdleArg {
+    /// Sleep in `wfi`.
+    Wfi,
+    /// Poll.
+    Poll,
+}
+
+impl From<IdleArg> for rig_scenario::run::Idle {
+    fn from(a: IdleArg) -> Self {
+        match a {
+            IdleArg::Wfi => rig_scenario::run::Idle::Wfi,
+            IdleArg::Poll => rig_scenario::run::Idle::Poll,
+        }
+    }
 }
 
 /// What `once` takes from the arguments.
@@ -61,6 +83,8 @@ pub struct Tuning<'a> {
     pub bench: Option<&'a BenchFile>,
     /// Frames to play instead of the emulated IA (`rig replay`).
     pub replay: Option<Arc<rig_scenario::replay::Script>>,
+    /// See [`RunArgs::idle`].
+    pub idle: IdleArg,
 }
 
 impl Default for Tuning<'_> {
@@ -70,6 +94,7 @@ impl Default for Tuning<'_> {
             stuck_after_s: 10,
             bench: None,
             replay: None,
+            idle: IdleArg::Wfi,
         }
     }
 }
@@ -100,6 +125,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode, String> {
         stuck_after_s: args.stuck_after_s,
         bench: bench.as_ref(),
         replay: None,
+        idle: args.idle,
     };
     let junit = |dirs: &[PathBuf]| -> Result<(), String> {
         if let Some(file) = &args.junit {
@@ -190,6 +216,7 @@ pub fn once(
         stuck_after: std::time::Duration::from_secs(tuning.stuck_after_s),
         quantum_ns: tuning.quantum_us.map(|us| us * 1000),
         replay: tuning.replay.clone(),
+        idle: tuning.idle.into(),
         ..RunOptions::new(out_dir, firmware_dir())
     };
     let bar = progress_bar(scenario.duration_ms);

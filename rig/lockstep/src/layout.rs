@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicU32, AtomicU64};
 /// Identifies a mapped region as ours ("RIGLOCK1").
 pub const MAGIC: u64 = u64::from_le_bytes(*b"RIGLOCK1");
 /// Layout version; the plugin refuses a region of another version.
-pub const LAYOUT_VERSION: u32 = 3;
+pub const LAYOUT_VERSION: u32 = 4;
 /// Entries of the transmit ring. One quantum (10 µs = 1250 instructions) cannot store more
 /// than 1250 bytes, and the rig empties the ring at every barrier.
 pub const TX_RING: usize = 4096;
@@ -66,7 +66,18 @@ pub struct RigSide {
     pub sleep_after_ns: AtomicU64,
     /// UARTs whose flag register the plugin reads at every park ([`PluginSide::fr`]).
     pub watch_mask: AtomicU32,
+    /// Bytes for each UART of a board parked asleep, handed to the UART by the plugin with
+    /// the grant (`rx_len[u]` of them, little-endian in `rx[u]`): QEMU's main loop, which
+    /// reads the sockets, waits while a sleeping board is parked.
+    pub rx: [[AtomicU64; RX_WORDS]; 3],
+    /// How many bytes of [`rx`](Self::rx) each UART gets with the grant.
+    pub rx_len: [AtomicU32; 3],
 }
+
+/// Words of [`RigSide::rx`] per UART: a receive FIFO's depth (16 bytes).
+pub const RX_WORDS: usize = 2;
+/// Bytes the rig can hand a sleeping board's UART with one grant.
+pub const RX_DIRECT: usize = RX_WORDS * 8;
 
 /// The plugin's half (written by the plugin, read by the rig).
 #[repr(C, align(64))]
@@ -98,6 +109,23 @@ pub struct PluginSide {
     /// injects a byte only if the receive FIFO is not full (else it is an overrun, as on the
     /// chip: the byte is lost).
     pub fr: [AtomicU32; 3],
+    /// 1 when the plugin can keep the clock across a `wfi` (it found the QEMU functions it
+    /// needs, see the plugin's docs): the rig may then let the board sleep.
+    pub sleep_capable: AtomicU32,
+    /// 1 when the board parked asleep (halted in `wfi`); [`wake_ns`](Self::wake_ns) then
+    /// says when it wakes on its own.
+    pub asleep: AtomicU32,
+    /// While parked asleep: the guest's next timer deadline on the one clock (ns), when it
+    /// wakes if nothing reaches it before; `u64::MAX` if it has none.
+    pub wake_ns: AtomicU64,
+    /// `wfi` that put the vCPU to sleep (QEMU halted it; a `wfi` with an interrupt pending
+    /// does not).
+    pub naps: AtomicU64,
+    /// Guest time spent asleep, ns (QEMU's clock jumps, accounted by the plugin).
+    pub slept_ns: AtomicU64,
+    /// Times the plugin found QEMU's clock and its own apart after a sleep (never expected:
+    /// the rig reports them as a timing fault).
+    pub clock_slips: AtomicU64,
 }
 
 /// The whole region of one node.

@@ -38,9 +38,9 @@ mod rig_side;
 pub mod spin;
 
 pub use layout::{NodeShm, TxEntry, NS_PER_INSN};
-pub use plugin_side::{Grant, PluginPort};
+pub use plugin_side::{Grant, PluginPort, Staged};
 pub use region::{Region, RegionError};
-pub use rig_side::RigPort;
+pub use rig_side::{Counters, RigPort};
 
 #[cfg(test)]
 mod tests;

@@ -48,11 +48,27 @@ impl PluginPort {
     /// Parks at guest time `now_ns` and waits for the next grant. `None` once the rig has
     /// released the node (run freely from then on).
     pub fn park(&mut self, now_ns: u64) -> Option<Grant> {
+        self.park_as(now_ns, None)
+    }
+
+    /// Parks asleep (the vCPU is halted in `wfi`) at `now_ns`; it wakes on its own at
+    /// `wake_ns` (`u64::MAX`: never) unless the rig delivers something before.
+    pub fn park_asleep(&mut self, now_ns: u64, wake_ns: u64) -> Option<Grant> {
+        self.park_as(now_ns, Some(wake_ns))
+    }
+
+    fn park_as(&mut self, now_ns: u64, asleep: Option<u64>) -> Option<Grant> {
         if self.released {
             return None;
         }
         let shm = self.region.shm();
         shm.plugin.now_ns.store(now_ns, Ordering::Relaxed);
+        shm.plugin
+            .wake_ns
+            .store(asleep.unwrap_or(u64::MAX), Ordering::Relaxed);
+        shm.plugin
+            .asleep
+            .store(u32::from(asleep.is_some()), Ordering::Relaxed);
         shm.plugin
             .parked_seq
             .store(self.seen_seq, Ordering::Relaxed);
@@ -95,6 +111,17 @@ impl PluginPort {
         })
     }
 
+    /// The bytes the rig staged for UART `uart` with the last grant (parked asleep).
+    pub fn staged_rx(&self, uart: usize) -> Staged {
+        let rig = &self.region.shm().rig;
+        let len = (rig.rx_len[uart].load(Ordering::Relaxed) as usize).min(crate::layout::RX_DIRECT);
+        let mut out = [0u8; crate::layout::RX_DIRECT];
+        for (w, word) in rig.rx[uart].iter().enumerate() {
+            out[w * 8..w * 8 + 8].copy_from_slice(&word.load(Ordering::Relaxed).to_le_bytes());
+        }
+        Staged { buf: out, len }
+    }
+
     /// Records a byte UART `uart` transmitted at guest time `t_ns`.
     pub fn push_tx(&self, t_ns: u64, uart: u32, byte: u8) {
         let shm = self.region.shm();
@@ -118,6 +145,32 @@ impl PluginPort {
         shm.plugin.tx_head.store(head + 1, Ordering::Release);
     }
 
+    /// Says whether the plugin can keep the clock across a `wfi` (see the layout's
+    /// `sleep_capable`).
+    pub fn set_sleep_capable(&self, capable: bool) {
+        self.region
+            .shm()
+            .plugin
+            .sleep_capable
+            .store(u32::from(capable), Ordering::Release);
+    }
+
+    /// Counts a sleep that ended after `slept_ns` of guest time.
+    pub fn count_nap(&self, slept_ns: u64) {
+        let p = &self.region.shm().plugin;
+        p.naps.fetch_add(1, Ordering::Relaxed);
+        p.slept_ns.fetch_add(slept_ns, Ordering::Relaxed);
+    }
+
+    /// Counts a clock slip (QEMU's clock and the plugin's apart after a sleep).
+    pub fn count_slip(&self) {
+        self.region
+            .shm()
+            .plugin
+            .clock_slips
+            .fetch_add(1, Ordering::Relaxed);
+    }
+
     /// Counts one `wfi`.
     pub fn count_wfi(&self) {
         self.region
@@ -134,5 +187,19 @@ impl PluginPort {
             .plugin
             .state
             .store(state::EXITED, Ordering::Release);
+    }
+}
+
+/// Bytes the rig staged for a UART: up to [`RX_DIRECT`](crate::layout::RX_DIRECT).
+#[derive(Debug, Clone, Copy)]
+pub struct Staged {
+    buf: [u8; crate::layout::RX_DIRECT],
+    len: usize,
+}
+
+impl std::ops::Deref for Staged {
+    type Target = [u8];
+    fn deref(&self) -> &[u8] {
+        &self.buf[..self.len]
     }
 }

@@ -5,6 +5,25 @@ use std::sync::Arc;
 use crate::layout::{state, TxEntry, TX_RING};
 use crate::region::Region;
 
+/// What the plugin counted of one node's run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counters {
+    /// Bytes dropped on a full transmit ring.
+    pub tx_dropped: u64,
+    /// `wfi` instructions executed.
+    pub wfi: u64,
+    /// Barrier waits that yielded the CPU.
+    pub yields: u64,
+    /// Barrier waits that ended in a futex sleep.
+    pub sleeps: u64,
+    /// `wfi` that halted the vCPU (the board slept).
+    pub naps: u64,
+    /// Guest time spent asleep, ns.
+    pub slept_ns: u64,
+    /// QEMU's clock and the plugin's found apart after a sleep (never expected).
+    pub clock_slips: u64,
+}
+
 /// What the rig drives of one QEMU node: grants, the barrier, the transmit ring.
 #[derive(Debug)]
 pub struct RigPort {
@@ -30,8 +49,28 @@ impl RigPort {
         self.region.shm().plugin.state.load(Ordering::Acquire) != state::NOT_STARTED
     }
 
+    /// Hands `bytes` (at most [`RX_DIRECT`](crate::layout::RX_DIRECT)) to UART `uart` of a
+    /// board parked asleep, with the next grant; the bytes it cannot take are returned.
+    pub fn stage_rx<'a>(&mut self, uart: usize, bytes: &'a [u8]) -> &'a [u8] {
+        let rig = &self.region.shm().rig;
+        let have = rig.rx_len[uart].load(Ordering::Relaxed) as usize;
+        let take = bytes.len().min(crate::layout::RX_DIRECT - have);
+        let mut words = [0u8; crate::layout::RX_DIRECT];
+        for (w, word) in rig.rx[uart].iter().enumerate() {
+            words[w * 8..w * 8 + 8].copy_from_slice(&word.load(Ordering::Relaxed).to_le_bytes());
+        }
+        words[have..have + take].copy_from_slice(&bytes[..take]);
+        for (w, word) in rig.rx[uart].iter().enumerate() {
+            let v = u64::from_le_bytes(words[w * 8..w * 8 + 8].try_into().expect("8 bytes"));
+            word.store(v, Ordering::Relaxed);
+        }
+        rig.rx_len[uart].store((have + take) as u32, Ordering::Relaxed);
+        &bytes[take..]
+    }
+
     /// Lets the vCPU run until guest time `horizon_ns`; before it resumes it synchronises with
-    /// the UARTs of `sync_mask` (bit per UART) that the rig has just written to.
+    /// the UARTs of `sync_mask` (bit per UART) that the rig has just written to, and (parked
+    /// asleep) takes the bytes staged with [`stage_rx`](Self::stage_rx).
     pub fn grant(&mut self, horizon_ns: u64, sync_mask: u32) {
         let rig = &self.region.shm().rig;
         rig.horizon_ns.store(horizon_ns, Ordering::Relaxed);
@@ -39,6 +78,13 @@ impl RigPort {
         self.seq += 1;
         rig.grant_seq.store(self.seq, Ordering::Release);
         self.plugin_futex().wake();
+    }
+
+    /// After the board parked again: the staged bytes were taken with the last grant.
+    pub fn clear_staged(&self) {
+        for len in &self.region.shm().rig.rx_len {
+            len.store(0, Ordering::Relaxed);
+        }
     }
 
     fn plugin_futex(&self) -> crate::spin::Futex<'_> {
@@ -121,16 +167,35 @@ impl RigPort {
         shm.rig.tx_tail.store(tail, Ordering::Release);
     }
 
-    /// Counters the plugin keeps: (bytes dropped on a full ring, `wfi` executed, barrier
-    /// waits that yielded, barrier waits that slept).
-    pub fn counters(&self) -> (u64, u64, u64, u64) {
+    /// Whether the plugin can keep the clock across a `wfi` (known once it attached).
+    pub fn sleep_capable(&self) -> bool {
+        self.region
+            .shm()
+            .plugin
+            .sleep_capable
+            .load(Ordering::Acquire)
+            != 0
+    }
+
+    /// When parked asleep (in `wfi`): when the board wakes on its own (ns, `u64::MAX`:
+    /// never) if nothing reaches it before; `None` when it parked running.
+    pub fn asleep_until(&self) -> Option<u64> {
         let p = &self.region.shm().plugin;
-        (
-            p.tx_dropped.load(Ordering::Relaxed),
-            p.wfi_count.load(Ordering::Relaxed),
-            p.yields.load(Ordering::Relaxed),
-            p.sleeps.load(Ordering::Relaxed),
-        )
+        (p.asleep.load(Ordering::Acquire) != 0).then(|| p.wake_ns.load(Ordering::Relaxed))
+    }
+
+    /// Counters the plugin keeps.
+    pub fn counters(&self) -> Counters {
+        let p = &self.region.shm().plugin;
+        Counters {
+            tx_dropped: p.tx_dropped.load(Ordering::Relaxed),
+            wfi: p.wfi_count.load(Ordering::Relaxed),
+            yields: p.yields.load(Ordering::Relaxed),
+            sleeps: p.sleeps.load(Ordering::Relaxed),
+            naps: p.naps.load(Ordering::Relaxed),
+            slept_ns: p.slept_ns.load(Ordering::Relaxed),
+            clock_slips: p.clock_slips.load(Ordering::Relaxed),
+        }
     }
 
     /// Stops the plugin from waiting for grants: see [`Region::release`].

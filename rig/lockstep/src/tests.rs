@@ -54,7 +54,7 @@ fn grants_park_and_carry_stamped_bytes_in_order() {
     assert!(bytes.windows(2).all(|w| w[0].t_ns < w[1].t_ns));
     assert_eq!(bytes[6].t_ns, 7_000);
     assert_eq!(bytes[6].uart, 1);
-    assert_eq!(rig.counters().0, 0);
+    assert_eq!(rig.counters().tx_dropped, 0);
 }
 
 #[test]
@@ -65,7 +65,7 @@ fn a_full_ring_counts_dropped_bytes_instead_of_blocking() {
     // 5000 µs of guest time = 5000 bytes into a 4096-entry ring that nobody drains.
     rig.grant(5_000_000, 0);
     rig.wait_parked(|_| true).expect("parks");
-    assert_eq!(rig.counters().0, 5_000 - layout::TX_RING as u64);
+    assert_eq!(rig.counters().tx_dropped, 5_000 - layout::TX_RING as u64);
     let mut bytes = Vec::new();
     rig.drain_tx(&mut bytes);
     assert_eq!(bytes.len(), layout::TX_RING);
@@ -110,8 +110,68 @@ fn a_long_wait_sleeps_and_the_grant_wakes_it() {
     rig.release();
     vcpu.join().expect("vcpu thread");
     assert!(
-        rig.counters().3 >= 1,
+        rig.counters().sleeps >= 1,
         "the wait slept: {:?}",
         rig.counters()
     );
+}
+
+#[test]
+fn an_asleep_park_says_when_the_board_wakes() {
+    let mut rig = RigPort::new(std::sync::Arc::new(Region::create("test").expect("create")));
+    let path = rig.path();
+    let vcpu = std::thread::spawn(move || {
+        let mut port = PluginPort::new(Region::open(&path).expect("open"), 4);
+        port.set_sleep_capable(true);
+        let g = port.park(0).expect("first grant");
+        // Asleep from 3 µs, its own timer at 1 ms.
+        let g2 = port
+            .park_asleep(g.horizon_ns, 1_000_000)
+            .expect("second grant");
+        port.count_nap(g2.horizon_ns - 3_000);
+        let _ = port.park(g2.horizon_ns);
+        port.exit();
+    });
+    rig.wait_parked(|_| true).expect("parks");
+    assert!(rig.sleep_capable());
+    assert_eq!(rig.asleep_until(), None);
+    rig.grant(3_000, 0);
+    rig.wait_parked(|_| true).expect("parks asleep");
+    assert_eq!(rig.asleep_until(), Some(1_000_000));
+    assert_eq!(rig.now_ns(), 3_000);
+    rig.grant(1_000_000, 0);
+    rig.wait_parked(|_| true).expect("parks awake");
+    assert_eq!(rig.asleep_until(), None, "a running park clears it");
+    rig.release();
+    vcpu.join().expect("vcpu thread");
+    let c = rig.counters();
+    assert_eq!((c.naps, c.slept_ns), (1, 997_000));
+}
+
+#[test]
+fn bytes_staged_for_a_sleeping_board_go_with_the_grant() {
+    let mut rig = RigPort::new(std::sync::Arc::new(Region::create("test").expect("create")));
+    let path = rig.path();
+    let vcpu = std::thread::spawn(move || {
+        let mut port = PluginPort::new(Region::open(&path).expect("open"), 4);
+        port.park_asleep(0, 1_000).expect("grant");
+        let got = [0, 1, 2].map(|u| port.staged_rx(u).to_vec());
+        let _ = port.park(5_000);
+        got
+    });
+    rig.wait_parked(|_| true).expect("parks");
+    rig.clear_staged();
+    // More than a FIFO's worth: the rest comes back for a later turn.
+    let bytes: Vec<u8> = (0..20).collect();
+    let left = rig.stage_rx(2, &bytes[..10]);
+    assert!(left.is_empty());
+    let left = rig.stage_rx(2, &bytes[10..]);
+    assert_eq!(left, &bytes[16..]);
+    rig.grant(5_000, 0);
+    rig.wait_parked(|_| true).expect("parks again");
+    rig.release();
+    let got = vcpu.join().expect("vcpu thread");
+    assert_eq!(got[0], Vec::<u8>::new());
+    assert_eq!(got[1], Vec::<u8>::new());
+    assert_eq!(got[2], bytes[..16].to_vec());
 }

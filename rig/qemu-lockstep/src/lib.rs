@@ -17,16 +17,24 @@
 //!   shared ring; the rig puts each byte on its wire at that time.
 //! - **Receive synchronisation.** When the grant asks for it, the plugin reads the flag
 //!   register of each UART the rig has just written to before resuming (see `lockstep`).
-//! - **`wfi`.** With `sleep=off`, a `wfi` lets QEMU jump its virtual clock to the next timer
-//!   deadline without executing instructions: the guest's clock then runs ahead of the
-//!   instruction clock. The QEMU board layer idles without `wfi`; the plugin counts any `wfi`
-//!   executed, and the rig reports them.
+//! - **Sleep (`wfi`).** With `sleep=off`, a `wfi` lets QEMU jump its virtual clock to the next
+//!   timer deadline without executing instructions. The plugin keeps the one clock across it
+//!   ([`sleep`]): its clock is instructions × 8 ns plus what QEMU jumped (the icount bias,
+//!   read back after each sleep); an *alarm* timer at the horizon stops every jump there; and
+//!   a board still asleep at the horizon parks from QEMU's main loop, telling the rig when its
+//!   own timer wakes it, so the rig can step the run to that time at once. Where this QEMU
+//!   lacks what it needs ([`internals`]), the plugin says so in the region and the rig keeps
+//!   the board layer's polling idle; the plugin counts every `wfi` and the rig reports them.
 //!
 //! Needs QEMU's plugin API v4 (QEMU 9.2 or later; Debian 12 has it in bookworm-backports).
 #![allow(clippy::missing_safety_doc)]
 
 use std::ffi::{c_char, c_int, c_uint, c_void, CStr};
+use std::sync::atomic::Ordering::Relaxed;
 use std::sync::OnceLock;
+
+mod internals;
+mod sleep;
 
 use lockstep::{PluginPort, Region, NS_PER_INSN};
 use qemu_plugin_sys::*;
@@ -40,16 +48,18 @@ pub static qemu_plugin_version: c_int = QEMU_PLUGIN_VERSION as c_int;
 const GATE: u64 = 1 << 62;
 
 /// UART data registers (UART0, UART1, UART2 of the lm3s6965).
-const UART_DR: [u64; 3] = [0x4000_C000, 0x4000_D000, 0x4000_E000];
+pub(crate) const UART_DR: [u64; 3] = [0x4000_C000, 0x4000_D000, 0x4000_E000];
 /// Offset of the flag register from the data register.
-const UART_FR: u64 = 0x18;
+pub(crate) const UART_FR: u64 = 0x18;
 
-struct State {
-    port: std::sync::Mutex<PluginPort>,
+pub(crate) struct State {
+    pub(crate) port: std::sync::Mutex<PluginPort>,
     icount: qemu_plugin_u64,
     gate: qemu_plugin_u64,
-    horizon_ns: std::sync::atomic::AtomicU64,
-    released: std::sync::atomic::AtomicBool,
+    pub(crate) horizon_ns: std::sync::atomic::AtomicU64,
+    pub(crate) released: std::sync::atomic::AtomicBool,
+    /// Keeping the clock across `wfi`, when this QEMU allows it.
+    pub(crate) sleep: Option<sleep::Sleep>,
 }
 
 // SAFETY: the scoreboard handles are plain pointers QEMU keeps alive for the plugin's life.
@@ -59,25 +69,30 @@ unsafe impl Sync for State {}
 
 static STATE: OnceLock<State> = OnceLock::new();
 
-fn out(msg: &str) {
+pub(crate) fn out(msg: &str) {
     if let Ok(c) = std::ffi::CString::new(format!("qemu-lockstep: {msg}\n")) {
         // SAFETY: a valid C string.
         unsafe { qemu_plugin_outs(c.as_ptr()) };
     }
 }
 
-fn state() -> &'static State {
+pub(crate) fn state() -> &'static State {
     STATE.get().expect("the plugin is installed")
 }
 
-fn icount(s: &State, vcpu: c_uint) -> u64 {
+pub(crate) fn icount(s: &State, vcpu: c_uint) -> u64 {
     // SAFETY: the scoreboard entry is valid for vcpu indices QEMU passes.
     unsafe { qemu_plugin_u64_get(s.icount, vcpu) }
 }
 
+/// The one clock on the vCPU: instructions × 8 ns plus the time slept.
+fn now_ns(s: &State, vcpu: c_uint) -> u64 {
+    icount(s, vcpu) * NS_PER_INSN + s.sleep.as_ref().map_or(0, |z| z.slept_ns.load(Relaxed))
+}
+
 /// Reads UART `u`'s flag register through QEMU. The read takes QEMU's big lock, so it also
 /// waits for a chardev handler in progress (see the crate docs).
-fn read_flags(u: usize) -> u32 {
+pub(crate) fn read_flags(u: usize) -> u32 {
     extern "C" {
         fn g_byte_array_new() -> *mut GByteArray;
         fn g_byte_array_free(array: *mut GByteArray, free_segment: c_int) -> *mut u8;
@@ -95,12 +110,43 @@ fn read_flags(u: usize) -> u32 {
     }
 }
 
+/// Parks the running vCPU at `t` (with the watched UARTs' flags) until the next grant; the
+/// new horizon, or `None` once the rig released the node.
+fn park_running(s: &State, t: u64) -> Option<u64> {
+    let mut port = s.port.lock().unwrap_or_else(|e| e.into_inner());
+    let watched = port.watched();
+    for u in 0..UART_DR.len() {
+        if watched & (1 << u) != 0 {
+            port.publish_flags(u, read_flags(u));
+        }
+    }
+    match port.park(t) {
+        Some(grant) => {
+            for u in 0..UART_DR.len() {
+                if grant.sync_mask & (1 << u) != 0 {
+                    read_flags(u);
+                }
+            }
+            s.horizon_ns.store(grant.horizon_ns, Relaxed);
+            Some(grant.horizon_ns)
+        }
+        None => {
+            s.released.store(true, Relaxed);
+            None
+        }
+    }
+}
+
 /// The gate callback: at the entry of a block of `n` instructions that would reach the
 /// horizon. Parks if the horizon is reached, then re-arms the gate.
 unsafe extern "C" fn on_gate(vcpu: c_uint, udata: *mut c_void) {
     let s = state();
     let n = udata as u64;
-    let t = icount(s, vcpu) * NS_PER_INSN;
+    if let Some(z) = &s.sleep {
+        // The first block after a `wfi`: account what QEMU's clock jumped meanwhile.
+        z.woke(s);
+    }
+    let t = now_ns(s, vcpu);
     let mut horizon = s.horizon_ns.load(std::sync::atomic::Ordering::Relaxed);
     if t >= horizon {
         if s.released.load(std::sync::atomic::Ordering::Relaxed) {
@@ -108,26 +154,9 @@ unsafe extern "C" fn on_gate(vcpu: c_uint, udata: *mut c_void) {
             unsafe { qemu_plugin_u64_set(s.gate, vcpu, 0) };
             return;
         }
-        let mut port = s.port.lock().unwrap_or_else(|e| e.into_inner());
-        let watched = port.watched();
-        for u in 0..UART_DR.len() {
-            if watched & (1 << u) != 0 {
-                port.publish_flags(u, read_flags(u));
-            }
-        }
-        match port.park(t) {
-            Some(grant) => {
-                for u in 0..UART_DR.len() {
-                    if grant.sync_mask & (1 << u) != 0 {
-                        read_flags(u);
-                    }
-                }
-                horizon = grant.horizon_ns;
-                s.horizon_ns
-                    .store(horizon, std::sync::atomic::Ordering::Relaxed);
-            }
+        match park_running(s, t) {
+            Some(h) => horizon = h,
             None => {
-                s.released.store(true, std::sync::atomic::Ordering::Relaxed);
                 // SAFETY: valid scoreboard entry; the gate never fires again.
                 unsafe { qemu_plugin_u64_set(s.gate, vcpu, 0) };
                 return;
@@ -157,14 +186,32 @@ unsafe extern "C" fn on_store(
     let value = unsafe { qemu_plugin_mem_get_value(info) };
     // SAFETY: every variant is at least a u8 in the same place (little-endian host).
     let byte = unsafe { value.data.u8_ };
-    let t = icount(s, vcpu) * NS_PER_INSN;
+    let t = now_ns(s, vcpu);
     let port = s.port.lock().unwrap_or_else(|e| e.into_inner());
     port.push_tx(t, u as u32, byte);
 }
 
-unsafe extern "C" fn on_wfi(_vcpu: c_uint, _udata: *mut c_void) {
-    let port = state().port.lock().unwrap_or_else(|e| e.into_inner());
-    port.count_wfi();
+/// Before a `wfi` executes: count it and, when the board may sleep, arm the alarm at the
+/// horizon and make the next block's entry (after the wake) account the sleep.
+unsafe extern "C" fn on_wfi(vcpu: c_uint, _udata: *mut c_void) {
+    let s = state();
+    s.port.lock().unwrap_or_else(|e| e.into_inner()).count_wfi();
+    let Some(z) = &s.sleep else { return };
+    if s.released.load(Relaxed) {
+        return;
+    }
+    let now = now_ns(s, vcpu);
+    let mut horizon = s.horizon_ns.load(Relaxed);
+    if now >= horizon {
+        // A block may run past the horizon: park before sleeping, as its gate would have.
+        match park_running(s, now) {
+            Some(h) => horizon = h,
+            None => return,
+        }
+    }
+    z.going_to_sleep(horizon);
+    // SAFETY: valid scoreboard entry: the next block entry fires the gate.
+    unsafe { qemu_plugin_u64_set(s.gate, vcpu, GATE - 1) };
 }
 
 /// Thumb `wfi` (16-bit 0xBF30; 32-bit F3AF 8003).
@@ -287,12 +334,24 @@ pub unsafe extern "C" fn qemu_plugin_install(
             },
         )
     };
+    let port = PluginPort::new(region, info.version.cur as u32);
+    let sleep = match internals::Qemu::find() {
+        Ok(q) => Some(sleep::Sleep::new(Box::leak(Box::new(q)))),
+        Err(missing) => {
+            out(&format!(
+                "this QEMU does not export {missing}: boards idle by polling (no exact sleep)"
+            ));
+            None
+        }
+    };
+    port.set_sleep_capable(sleep.is_some());
     let state = State {
-        port: std::sync::Mutex::new(PluginPort::new(region, info.version.cur as u32)),
+        port: std::sync::Mutex::new(port),
         icount,
         gate,
         horizon_ns: std::sync::atomic::AtomicU64::new(0),
         released: std::sync::atomic::AtomicBool::new(false),
+        sleep,
     };
     if STATE.set(state).is_err() {
         out("loaded twice");

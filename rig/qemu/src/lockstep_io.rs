@@ -51,6 +51,9 @@ pub struct LockstepIo {
     /// Bytes due that the FIFO had no room for yet (more than one at once: coarse steps).
     backlog: [std::collections::VecDeque<u8>; 3],
     scratch: Vec<u8>,
+    /// The board is parked asleep: bytes go through the region with the grant (the plugin
+    /// writes them to the UART), not through the sockets.
+    direct: bool,
 }
 
 fn siocoutq(stream: &UnixStream) -> io::Result<i32> {
@@ -83,6 +86,7 @@ impl LockstepIo {
             overruns: [0; 3],
             backlog: Default::default(),
             scratch: vec![0; 4096],
+            direct: false,
         })
         .inspect(|io| io.port.watch_uarts(0b111))
     }
@@ -112,6 +116,13 @@ impl LockstepIo {
         self.flush_backlog(uart, room)
     }
 
+    /// Starts a turn of deliveries: the board parked asleep (`direct`: bytes go with the
+    /// grant, through the region) or running (through the sockets).
+    pub fn begin(&mut self, direct: bool) {
+        self.port.clear_staged();
+        self.direct = direct;
+    }
+
     /// Writes what the FIFO has room for of UART `uart`'s backlog.
     fn flush_backlog(&mut self, uart: usize, room: usize) -> Result<(), InjectError> {
         let take = self.backlog[uart].len().min(room);
@@ -119,6 +130,11 @@ impl LockstepIo {
             return Ok(());
         }
         let chunk: Vec<u8> = self.backlog[uart].iter().take(take).copied().collect();
+        if self.direct {
+            let left = self.port.stage_rx(uart, &chunk).len();
+            self.backlog[uart].drain(..chunk.len() - left);
+            return Ok(());
+        }
         match self.uarts[uart].write(&chunk) {
             Ok(n) => {
                 self.backlog[uart].drain(..n);
@@ -139,6 +155,11 @@ impl LockstepIo {
             }
         }
         Ok(())
+    }
+
+    /// Whether bytes wait for room in a receive FIFO (they go in at a later turn).
+    pub fn has_backlog(&self) -> bool {
+        self.backlog.iter().any(|b| !b.is_empty())
     }
 
     /// Bytes lost per UART because its receive FIFO was full.

@@ -68,9 +68,12 @@ fn mf_boots_in_lockstep_and_keeps_the_instruction_clock() {
     // Every stamped byte also went through the chardev.
     let stamped = [0u32, 1, 2].map(|u| tx.iter().filter(|e| e.uart == u).count() as u64);
     assert_eq!(stamped, io.socket_tx());
-    let (dropped, wfi, _, _) = io.port.counters();
-    assert_eq!(dropped, 0);
-    assert_eq!(wfi, 0, "the QEMU board layer idles without wfi");
+    let c = io.port.counters();
+    assert_eq!(c.tx_dropped, 0);
+    assert_eq!(
+        c.wfi, 0,
+        "told nothing, the QEMU board layer idles without wfi"
+    );
     drop(io);
     board.stop();
     let mut lines = Vec::new();

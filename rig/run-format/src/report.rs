@@ -280,6 +280,11 @@ pub struct ClockFigures {
     pub longest_step_ns: u64,
     /// Barriers crossed.
     pub barriers: u64,
+    /// Times a board asleep was left parked through a barrier (its timer did not wake it by
+    /// then and nothing reached it).
+    pub skipped: u64,
+    /// Times a board left asleep had to sleep up to the others first, bytes being due to it.
+    pub catch_ups: u64,
     /// Bytes injected into QEMU UARTs.
     pub injected_bytes: u64,
     /// Worst lateness of an injected byte: the board's time when it got the byte minus the
@@ -297,6 +302,20 @@ pub struct ClockFigures {
     pub sleeps: u64,
     /// `wfi` instructions executed by the boards.
     pub wfi: u64,
+    /// Sleeps the boards took in `wfi` (QEMU halted the vCPU).
+    pub naps: u64,
+    /// Guest time the boards spent asleep, summed over the boards, ns.
+    pub slept_ns: u64,
+    /// Times a board's plugin found QEMU's clock and its own apart after a sleep (never
+    /// expected: a timing fault of the emulation).
+    pub clock_slips: u64,
+    /// Host CPU time used by the rig and its QEMU boards over the run, ns.
+    pub host_cpu_ns: u64,
+    /// Host CPU-seconds per second of run time (the rig and its boards).
+    pub host_cpu_per_run_s: f64,
+    /// Host CPU time of each QEMU board over the run, ns.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub board_cpu_ns: BTreeMap<String, u64>,
     /// Bytes dropped on a full transmit ring (never expected).
     pub tx_dropped: u64,
     /// Bytes lost because a board's UART receive FIFO was full.

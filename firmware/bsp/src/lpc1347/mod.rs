@@ -121,3 +121,15 @@ pub use crate::probe::exit;
 pub fn wait_for_interrupt() {
     cortex_m::asm::wfi();
 }
+
+/// Sleeps (`wfi`) unless `busy()` holds, checked with interrupts masked so that an interrupt
+/// taken after the check still wakes the sleep (a pending interrupt ends a `wfi` even while
+/// PRIMASK masks it; it is taken once this returns).
+#[inline(always)]
+pub fn sleep_unless(busy: impl FnOnce() -> bool) {
+    cortex_m::interrupt::free(|_| {
+        if !busy() {
+            cortex_m::asm::wfi();
+        }
+    });
+}

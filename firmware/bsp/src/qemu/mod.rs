@@ -91,16 +91,16 @@ impl Board {
                     Some(Ok(ToBoard::Straps(straps))) => return straps,
                     Some(Ok(ToBoard::IdleWithWfi)) => {
                         IDLE_WITH_WFI.store(true, core::sync::atomic::Ordering::Relaxed);
-                        defmt::info!("idle with wfi: the rig runs on the host clock");
+                        defmt::info!("idle with wfi: the rig's clock follows a sleep");
                     }
                     Some(Ok(_)) => {}
                     Some(Err(e)) => defmt::warn!("I/O link: {}", e),
                     None => {}
                 }
             }
-            // Poll, without `wfi`: under the rig's lockstep clock guest time is the
-            // instruction count, and a `wfi` would let QEMU jump it (see `wait_for_interrupt`).
-            // RTIC's init runs with interrupts masked, so the tick is taken by hand.
+            // Poll, without `wfi`: the rig has not said yet whether its clock follows a
+            // sleep (see `wait_for_interrupt`). RTIC's init runs with interrupts masked, so
+            // the tick is taken by hand.
             crate::time::tick_while_masked();
         }
         defmt::warn!("no straps from the rig within 2 s: using defaults (all switches off)");
@@ -158,21 +158,20 @@ impl Board {
     }
 }
 
-/// Set when the rig said [`ToBoard::IdleWithWfi`]: its clock is the host's.
+/// Set when the rig said [`ToBoard::IdleWithWfi`]: its clock follows a `wfi`.
 static IDLE_WITH_WFI: core::sync::atomic::AtomicBool = core::sync::atomic::AtomicBool::new(false);
 
 /// Waits until an interrupt has been taken, as `wfi` does on the real chips.
 ///
-/// With a rig on the host clock ([`ToBoard::IdleWithWfi`]) it is a `wfi`: QEMU sleeps in real
-/// time until the next interrupt, as the chip would.
+/// When the rig said [`ToBoard::IdleWithWfi`] it is a `wfi`: on the host clock QEMU sleeps in
+/// real time until the next interrupt; under the lockstep the rig's plugin keeps the one clock
+/// across the jump QEMU makes to the next deadline (`rig/qemu-lockstep`'s `sleep`).
 ///
-/// Under QEMU with `-icount shift=3,sleep=off` (the rig's lockstep clock), a `wfi` makes QEMU
-/// jump its virtual clock to the next timer deadline without executing instructions, so the
-/// guest's clock would run ahead of the instruction count that the rig's clock is. The board
-/// therefore idles by polling, as a real chip that never sleeps would: it marks the word just
-/// below the stack pointer and spins until the exception entry of any interrupt overwrites it
-/// with the stacked frame (that word is the stacked return address, or xPSR when the frame
-/// was realigned: neither can be all ones). The loop is three instructions reading RAM.
+/// Otherwise (a lockstep plugin that cannot follow a sleep) the board idles by polling, as a
+/// real chip that never sleeps would: it marks the word just below the stack pointer and spins
+/// until the exception entry of any interrupt overwrites it with the stacked frame (that word
+/// is the stacked return address, or xPSR when the frame was realigned: neither can be all
+/// ones). The loop is three instructions reading RAM.
 #[inline(always)]
 pub fn wait_for_interrupt() {
     if IDLE_WITH_WFI.load(core::sync::atomic::Ordering::Relaxed) {
@@ -193,6 +192,22 @@ pub fn wait_for_interrupt() {
             seen = out(reg) _,
             options(nostack),
         );
+    }
+}
+
+/// Sleeps (`wfi`) unless `busy()` holds, checked with interrupts masked so that an interrupt
+/// taken after the check still wakes the sleep (a pending interrupt ends a `wfi` even while
+/// PRIMASK masks it; it is taken once this returns). For a loop that has work of its own
+/// between interrupts (the IA's): where the board idles by polling (see
+/// [`wait_for_interrupt`]) it returns at once, and the loop spins as it did.
+#[inline(always)]
+pub fn sleep_unless(busy: impl FnOnce() -> bool) {
+    if IDLE_WITH_WFI.load(core::sync::atomic::Ordering::Relaxed) {
+        cortex_m::interrupt::free(|_| {
+            if !busy() {
+                cortex_m::asm::wfi();
+            }
+        });
     }
 }
 

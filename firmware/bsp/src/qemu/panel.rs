@@ -38,6 +38,10 @@ pub struct PanelLink {
 }
 
 impl crate::PanelInputs for PanelLink {
+    fn pending(&self) -> bool {
+        self.bytes.ready()
+    }
+
     fn next(&mut self) -> Option<PanelInput> {
         while let Some(byte) = self.bytes.dequeue() {
             match self.decoder.push(byte) {

@@ -78,11 +78,12 @@ pub enum ToBoard {
         /// Right encoder wheel.
         right: i32,
     },
-    /// Sent before the straps by a rig whose clock is the host's (a QEMU board standing in for
-    /// hardware on the bench): the board may idle with `wfi`, as a real chip does, since QEMU
-    /// then sleeps through idle time in real time. Without it (the rig's lockstep clock, where
-    /// a `wfi` would make QEMU jump guest time past the instruction count) the board idles by
-    /// polling.
+    /// Sent before the straps by a rig whose clock follows a `wfi`: the board may idle with
+    /// `wfi`, as a real chip does. A rig on the host clock (a QEMU board standing in for
+    /// hardware on the bench) sends it, since QEMU then sleeps through idle time in real time;
+    /// so does the lockstep rig when its plugin keeps the one clock across a sleep (QEMU
+    /// jumps its clock to the next deadline, the plugin accounts and bounds the jump). Without
+    /// it (a lockstep plugin that cannot) the board idles by polling.
     IdleWithWfi,
     /// The power board's battery ADC pin (the battery through the board's divider), as its
     /// 12-bit ADC reads it: pushed by the rig every [`BATTERY_PERIOD_US`] to a power board,

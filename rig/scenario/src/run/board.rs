@@ -41,6 +41,21 @@ pub trait Board {
     fn next_event_ns(&self) -> Option<u64> {
         None
     }
+    /// Parked asleep (in `wfi`): where it parked and when its own timer wakes it (ns). A board
+    /// asleep need not cross every barrier: it cannot act before it wakes or a byte reaches it,
+    /// so the coordinator leaves it parked (behind the others) until then.
+    fn asleep(&self) -> Option<(u64, u64)> {
+        None
+    }
+    /// Whether it idles in `wfi` with the rig's clock following its sleeps (its I/O link then
+    /// tells it so before its straps).
+    fn sleeps(&self) -> bool {
+        false
+    }
+    /// Host CPU time its process has used so far, ns, when it has a process of its own.
+    fn cpu_ns(&self) -> Option<u64> {
+        None
+    }
     /// Lets it run until `t_ns` of the one clock.
     fn grant(&mut self, t_ns: u64);
     /// Waits until it parks at its grant; its fate if it never will (it died, or it stalled

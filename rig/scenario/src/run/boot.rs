@@ -63,17 +63,25 @@ pub(super) fn boot(scenario: &Scenario, opts: &RunOptions) -> Result<Vec<Seat>, 
             address_switches: address,
             jumpers,
         };
-        let board = LockstepQemu::boot(&name, straps, fw, sleep_after).map_err(|e| match e {
-            BootError::Qemu(source) => RunError::Qemu {
-                node: name.clone(),
-                source,
-            },
-            BootError::NoBarrier(log) => RunError::NoBarrier {
-                node: name.clone(),
-                secs: FIRST_BARRIER.as_secs(),
-                log,
-            },
-        })?;
+        let wfi = opts.idle == super::options::Idle::Wfi;
+        let board =
+            LockstepQemu::boot(&name, straps, fw, sleep_after, wfi).map_err(|e| match e {
+                BootError::Qemu(source) => RunError::Qemu {
+                    node: name.clone(),
+                    source,
+                },
+                BootError::NoBarrier(log) => RunError::NoBarrier {
+                    node: name.clone(),
+                    secs: FIRST_BARRIER.as_secs(),
+                    log,
+                },
+            })?;
+        if wfi && !super::board::Board::sleeps(&board) {
+            tracing::warn!(
+                board = %name,
+                "this QEMU cannot follow a sleep (see the plugin's message): the board idles by polling"
+            );
+        }
         seats.push(Seat::new(Box::new(board)));
     }
     for node in &scenario.nodes {

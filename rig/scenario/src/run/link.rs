@@ -38,6 +38,8 @@ pub struct LinkPeer {
     match_plant: Option<Arc<Mutex<MatchPlant>>>,
     /// When the next `Beacon` is due (ns), once the straps are sent.
     next_beacon_ns: Option<u64>,
+    /// Tell the board it may idle in `wfi` (before its straps).
+    wfi: bool,
 }
 
 impl LinkPeer {
@@ -61,7 +63,15 @@ impl LinkPeer {
             next_battery_ns: None,
             match_plant: None,
             next_beacon_ns: None,
+            wfi: false,
         }
+    }
+
+    /// Tells the board, before its straps, that it may idle in `wfi` (the rig's clock
+    /// follows its sleeps).
+    pub fn with_wfi(mut self, wfi: bool) -> Self {
+        self.wfi = wfi;
+        self
     }
 
     /// The link of the IA board, which reads `plant`'s panel and beacon and drives its LEDs.
@@ -128,6 +138,9 @@ impl Responder for LinkPeer {
             Some(Ok(FromBoard::Hello { kind })) => {
                 tracing::debug!(?kind, straps = ?self.straps, "board said hello: sending straps");
                 self.hello.store(true, Ordering::Relaxed);
+                if self.wfi {
+                    self.send(&ToBoard::IdleWithWfi);
+                }
                 self.send(&ToBoard::Straps(self.straps));
                 if self.chassis.is_some() {
                     self.next_push_ns = Some(Self::push_after(now_ns));

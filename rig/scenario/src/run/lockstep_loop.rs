@@ -18,6 +18,7 @@ use std::time::{Duration, Instant};
 use rig_qemu::LogLine;
 
 use super::board::Seat;
+use super::qemu_line::lock;
 use super::world::World;
 
 pub use run_format::report::{BoardClock, ClockFigures, Fate};
@@ -78,13 +79,28 @@ pub fn run(
         ..ClockFigures::on(Clock::Virtual)
     };
     let mut t = 0u64;
+    let mut granted = Vec::with_capacity(seats.len());
     let mut last_progress = Instant::now();
+    let rig_cpu0 = self_cpu_ns();
+    let boards_cpu0: Vec<Option<u64>> = seats.iter().map(|s| s.board.cpu_ns()).collect();
     let end = loop {
         // Every live board is parked at or past `t`.
         for s in seats.iter_mut().filter(|s| s.live()) {
             s.board.collect_tx();
         }
         world.advance_to(t);
+        // A board left asleep behind `t` with bytes now due: it sleeps up to `t` first.
+        for s in seats.iter_mut().filter(|s| s.live()) {
+            let behind = s.board.asleep().is_some_and(|(at, _)| at < t);
+            if behind && s.board.lines().iter().any(|q| !lock(q).rx.is_empty()) {
+                s.board.grant(t);
+                if let Err(fate) = s.board.wait(c.stuck_after) {
+                    tracing::warn!(board = %s.board.name(), ?fate, "board left the run");
+                    s.leave(fate);
+                }
+                fig.catch_ups += 1;
+            }
+        }
         for s in seats.iter_mut().filter(|s| s.live()) {
             s.board.deliver(&mut fig);
         }
@@ -100,10 +116,17 @@ pub fn run(
         }
         // When every board says when it acts next (native boards), step from event to event:
         // the world's (a byte's end, a push, a sample) or a board's.
+        // (Without the lookahead a sleeping QEMU board is stepped by the quantum as if it ran.)
         let boards_next = seats
             .iter()
             .filter(|s| s.live())
-            .try_fold(u64::MAX, |m, s| s.board.next_event_ns().map(|e| m.min(e)));
+            .try_fold(u64::MAX, |m, s| {
+                let sleeping = s.board.asleep().is_some();
+                if sleeping && !c.protocol_lookahead {
+                    return None;
+                }
+                s.board.next_event_ns().map(|e| m.min(e))
+            });
         let step = match boards_next {
             Some(_) => u64::MAX,
             None if c.protocol_lookahead => world.lookahead_ns().max(c.quantum_ns),
@@ -115,10 +138,20 @@ pub fn run(
             .max(t + 1)
             .min(t.saturating_add(step));
         fig.longest_step_ns = fig.longest_step_ns.max(next - t);
-        for s in seats.iter_mut().filter(|s| s.live()) {
-            s.board.grant(next);
+        // A board asleep that its timer does not wake by `next` stays parked: it would only
+        // park again, asleep, at `next`.
+        granted.clear();
+        for s in seats.iter_mut() {
+            let stays =
+                c.protocol_lookahead && s.board.asleep().is_some_and(|(_, wake)| next < wake);
+            granted.push(s.live() && !stays);
+            if s.live() && !stays {
+                s.board.grant(next);
+            } else if s.live() {
+                fig.skipped += 1;
+            }
         }
-        for s in seats.iter_mut().filter(|s| s.live()) {
+        for (s, _) in seats.iter_mut().zip(&granted).filter(|(_, g)| **g) {
             if let Err(fate) = s.board.wait(c.stuck_after) {
                 tracing::warn!(board = %s.board.name(), ?fate, "board left the run");
                 s.leave(fate);
@@ -127,11 +160,31 @@ pub fn run(
         t = next;
         fig.barriers += 1;
     };
-    for s in seats.iter_mut() {
+    let mut cpu = self_cpu_ns().saturating_sub(rig_cpu0);
+    for (s, cpu0) in seats.iter_mut().zip(boards_cpu0) {
+        if let (Some(now), Some(cpu0)) = (s.board.cpu_ns(), cpu0) {
+            fig.board_cpu_ns
+                .insert(s.board.name().to_string(), now.saturating_sub(cpu0));
+            cpu += now.saturating_sub(cpu0);
+        }
         s.board.count(&mut fig);
     }
     fig.finish(t, started.elapsed());
+    fig.host_cpu_ns = cpu;
+    fig.host_cpu_per_run_s = if t > 0 { cpu as f64 / t as f64 } else { 0.0 };
     (end, fig)
+}
+
+/// CPU time (user + system, all threads) the rig's process has used, ns.
+fn self_cpu_ns() -> u64 {
+    // SAFETY: getrusage fills the struct it is given.
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: as above.
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) } != 0 {
+        return 0;
+    }
+    let tv = |t: libc::timeval| t.tv_sec as u64 * 1_000_000_000 + t.tv_usec as u64 * 1000;
+    tv(ru.ru_utime) + tv(ru.ru_stime)
 }
 
 #[cfg(test)]

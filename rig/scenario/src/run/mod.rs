@@ -31,7 +31,7 @@ pub use boot::resolve_firmware;
 pub use error::RunError;
 pub use lockstep_loop::{BoardClock, ClockFigures, Fate};
 pub use motion::{Leg, MotionFigures, StateLine};
-pub use options::{Observer, RunOptions, RunProgress};
+pub use options::{Idle, Observer, RunOptions, RunProgress};
 
 use crate::report::Report;
 use crate::spec::{NodeSpec, Scenario};

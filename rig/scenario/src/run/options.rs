@@ -28,8 +28,10 @@ pub struct RunOptions {
     pub quantum_ns: Option<u64>,
     /// Take longer steps where the protocol says nothing unknown can reach a board: while
     /// no question is out on the bus (only the IA speaks unasked), within an AX-12 bus's
-    /// reply delay, on an I/O link after its straps. Deliveries stay exact (the report's
-    /// worst delivery error says so); off, every step is one quantum.
+    /// reply delay, on an I/O link after its straps, and while QEMU boards sleep in `wfi`
+    /// (a sleeping board is left parked until its timer or a byte wakes it). Deliveries stay
+    /// exact (the report's worst delivery error says so); off, every step is one quantum and
+    /// every board crosses every barrier.
     pub protocol_lookahead: bool,
     /// Play these recorded frames instead of the emulated IA (`rig replay`): the spec's
     /// emulated IA node sends them at their times and the run ends after the last.
@@ -38,6 +40,21 @@ pub struct RunOptions {
     /// writes everything. Sweeps keep a passing run's report only, and a long run's trace
     /// (a 90 s match's is 180 MB) is then never written.
     pub only_report_when_passed: bool,
+    /// How QEMU boards idle: in `wfi` (the default, as on the chips; the plugin keeps the
+    /// clock across the sleep) or by polling (a board that never sleeps: every idle
+    /// instruction is emulated).
+    pub idle: Idle,
+}
+
+/// How QEMU boards idle (`rig run --idle`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Idle {
+    /// In `wfi`, when the lockstep plugin can follow a sleep (else by polling, with a
+    /// warning).
+    #[default]
+    Wfi,
+    /// By polling, never sleeping.
+    Poll,
 }
 
 impl RunOptions {
@@ -54,6 +71,7 @@ impl RunOptions {
             protocol_lookahead: true,
             replay: None,
             only_report_when_passed: false,
+            idle: Idle::Wfi,
         }
     }
 }
@@ -74,6 +92,7 @@ impl std::fmt::Debug for RunOptions {
             .field("protocol_lookahead", &self.protocol_lookahead)
             .field("replay", &self.replay.as_ref().map(|s| s.frames.len()))
             .field("only_report_when_passed", &self.only_report_when_passed)
+            .field("idle", &self.idle)
             .finish()
     }
 }

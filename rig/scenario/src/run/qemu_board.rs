@@ -31,6 +31,10 @@ pub struct LockstepQemu {
     turn: u64,
     /// Reused for the plugin's stamped bytes.
     tx: Vec<TxEntry>,
+    /// It idles in `wfi`, its plugin following the sleeps.
+    sleeps: bool,
+    /// Bytes were handed to it at this turn: asleep or not, it may run at once.
+    delivered: bool,
 }
 
 /// Why a board did not come up.
@@ -44,12 +48,14 @@ pub enum BootError {
 
 impl LockstepQemu {
     /// Boots `fw` at `straps` and waits for it to park at guest time 0. `sleep_after`: how
-    /// long a waiting board spins before it sleeps (see `lockstep::spin`).
+    /// long a waiting board spins before it sleeps (see `lockstep::spin`); `wfi`: let it idle
+    /// in `wfi` if its plugin can follow the sleeps.
     pub fn boot(
         name: &str,
         straps: Straps,
         fw: Arc<Firmware>,
         sleep_after: Option<Duration>,
+        wfi: bool,
     ) -> Result<LockstepQemu, BootError> {
         let config = BoardConfig {
             straps,
@@ -74,11 +80,13 @@ impl LockstepQemu {
             name: name.to_string(),
             address: straps.address_switches,
             qemu,
-            io,
             lines: Default::default(),
             sync_mask: 0,
             turn: 0,
             tx: Vec::new(),
+            sleeps: wfi && io.port.sleep_capable(),
+            delivered: false,
+            io,
         })
     }
 }
@@ -108,12 +116,16 @@ impl Board for LockstepQemu {
 
     fn deliver(&mut self, fig: &mut ClockFigures) {
         let now = self.io.port.now_ns();
+        let asleep = self.io.port.asleep_until().is_some();
+        self.io.begin(asleep);
         let mut failed = None;
+        self.delivered = false;
         for uart in 0..3 {
             let rx = std::mem::take(&mut lock(&self.lines[uart]).rx);
             if rx.is_empty() {
                 continue;
             }
+            self.delivered = true;
             let bytes: Vec<u8> = rx.iter().map(|&(byte, _)| byte).collect();
             note_delivery(fig, now, &rx);
             if let Err(e) = self.io.inject(uart, &bytes) {
@@ -137,6 +149,31 @@ impl Board for LockstepQemu {
             // The socket failed: QEMU is going. The barrier wait that follows tells why.
             tracing::debug!(board = %self.name, "UART I/O failed: {why}");
         }
+    }
+
+    fn next_event_ns(&self) -> Option<u64> {
+        // Asleep, it cannot send before its own timer wakes it, unless a byte does: one
+        // handed to it now (it may wake at once), or a later delivery (a world event).
+        if self.delivered || self.io.has_backlog() {
+            return None;
+        }
+        self.io.port.asleep_until()
+    }
+
+    fn sleeps(&self) -> bool {
+        self.sleeps
+    }
+
+    fn asleep(&self) -> Option<(u64, u64)> {
+        if self.delivered || self.io.has_backlog() {
+            return None;
+        }
+        let wake = self.io.port.asleep_until()?;
+        Some((self.io.port.now_ns(), wake))
+    }
+
+    fn cpu_ns(&self) -> Option<u64> {
+        process_cpu_ns(self.qemu.pid())
     }
 
     fn grant(&mut self, t_ns: u64) {
@@ -173,15 +210,31 @@ impl Board for LockstepQemu {
 
     fn count(&mut self, fig: &mut ClockFigures) {
         fig.rx_overruns += self.io.overruns().iter().sum::<u64>();
-        let (dropped, wfi, yields, sleeps) = self.io.port.counters();
-        fig.tx_dropped += dropped;
-        fig.wfi += wfi;
-        fig.yields += yields;
-        fig.sleeps += sleeps;
+        let c = self.io.port.counters();
+        fig.tx_dropped += c.tx_dropped;
+        fig.wfi += c.wfi;
+        fig.yields += c.yields;
+        fig.sleeps += c.sleeps;
+        fig.naps += c.naps;
+        fig.slept_ns += c.slept_ns;
+        fig.clock_slips += c.clock_slips;
+
         let _ = self.io.drain_sockets();
     }
 
     fn finish(mut self: Box<Self>) -> Option<Vec<LogLine>> {
         Some(super::results::stop_qemu(&mut self.qemu, Vec::new()))
     }
+}
+
+/// CPU time (user + system) process `pid` has used so far, ns, from `/proc/<pid>/stat`.
+pub fn process_cpu_ns(pid: u32) -> Option<u64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // Fields after the command (which may hold spaces) in parentheses: utime is the 14th
+    // field of the line, stime the 15th; clock ticks of 1/100 s (USER_HZ on Linux).
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let mut fields = rest.split(' ').skip(11);
+    let utime: u64 = fields.next()?.parse().ok()?;
+    let stime: u64 = fields.next()?.parse().ok()?;
+    Some((utime + stime) * 10_000_000)
 }

@@ -252,7 +252,7 @@ pub(super) fn setup(
                 .as_ref()
                 .is_some_and(|c| c.board == address)
         });
-        let mut peer = LinkPeer::new(address, straps, plant.clone(), chassis);
+        let mut peer = LinkPeer::new(address, straps, plant.clone(), chassis).with_wfi(b.sleeps());
         if let Some(p) = world
             .power
             .clone()
