@@ -309,7 +309,35 @@ pub fn summarise(r: &Report) -> Summary {
                 c.real_time_factor
             );
         }
-        push(CLOCK, vec![line]);
+        let mut lines = vec![line];
+        if c.naps > 0 {
+            lines.push(format!(
+                "the QEMU boards slept in wfi {} times ({:.1} s of their time), left parked through {} barriers",
+                c.naps,
+                secs(c.slept_ns),
+                c.skipped
+            ));
+        }
+        if c.host_cpu_ns > 0 {
+            lines.push(format!(
+                "host CPU: {:.1} CPU-s, {:.2} per second of run time (the rig and its QEMU boards)",
+                secs(c.host_cpu_ns),
+                c.host_cpu_per_run_s
+            ));
+        }
+        if c.clock_slips > 0 {
+            lines.push(format!(
+                "TIMING FAULT: {} times a board's plugin found QEMU's clock apart from its own after a sleep",
+                c.clock_slips
+            ));
+        }
+        if c.unread_injections > 0 {
+            lines.push(format!(
+                "TIMING FAULT: {} times QEMU had not read the bytes injected into a board within 200 ms (wall time): they reached its UART late (the host too loaded?)",
+                c.unread_injections
+            ));
+        }
+        push(CLOCK, lines);
     }
 
     push(
@@ -441,6 +469,38 @@ mod tests {
         assert_eq!(
             s.section(CLOCK).unwrap().lines,
             ["one virtual clock for the boards, the lines and the plant"]
+        );
+    }
+
+    #[test]
+    fn sleeps_cpu_and_timing_faults_are_told() {
+        let r = report(serde_json::json!({
+            "format_version": run_format::FORMAT_VERSION,
+            "scenario": "s", "passed": true,
+            "clock": {"clock": "virtual", "run_ns": 2_000_000_000u64, "naps": 14_313,
+                      "slept_ns": 3_904_846_208u64, "skipped": 8_228,
+                      "host_cpu_ns": 2_440_000_000u64, "host_cpu_per_run_s": 1.22,
+                      "clock_slips": 2, "unread_injections": 1}
+        }));
+        let s = summarise(&r);
+        let lines = &s.section(CLOCK).unwrap().lines;
+        assert_eq!(
+            lines[1],
+            "the QEMU boards slept in wfi 14313 times (3.9 s of their time), left parked through 8228 barriers"
+        );
+        assert_eq!(
+            lines[2],
+            "host CPU: 2.4 CPU-s, 1.22 per second of run time (the rig and its QEMU boards)"
+        );
+        assert!(
+            lines[3].starts_with("TIMING FAULT: 2 times"),
+            "{}",
+            lines[3]
+        );
+        assert!(
+            lines[4].starts_with("TIMING FAULT: 1 times QEMU had not read"),
+            "{}",
+            lines[4]
         );
     }
 }

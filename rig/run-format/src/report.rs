@@ -309,6 +309,10 @@ pub struct ClockFigures {
     /// Times a board's plugin found QEMU's clock and its own apart after a sleep (never
     /// expected: a timing fault of the emulation).
     pub clock_slips: u64,
+    /// Times QEMU had not read the bytes injected into a parked board within 200 ms of wall
+    /// time: they reached the UART later, when QEMU read them (a timing fault; a host too
+    /// loaded).
+    pub unread_injections: u64,
     /// Host CPU time used by the rig and its QEMU boards over the run, ns.
     pub host_cpu_ns: u64,
     /// Host CPU-seconds per second of run time (the rig and its boards).

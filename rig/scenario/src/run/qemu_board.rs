@@ -35,6 +35,8 @@ pub struct LockstepQemu {
     sleeps: bool,
     /// Bytes were handed to it at this turn: asleep or not, it may run at once.
     delivered: bool,
+    /// Injections QEMU had not read within the settle timeout.
+    unread: u64,
 }
 
 /// Why a board did not come up.
@@ -86,6 +88,7 @@ impl LockstepQemu {
             tx: Vec::new(),
             sleeps: wfi && io.port.sleep_capable(),
             delivered: false,
+            unread: 0,
             io,
         })
     }
@@ -137,7 +140,13 @@ impl Board for LockstepQemu {
         }
         match self.io.settle() {
             Ok(mask) => self.sync_mask = mask,
-            Err(e) => failed = failed.or(Some(e.to_string())),
+            Err(e) => {
+                if matches!(e, rig_qemu::InjectError::NotTaken { .. }) {
+                    self.unread += 1;
+                    tracing::warn!(board = %self.name, "{e}: the bytes reach the UART late");
+                }
+                failed = failed.or(Some(e.to_string()));
+            }
         }
         if self.turn.is_multiple_of(DRAIN_EVERY) {
             if let Err(e) = self.io.drain_sockets() {
@@ -218,6 +227,7 @@ impl Board for LockstepQemu {
         fig.naps += c.naps;
         fig.slept_ns += c.slept_ns;
         fig.clock_slips += c.clock_slips;
+        fig.unread_injections += self.unread;
 
         let _ = self.io.drain_sockets();
     }
