@@ -23,10 +23,13 @@
 //! - `qemu_clock_deadline_ns_all`: the guest's next timer deadline (its SysTick), when a
 //!   sleeping board wakes on its own; the rig needs it to know the board cannot speak before.
 //! - `all_cpu_threads_idle`: the alarm's callback checks the vCPU is halted.
-//! - `serial_hd`, `qemu_chr_be_can_write`, `qemu_chr_be_write`: handing a sleeping board the
-//!   bytes due to it, as its chardevs would. A board parked asleep waits in a timer callback
-//!   with QEMU's big lock held: QEMU's main loop, which reads the sockets, waits too, so the
-//!   rig passes those bytes through the region and the plugin writes them to the UART.
+//! - `serial_hd`, `qemu_chr_be_can_write`, `qemu_chr_be_write`, `bql_lock_impl`,
+//!   `bql_unlock`: handing a parked board the bytes due to it, as its chardevs would. A board
+//!   parked asleep waits in a timer callback with QEMU's big lock held: QEMU's main loop,
+//!   which reads the sockets, waits too; and for a running board the socket path costs a
+//!   wake-up of QEMU's main loop and a wait for it per injection. So the rig passes the bytes
+//!   through the region and the plugin writes them to the UART (taking the big lock from a
+//!   block callback, as an MMIO access does).
 //! - `qemu_get_cpu`, `cpu_memory_rw_debug`: reading a UART's flag register from the main loop,
 //!   where the plugin API's `read_memory_vaddr` has no current vCPU.
 use std::ffi::{c_char, c_int, c_void, CStr};
@@ -63,6 +66,8 @@ pub struct Qemu {
     all_idle: unsafe extern "C" fn() -> bool,
     serial_hd: unsafe extern "C" fn(c_int) -> *mut c_void,
     icount_update: unsafe extern "C" fn(*mut c_void),
+    bql_lock: unsafe extern "C" fn(*const c_char, c_int),
+    bql_unlock: unsafe extern "C" fn(),
     chr_be_can_write: unsafe extern "C" fn(*mut c_void) -> c_int,
     chr_be_write: unsafe extern "C" fn(*mut c_void, *const u8, c_int),
     memory_rw_debug: unsafe extern "C" fn(*mut c_void, u64, *mut c_void, usize, bool) -> c_int,
@@ -109,6 +114,8 @@ impl Qemu {
                 all_idle: sym(c"all_cpu_threads_idle")?,
                 serial_hd: sym(c"serial_hd")?,
                 icount_update: sym(c"icount_update")?,
+                bql_lock: sym(c"bql_lock_impl")?,
+                bql_unlock: sym(c"bql_unlock")?,
                 chr_be_can_write: sym(c"qemu_chr_be_can_write")?,
                 chr_be_write: sym(c"qemu_chr_be_write")?,
                 memory_rw_debug: sym(c"cpu_memory_rw_debug")?,
@@ -196,6 +203,17 @@ impl Qemu {
                 (self.icount_update)(cpu);
             }
         }
+    }
+
+    /// Runs `f` with QEMU's big lock held (call from the vCPU thread inside a block, where
+    /// it is not: MMIO accesses take it the same way).
+    pub fn with_big_lock<R>(&self, f: impl FnOnce() -> R) -> R {
+        // SAFETY: not held by this thread here; released before returning.
+        unsafe { (self.bql_lock)(c"qemu-lockstep".as_ptr(), 0) };
+        let r = f();
+        // SAFETY: taken above.
+        unsafe { (self.bql_unlock)() };
+        r
     }
 
     /// Hands `bytes` to the device behind `-serial` number `uart`, as its chardev would when

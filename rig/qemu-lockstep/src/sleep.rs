@@ -92,6 +92,25 @@ impl Sleep {
         self.alarm_at(horizon_ns);
     }
 
+    /// Hands the bytes staged with the last grant to the UARTs, taking QEMU's big lock (from
+    /// a block callback of a running board).
+    pub fn receive_staged(&self, port: &lockstep::PluginPort) {
+        let staged = [0, 1, 2].map(|u| port.staged_rx(u));
+        if staged.iter().all(|b| b.is_empty()) {
+            return;
+        }
+        let short = self.qemu.with_big_lock(|| {
+            staged
+                .iter()
+                .enumerate()
+                .filter(|(_, b)| !b.is_empty())
+                .any(|(u, b)| self.qemu.serial_receive(u, b) < b.len())
+        });
+        if short {
+            port.count_slip();
+        }
+    }
+
     /// At every gate (block entry): after a `wfi`, accounts the time QEMU jumped.
     pub fn woke(&self, s: &crate::State) {
         if !self.pending.load(Relaxed) {

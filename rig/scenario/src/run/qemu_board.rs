@@ -119,8 +119,10 @@ impl Board for LockstepQemu {
 
     fn deliver(&mut self, fig: &mut ClockFigures) {
         let now = self.io.port.now_ns();
-        let asleep = self.io.port.asleep_until().is_some();
-        self.io.begin(asleep);
+        // Through the region when the plugin can hand bytes to the UART itself (always when
+        // parked asleep: QEMU's main loop waits then), else through the sockets.
+        let direct = self.io.port.sleep_capable() || self.io.port.asleep_until().is_some();
+        self.io.begin(direct);
         let mut failed = None;
         self.delivered = false;
         for uart in 0..3 {
