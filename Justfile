@@ -60,7 +60,7 @@ demo-motion: firmware plugin
     cargo run --quiet -p rig -- demo --spec specs/goto-square.toml --out runs/demo-motion
 
 # The whole robot plays a match: the IA, MF 1 and power images in QEMU, a scripted opponent,
-# the referee (specs/match-qemu.toml). The full 90 s match takes a few minutes (about 0.4x
+# the referee (specs/match-qemu.toml). The full 90 s match takes about 3 minutes (0.47x
 # real time here, the boards sleeping in wfi); `just demo-match 20000` plays its first 20 s.
 # Prints where report.html (the match replay) is.
 demo-match duration_ms="93000": firmware plugin
