@@ -109,8 +109,9 @@ pub struct PluginSide {
     /// injects a byte only if the receive FIFO is not full (else it is an overrun, as on the
     /// chip: the byte is lost).
     pub fr: [AtomicU32; 3],
-    /// 1 when the plugin can keep the clock across a `wfi` (it found the QEMU functions it
-    /// needs, see the plugin's docs): the rig may then let the board sleep.
+    /// 1 when the plugin found the QEMU functions it needs (see the plugin's docs) to keep the
+    /// clock across a `wfi` and to hand staged bytes to the UARTs: the rig may then let the
+    /// board sleep, and passes the bytes due to it through [`RigSide::rx`].
     pub sleep_capable: AtomicU32,
     /// 1 when the board parked asleep (halted in `wfi`); [`wake_ns`](Self::wake_ns) then
     /// says when it wakes on its own.
@@ -123,8 +124,8 @@ pub struct PluginSide {
     pub naps: AtomicU64,
     /// Guest time spent asleep, ns (QEMU's clock jumps, accounted by the plugin).
     pub slept_ns: AtomicU64,
-    /// Times the plugin found QEMU's clock and its own apart after a sleep (never expected:
-    /// the rig reports them as a timing fault).
+    /// Timing faults the plugin saw (never expected; the rig reports them): QEMU's clock and
+    /// its own apart after a sleep, or a UART without room for the bytes staged for it.
     pub clock_slips: AtomicU64,
 }
 

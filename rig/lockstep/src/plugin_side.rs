@@ -162,7 +162,8 @@ impl PluginPort {
         p.slept_ns.fetch_add(slept_ns, Ordering::Relaxed);
     }
 
-    /// Counts a clock slip (QEMU's clock and the plugin's apart after a sleep).
+    /// Counts a timing fault (QEMU's clock and the plugin's apart after a sleep, or a UART
+    /// without room for staged bytes).
     pub fn count_slip(&self) {
         self.region
             .shm()

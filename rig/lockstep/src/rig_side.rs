@@ -20,7 +20,7 @@ pub struct Counters {
     pub naps: u64,
     /// Guest time spent asleep, ns.
     pub slept_ns: u64,
-    /// QEMU's clock and the plugin's found apart after a sleep (never expected).
+    /// Timing faults the plugin saw: clocks apart after a sleep, a UART without room.
     pub clock_slips: u64,
 }
 
@@ -167,7 +167,8 @@ impl RigPort {
         shm.rig.tx_tail.store(tail, Ordering::Release);
     }
 
-    /// Whether the plugin can keep the clock across a `wfi` (known once it attached).
+    /// Whether the plugin can keep the clock across a `wfi` and hand staged bytes to the
+    /// UARTs (known once it attached).
     pub fn sleep_capable(&self) -> bool {
         self.region
             .shm()

@@ -130,7 +130,7 @@ fn park_running(s: &State, t: u64) -> Option<u64> {
             // Bytes the rig staged in the region go into the UARTs now, at the parked
             // instruction (a board whose QEMU has the functions, see `internals`).
             if let Some(z) = &s.sleep {
-                z.receive_staged(&port);
+                z.receive_staged(&port, true);
             }
             s.horizon_ns.store(grant.horizon_ns, Relaxed);
             Some(grant.horizon_ns)

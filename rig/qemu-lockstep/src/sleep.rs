@@ -92,20 +92,27 @@ impl Sleep {
         self.alarm_at(horizon_ns);
     }
 
-    /// Hands the bytes staged with the last grant to the UARTs, taking QEMU's big lock (from
-    /// a block callback of a running board).
-    pub fn receive_staged(&self, port: &lockstep::PluginPort) {
+    /// Hands the bytes staged with the last grant to the UARTs. `lock`: take QEMU's big lock
+    /// for it (a running board, parked in a block callback; a board parked asleep holds it).
+    /// Bytes a UART has no room for (the rig stages only what the flag register allowed) are
+    /// counted as a fault.
+    pub fn receive_staged(&self, port: &lockstep::PluginPort, lock: bool) {
         let staged = [0, 1, 2].map(|u| port.staged_rx(u));
         if staged.iter().all(|b| b.is_empty()) {
             return;
         }
-        let short = self.qemu.with_big_lock(|| {
+        let hand = || {
             staged
                 .iter()
                 .enumerate()
                 .filter(|(_, b)| !b.is_empty())
                 .any(|(u, b)| self.qemu.serial_receive(u, b) < b.len())
-        });
+        };
+        let short = if lock {
+            self.qemu.with_big_lock(hand)
+        } else {
+            hand()
+        };
         if short {
             port.count_slip();
         }
@@ -166,12 +173,7 @@ unsafe extern "C" fn on_alarm(_opaque: *mut c_void) {
         Some(grant) => {
             // What is due now goes into the UARTs at once; an interrupt it raises wakes the
             // vCPU here, at the parked time.
-            for u in 0..crate::UART_DR.len() {
-                let staged = port.staged_rx(u);
-                if !staged.is_empty() && q.serial_receive(u, &staged) < staged.len() {
-                    port.count_slip();
-                }
-            }
+            z.receive_staged(&port, false);
             s.horizon_ns.store(grant.horizon_ns, Relaxed);
             z.alarm_at(grant.horizon_ns);
         }

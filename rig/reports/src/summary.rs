@@ -327,7 +327,7 @@ pub fn summarise(r: &Report) -> Summary {
         }
         if c.clock_slips > 0 {
             lines.push(format!(
-                "TIMING FAULT: {} times a board's plugin found QEMU's clock apart from its own after a sleep",
+                "TIMING FAULT: {} times a board's plugin found QEMU's clock apart from its own after a sleep, or a UART without room for the bytes due to it",
                 c.clock_slips
             ));
         }

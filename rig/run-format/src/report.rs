@@ -306,8 +306,8 @@ pub struct ClockFigures {
     pub naps: u64,
     /// Guest time the boards spent asleep, summed over the boards, ns.
     pub slept_ns: u64,
-    /// Times a board's plugin found QEMU's clock and its own apart after a sleep (never
-    /// expected: a timing fault of the emulation).
+    /// Timing faults a board's plugin saw (never expected): QEMU's clock and its own apart
+    /// after a sleep, or a UART without room for the bytes due to it.
     pub clock_slips: u64,
     /// Times QEMU had not read the bytes injected into a parked board within 200 ms of wall
     /// time: they reached the UART later, when QEMU read them (a timing fault; a host too

@@ -119,10 +119,9 @@ impl Board for LockstepQemu {
 
     fn deliver(&mut self, fig: &mut ClockFigures) {
         let now = self.io.port.now_ns();
-        // Through the region when the plugin can hand bytes to the UART itself (always when
-        // parked asleep: QEMU's main loop waits then), else through the sockets.
-        let direct = self.io.port.sleep_capable() || self.io.port.asleep_until().is_some();
-        self.io.begin(direct);
+        // Through the region when the plugin can hand bytes to the UART itself (a plugin
+        // that parks boards asleep always can), else through the sockets.
+        self.io.begin(self.io.port.sleep_capable());
         let mut failed = None;
         self.delivered = false;
         for uart in 0..3 {
@@ -163,12 +162,9 @@ impl Board for LockstepQemu {
     }
 
     fn next_event_ns(&self) -> Option<u64> {
-        // Asleep, it cannot send before its own timer wakes it, unless a byte does: one
-        // handed to it now (it may wake at once), or a later delivery (a world event).
-        if self.delivered || self.io.has_backlog() {
-            return None;
-        }
-        self.io.port.asleep_until()
+        // Asleep, it cannot send before its own timer wakes it, unless a byte does: a later
+        // delivery is a world event (`asleep` leaves out one handed to it now).
+        self.asleep().map(|(_, wake)| wake)
     }
 
     fn sleeps(&self) -> bool {
@@ -176,6 +172,7 @@ impl Board for LockstepQemu {
     }
 
     fn asleep(&self) -> Option<(u64, u64)> {
+        // Bytes handed to it at this turn, or waiting for FIFO room, may wake it at once.
         if self.delivered || self.io.has_backlog() {
             return None;
         }
